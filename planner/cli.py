@@ -1,0 +1,143 @@
+"""Command line: ``planner thesis card|hemi-ellipsoid [--set NAME=VALUE] [--csv FILE]``.
+
+Errors the package raises on purpose end the program with status 2 and one line on
+standard error, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from . import __version__
+from .exceptions import InputError, PlannerError, UnknownNameError
+from .io import write_csv
+
+__all__ = ["main"]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit status."""
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if not hasattr(args, "run"):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.run(args))
+    except PlannerError as exc:
+        print(f"planner: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="planner",
+        description="Dexterous sliding manipulation with soft fingertips.",
+    )
+    parser.add_argument("--version", action="version", version=f"planner {__version__}")
+    commands = parser.add_subparsers(title="commands", metavar="COMMAND")
+    thesis = commands.add_parser("thesis", help="run the thesis' closed forms (App. C), as printed")
+    which = thesis.add_subparsers(title="problems", metavar="PROBLEM", required=True)
+    for name, runner, units in (
+        ("card", _run_card, "SI"),
+        ("hemi-ellipsoid", _run_hemi_ellipsoid, "the thesis' cm"),
+    ):
+        sub = which.add_parser(name, help=f"the {name} program ({units})")
+        sub.add_argument(
+            "--set",
+            action="append",
+            default=[],
+            metavar="NAME=VALUE",
+            help=f"override a parameter ({units}); repeatable",
+        )
+        sub.add_argument("--csv", metavar="FILE", help="write the stepped results as CSV")
+        if name == "card":
+            sub.add_argument(
+                "--rate",
+                choices=["program", "eq2.9"],
+                default="program",
+                help="angular rate as coded in App. C.1 (v cos q) or as eq. 2.9 (v cos β)",
+            )
+        sub.set_defaults(run=runner)
+    return parser
+
+
+def parse_overrides(pairs: Sequence[str], defaults: Mapping[str, Any]) -> dict[str, float | int]:
+    """``["lam=0.3", ...]`` → ``{"lam": 0.3}``, checked against the numeric parameters.
+
+    Integer parameters (step limits) take integers; the others any real number.
+    """
+    numeric = {k: v for k, v in defaults.items() if isinstance(v, (int, float))}
+    out: dict[str, float | int] = {}
+    for pair in pairs:
+        name, sep, text = pair.partition("=")
+        name = name.strip()
+        if not sep:
+            raise InputError("--set", pair, "NAME=VALUE")
+        if name not in numeric:
+            raise UnknownNameError("--set", name, list(numeric))
+        try:
+            value: float | int = int(text) if isinstance(numeric[name], int) else float(text)
+        except ValueError:
+            kind = "an integer" if isinstance(numeric[name], int) else "a number"
+            raise InputError(f"--set {name}", text, kind) from None
+        out[name] = value
+    return out
+
+
+def _run_card(args: argparse.Namespace) -> int:
+    from .thesis import CARD_DEFAULTS, card_program
+
+    params: dict[str, Any] = dict(parse_overrides(args.set, CARD_DEFAULTS))
+    result = card_program(**params, rate=args.rate)
+    header, rows = list(result.CSV_COLUMNS), result.as_table()
+    print(
+        f"Card, App. C.1 ({args.rate} rate): {result.n_steps} steps, "
+        f"rotation {rows[-1, header.index('rotation_deg')]:.4f} deg (clockwise)"
+    )
+    print(_format_table(header, rows))
+    if args.csv:
+        write_csv(args.csv, header, rows)
+    return 0
+
+
+def _run_hemi_ellipsoid(args: argparse.Namespace) -> int:
+    from .thesis import HEMI_ELLIPSOID_DEFAULTS, TABLE_4_1, hemi_ellipsoid_program
+
+    params: dict[str, Any] = dict(parse_overrides(args.set, HEMI_ELLIPSOID_DEFAULTS))
+    result = hemi_ellipsoid_program(**params)
+    header, rows = list(result.CSV_COLUMNS), result.as_table()
+    print(f"Hemi-ellipsoid, App. C.2 (cm, s): {result.n_steps} steps")
+    # Beside each row, the printed Table 4.1 at the same time and the difference.
+    printed = {round(row[0], 9): row[1:] for row in TABLE_4_1}
+    side_header = [*header, "X_4.1", "Y_4.1", "Z_4.1", "max|diff|"]
+    side_rows = []
+    for row in rows:
+        ref = printed.get(round(float(row[0]), 9))
+        if ref is None:
+            side_rows.append([*row, np.nan, np.nan, np.nan, np.nan])
+        else:
+            diff = np.max(np.abs(np.asarray(row[1:4]) - np.asarray(ref)))
+            side_rows.append([*row, *ref, diff])
+    print(_format_table(side_header, np.asarray(side_rows, dtype=float)))
+    if args.csv:
+        write_csv(args.csv, header, rows)
+    return 0
+
+
+def _format_table(header: Sequence[str], rows: np.ndarray) -> str:
+    width = max(12, *(len(h) + 2 for h in header))
+    lines = ["".join(h.rjust(width) for h in header)]
+    for row in rows:
+        cells = ("" if not np.isfinite(x) else f"{x:.6g}" for x in row)
+        lines.append("".join(c.rjust(width) for c in cells))
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

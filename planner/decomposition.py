@@ -1,0 +1,470 @@
+r"""The rigid-body / non-rigid-body (RB/NRB) split of fingertip motion (Kao & Cutkosky).
+
+Given stacked contact twists ``v`` (each in its contact frame), a grasp Jacobian ``J`` and
+symmetric positive-definite weights ``W``, the RB part is the ``W``-orthogonal projection of
+``v`` onto ``range(J)``:
+
+.. math::
+
+    v_h^* = \arg\min_{v_h}\ \tfrac12 (v - J v_h)^T W (v - J v_h)
+    \quad\text{s.t. optional } A v_h = b,\ G v_h \le h,\ l_b \le v_h \le u_b,
+
+    v_{rb} = J v_h^*, \qquad v_{nrb} = v - v_{rb},
+
+a QP with ``P = JᵀWJ``, ``q = −JᵀWv``. Three ways to solve it are offered and agree:
+
+- :func:`build_decomposition_qp` + :func:`solve_decomposition`: the QP, through any
+  qpsolvers backend (OSQP by default); the only way that takes inequality constraints;
+- :func:`project`: the closed form (weighted least squares, or its KKT system with equality
+  constraints), robust to a rank-deficient ``J``;
+- :func:`project_batch`: the closed form over a stack of instances at once (every step of a
+  motion), vectorised.
+
+Applied to slip twists instead of fingertip twists, the same projection is the thesis'
+eq. 2.7 (see :func:`card_slip_decomposition`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import qpsolvers
+from numpy.typing import ArrayLike, NDArray
+
+from ._validation import finite_array, finite_scalar, positive_scalar
+from .exceptions import InputError
+from .qp import DEFAULT_QP_SOLVER, solve_qp_problem
+
+__all__ = [
+    "Decomposition",
+    "build_decomposition_qp",
+    "card_decomposition",
+    "card_slip_decomposition",
+    "pinned_point_constraint",
+    "project",
+    "project_batch",
+    "solve_decomposition",
+]
+
+
+@dataclass(frozen=True)
+class Decomposition:
+    """Result of an RB/NRB split; checks itself.
+
+    Arrays may carry leading batch axes (from :func:`project_batch`).
+
+    Attributes:
+        object_twist: ``v_h`` (``(..., k)``), the object twist whose contact twists are the RB
+            part (not unique if ``J`` is rank-deficient; the RB part always is).
+        rigid: ``v_rb = J v_h`` (``(..., 3n)``).
+        nonrigid: ``v_nrb = v − v_rb`` (``(..., 3n)``).
+        jacobian: ``J`` (``(..., 3n, k)``).
+        weights: ``W`` as a matrix (``(..., 3n, 3n)``).
+        method: How it was computed: ``"closed-form"``, ``"batch"`` or ``"qp:<solver>"``.
+    """
+
+    object_twist: NDArray[np.float64]
+    rigid: NDArray[np.float64]
+    nonrigid: NDArray[np.float64]
+    jacobian: NDArray[np.float64]
+    weights: NDArray[np.float64]
+    method: str
+
+    @property
+    def contact_twists(self) -> NDArray[np.float64]:
+        """The decomposed twists ``v = v_rb + v_nrb``."""
+        return self.rigid + self.nonrigid
+
+    def nrb_cost(self) -> NDArray[np.float64]:
+        """The thesis' objective ``g = ½ v_nrbᵀ W v_nrb`` (eq. 2.6) [m²/s²]."""
+        return 0.5 * _wdot(self.weights, self.nonrigid, self.nonrigid)
+
+    def rb_norm(self) -> NDArray[np.float64]:
+        """Weighted norm ``√(v_rbᵀ W v_rb)`` [m/s]."""
+        return np.sqrt(np.maximum(_wdot(self.weights, self.rigid, self.rigid), 0.0))
+
+    def nrb_norm(self) -> NDArray[np.float64]:
+        """Weighted norm ``√(v_nrbᵀ W v_nrb)`` [m/s]."""
+        return np.sqrt(np.maximum(_wdot(self.weights, self.nonrigid, self.nonrigid), 0.0))
+
+    def rb_fraction(self) -> NDArray[np.float64]:
+        """Share of the motion that moves the object, ``|v_rb|²_W / |v|²_W`` in [0, 1].
+
+        The thesis' RB/NRB index (§4.2): 1 for fingertips that move rigidly with the object,
+        0 when they only slide. For an unconstrained split the two parts are ``W``-orthogonal,
+        so the squares add up to ``|v|²_W``. Zero motion gives 0.
+        """
+        rb = _wdot(self.weights, self.rigid, self.rigid)
+        total = _wdot(self.weights, self.contact_twists, self.contact_twists)
+        return np.divide(rb, total, out=np.zeros_like(rb), where=total > 0.0)
+
+    def orthogonality_residual(self) -> NDArray[np.float64]:
+        """``max |Jᵀ W v_nrb|``: zero (to rounding) for an unconstrained projection."""
+        g = np.einsum("...ji,...jk,...k->...i", self.jacobian, self.weights, self.nonrigid)
+        return np.asarray(np.max(np.abs(g), axis=-1))
+
+    def range_residual(self) -> NDArray[np.float64]:
+        """``max |v_rb − J v_h|``: zero when ``v_rb`` lies in ``range(J)``."""
+        return np.asarray(
+            np.max(
+                np.abs(
+                    self.rigid - np.einsum("...ij,...j->...i", self.jacobian, self.object_twist)
+                ),
+                axis=-1,
+            )
+        )
+
+
+def build_decomposition_qp(
+    jacobian: ArrayLike,
+    contact_twists: ArrayLike,
+    weights: ArrayLike,
+    *,
+    A: ArrayLike | None = None,
+    b: ArrayLike | None = None,
+    G: ArrayLike | None = None,
+    h: ArrayLike | None = None,
+    lb: ArrayLike | None = None,
+    ub: ArrayLike | None = None,
+) -> qpsolvers.Problem:
+    """Build the RB/NRB QP for one instance (pure: nothing is solved).
+
+    Args:
+        jacobian: ``(3n, k)`` grasp Jacobian (see :mod:`planner.kinematics`).
+        contact_twists: ``(3n,)`` stacked fingertip (or slip) twists in the contact frames
+            [m/s, m/s, rad/s per contact].
+        weights: ``(3n,)`` diagonal or ``(3n, 3n)`` symmetric positive-definite ``W``
+            (see :func:`planner.kinematics.contact_weights`).
+        A, b: Optional equalities ``A v_h = b`` (e.g. :func:`pinned_point_constraint`).
+        G, h: Optional inequalities ``G v_h <= h``.
+        lb, ub: Optional bounds on the object twist ``v_h``.
+
+    Returns:
+        A checked :class:`qpsolvers.Problem` over ``v_h``; its constant term ``½vᵀWv`` is
+        dropped.
+    """
+    J, v, W = _checked(jacobian, contact_twists, weights)
+    k = J.shape[1]
+    P = J.T @ W @ J
+    P = 0.5 * (P + P.T)
+    q = -J.T @ W @ v
+    Am, bv = _pair("A", A, "b", b, k)
+    Gm, hv = _pair("G", G, "h", h, k)
+    lbv = (
+        None
+        if lb is None
+        else finite_array("lb", lb, ndim=1)
+        if np.all(np.isfinite(lb))
+        else _bound("lb", lb)
+    )
+    ubv = (
+        None
+        if ub is None
+        else finite_array("ub", ub, ndim=1)
+        if np.all(np.isfinite(ub))
+        else _bound("ub", ub)
+    )
+    for name, bound in (("lb", lbv), ("ub", ubv)):
+        if bound is not None and bound.shape != (k,):
+            raise InputError(name, f"array of shape {bound.shape}", f"shape ({k},)")
+    if lbv is not None and ubv is not None and np.any(lbv > ubv):
+        raise InputError("lb", lbv.tolist(), f"lb <= ub (ub={ubv.tolist()})")
+    return qpsolvers.Problem(P, q, Gm, hv, Am, bv, lbv, ubv)
+
+
+def solve_decomposition(
+    jacobian: ArrayLike,
+    contact_twists: ArrayLike,
+    weights: ArrayLike,
+    *,
+    solver: str = DEFAULT_QP_SOLVER,
+    settings: dict[str, Any] | None = None,
+    **constraints: ArrayLike | None,
+) -> Decomposition:
+    """Solve the RB/NRB QP with a qpsolvers backend.
+
+    Args:
+        jacobian, contact_twists, weights: As in :func:`build_decomposition_qp`.
+        solver: Backend name (:func:`planner.qp.available_qp_solvers`); OSQP by default, run
+            with tolerances tight enough to match the closed form to 1e-8.
+        settings: Backend options overriding :data:`planner.qp.TIGHT_QP_SETTINGS`.
+        **constraints: ``A, b, G, h, lb, ub`` as in :func:`build_decomposition_qp`.
+
+    Raises:
+        UnknownNameError: Unknown backend (the message lists the installed ones).
+        SolverError: The backend failed (infeasible constraints, iteration limit, ...).
+    """
+    unknown = set(constraints) - {"A", "b", "G", "h", "lb", "ub"}
+    if unknown:
+        raise InputError("constraints", sorted(unknown), "keywords among A, b, G, h, lb, ub")
+    problem = build_decomposition_qp(jacobian, contact_twists, weights, **constraints)
+    x = solve_qp_problem(problem, solver=solver, settings=settings)
+    J, v, W = _checked(jacobian, contact_twists, weights)
+    rigid = J @ x
+    return Decomposition(x, rigid, v - rigid, J, W, f"qp:{solver}")
+
+
+def project(
+    jacobian: ArrayLike,
+    contact_twists: ArrayLike,
+    weights: ArrayLike,
+    *,
+    A: ArrayLike | None = None,
+    b: ArrayLike | None = None,
+) -> Decomposition:
+    """Closed-form RB/NRB split of one instance (no inequality constraints).
+
+    Without equalities it is weighted least squares, solved through the Cholesky factor of
+    ``W`` (rank-deficient ``J`` gives the minimum-norm ``v_h`` and the unique RB part). With
+    ``A v_h = b`` it solves the KKT system.
+
+    Args:
+        jacobian, contact_twists, weights, A, b: As in :func:`build_decomposition_qp`.
+
+    Raises:
+        InputError: On bad shapes, or equalities that are inconsistent or leave the
+            minimiser non-unique.
+    """
+    J, v, W = _checked(jacobian, contact_twists, weights)
+    k = J.shape[1]
+    Am, bv = _pair("A", A, "b", b, k)
+    if Am is None or bv is None:
+        L = np.linalg.cholesky(W)  # W = L Lᵀ, so |v − J v_h|_W = |Lᵀ(v − J v_h)|
+        x = np.linalg.lstsq(L.T @ J, L.T @ v, rcond=None)[0]
+    else:
+        P = J.T @ W @ J
+        kkt = np.block([[P, Am.T], [Am, np.zeros((Am.shape[0], Am.shape[0]))]])
+        rhs = np.concatenate([J.T @ W @ v, bv])
+        sol, *_ = np.linalg.lstsq(kkt, rhs, rcond=None)
+        x = sol[:k]
+        if np.max(np.abs(Am @ x - bv), initial=0.0) > 1e-9 * (
+            1.0 + np.max(np.abs(bv), initial=0.0)
+        ):
+            raise InputError(
+                "A, b", f"shapes {Am.shape}, {bv.shape}", "consistent equality constraints"
+            )
+        if np.linalg.matrix_rank(kkt) < kkt.shape[0] and np.linalg.matrix_rank(Am) == Am.shape[0]:
+            raise InputError(
+                "A",
+                f"array of shape {Am.shape}",
+                "equalities that, with J, fix the object twist uniquely",
+            )
+    twist: NDArray[np.float64] = np.asarray(x, dtype=np.float64)
+    rigid = np.asarray(J @ twist, dtype=np.float64)
+    return Decomposition(twist, rigid, v - rigid, J, W, "closed-form")
+
+
+def project_batch(
+    jacobian: ArrayLike, contact_twists: ArrayLike, weights: ArrayLike
+) -> Decomposition:
+    """Closed-form RB/NRB split of a stack of instances at once (unconstrained).
+
+    Solves the normal equations ``JᵀWJ v_h = JᵀWv`` for every instance in one vectorised
+    call: the per-step cost of a whole motion's decompositions.
+
+    Args:
+        jacobian: ``(B, 3n, k)`` Jacobians (or ``(3n, k)``, shared by all instances).
+        contact_twists: ``(B, 3n)`` twists.
+        weights: ``(3n,)`` diagonal, ``(3n, 3n)`` matrix, or ``(B, 3n)`` / ``(B, 3n, 3n)``.
+
+    Raises:
+        InputError: On bad shapes, or a ``J`` without full column rank (name the instance).
+    """
+    v = finite_array("contact_twists", contact_twists)
+    if v.ndim != 2:
+        raise InputError("contact_twists", f"array of shape {v.shape}", "shape (B, 3n)")
+    batch, m = v.shape
+    J = finite_array("jacobian", jacobian)
+    if J.ndim == 2:
+        J = np.broadcast_to(J, (batch, *J.shape))
+    if J.ndim != 3 or J.shape[:2] != (batch, m):
+        raise InputError(
+            "jacobian", f"array of shape {J.shape}", f"shape ({batch}, {m}, k) or ({m}, k)"
+        )
+    W = _weights_matrix(weights, m, batched=True)
+    if W.ndim == 2:
+        W = np.broadcast_to(W, (batch, m, m))
+    if W.shape != (batch, m, m):
+        raise InputError(
+            "weights", f"array of shape {W.shape}", f"shape ({m},), ({m}, {m}) or batched"
+        )
+    JtW = np.swapaxes(J, 1, 2) @ W
+    P = JtW @ J
+    rhs = np.einsum("bij,bj->bi", JtW, v)
+    # A Cholesky factorisation both solves and detects rank deficiency per instance.
+    try:
+        L = np.linalg.cholesky(P)
+    except np.linalg.LinAlgError:
+        bad = [i for i in range(batch) if np.linalg.matrix_rank(P[i]) < P.shape[-1]]
+        raise InputError(
+            "jacobian",
+            f"rank-deficient at instance(s) {bad[:5]}",
+            "full column rank in every instance (use project() otherwise)",
+        ) from None
+    y = np.linalg.solve(L, rhs[..., None])
+    x = np.linalg.solve(np.swapaxes(L, 1, 2), y)[..., 0]
+    rigid = np.einsum("bij,bj->bi", J, x)
+    return Decomposition(x, rigid, v - rigid, np.asarray(J), np.asarray(W), "batch")
+
+
+def pinned_point_constraint(
+    point: ArrayLike, reference_point: ArrayLike = (0.0, 0.0)
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Equality ``A v_h = b`` that pins a point of a planar object (its velocity is zero).
+
+    With it the RB part is a pure rotation about ``point``, the centre of rotation.
+
+    Args:
+        point: ``(2,)`` the pinned point in the world frame [m].
+        reference_point: ``(2,)`` the reference point of the object twist [m].
+
+    Returns:
+        ``A`` of shape ``(2, 3)`` and ``b = 0`` of shape ``(2,)``.
+    """
+    c = finite_array("point", point, last_dim=2, ndim=1)
+    p = finite_array("reference_point", reference_point, last_dim=2, ndim=1)
+    r = c - p
+    return np.array([[1.0, 0.0, -r[1]], [0.0, 1.0, r[0]]]), np.zeros(2)
+
+
+def card_decomposition(
+    speed: float, beta: float, r: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """RB and NRB parts of finger 1's twist on the thesis' card (eq. A.4–A.5), any ``q``.
+
+    Finger 1 sits at distance ``r`` from the card's centre along the card's local ``y`` axis,
+    moving at ``speed`` along the angle ``beta`` from the local ``x`` axis (finger 2 mirrors
+    it through the centre); both fingertips do not spin.
+
+    Args:
+        speed: Fingertip speed ``v`` [m/s].
+        beta: Angle of the fingertip velocity from the local ``x`` axis [rad].
+        r: Distance of the contact from the centre, also the weights' characteristic length [m].
+
+    Returns:
+        ``(v_rb, v_nrb)`` of finger 1 in its contact frame: ``(½v cosβ, 0, −v cosβ/(2r))`` and
+        ``(½v cosβ, v sinβ, v cosβ/(2r))``.
+    """
+    v = finite_scalar("speed", speed)
+    b = finite_scalar("beta", beta)
+    rr = positive_scalar("r", r)
+    a = v * np.cos(b)
+    return np.array([0.5 * a, 0.0, -a / (2 * rr)]), np.array([0.5 * a, v * np.sin(b), a / (2 * rr)])
+
+
+def card_slip_decomposition(
+    speed: float, beta: float, r: float, omega: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    r"""RB and NRB parts of finger 1's slip on the card: thesis A.6–A.7, re-derived.
+
+    The slip here is the finger's twist relative to the object, ``s = v − J V`` (the thesis'
+    eq. 2.5 writes the opposite sign, ``v_slip = J v_b − v``; negate both parts to compare).
+    ``J V`` lies in ``range(J)``, so projecting the slip (eq. 2.7) gives
+
+    .. math::
+
+        s_{nrb} = v_{nrb}, \qquad s_{rb} = v_{rb} - J V = J (v_h - V),
+
+    for finger 1 with the card spinning at ``ω`` about its centre:
+    ``s_rb = (½v cosβ + ω r, 0, −v cosβ/(2r) − ω)`` and
+    ``s_nrb = (½v cosβ, v sinβ, v cosβ/(2r))``. Every component is dimensionally
+    consistent, unlike the printed A.6 (which also divides by ``sin q``).
+
+    Args:
+        speed, beta, r: As in :func:`card_decomposition`.
+        omega: The card's angular velocity, counter-clockwise positive [rad/s].
+
+    Returns:
+        ``(s_rb, s_nrb)`` in finger 1's contact frame [m/s, m/s, rad/s].
+    """
+    w = finite_scalar("omega", omega)
+    v_rb, v_nrb = card_decomposition(speed, beta, r)
+    return v_rb - np.array([-w * r, 0.0, w]), v_nrb
+
+
+# --- helpers ---------------------------------------------------------------------------------
+
+
+def _checked(
+    jacobian: ArrayLike, contact_twists: ArrayLike, weights: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    J = finite_array("jacobian", jacobian, ndim=2)
+    v = finite_array("contact_twists", contact_twists, ndim=1)
+    if J.shape[0] != v.shape[0]:
+        raise InputError(
+            "contact_twists",
+            f"array of shape {v.shape}",
+            f"shape ({J.shape[0]},) to match jacobian",
+        )
+    if J.shape[1] == 0:
+        raise InputError("jacobian", f"array of shape {J.shape}", "at least one column")
+    return J, v, _weights_matrix(weights, J.shape[0], batched=False)
+
+
+def _weights_matrix(weights: ArrayLike, m: int, *, batched: bool) -> NDArray[np.float64]:
+    W = finite_array("weights", weights)
+    if (
+        W.ndim >= 1
+        and W.shape[-1] == m
+        and (W.ndim == 1 or (batched and W.ndim == 2 and W.shape[0] != m))
+    ):
+        if np.any(W <= 0.0):
+            raise InputError(
+                "weights", f"diagonal with minimum {W.min():g}", "positive diagonal entries"
+            )
+        return np.asarray(W[..., :, None] * np.eye(m))
+    if W.ndim < 2 or W.shape[-2:] != (m, m):
+        raise InputError(
+            "weights", f"array of shape {W.shape}", f"a ({m},) diagonal or a ({m}, {m}) matrix"
+        )
+    if not np.allclose(W, np.swapaxes(W, -1, -2), rtol=1e-12, atol=0.0):
+        raise InputError(
+            "weights", "a non-symmetric matrix", "a symmetric positive-definite matrix"
+        )
+    try:
+        np.linalg.cholesky(W)
+    except np.linalg.LinAlgError:
+        raise InputError(
+            "weights",
+            "a matrix that is not positive definite",
+            "a symmetric positive-definite matrix",
+        ) from None
+    return W
+
+
+def _pair(
+    na: str, a: ArrayLike | None, nb: str, b: ArrayLike | None, k: int
+) -> tuple[NDArray[np.float64] | None, NDArray[np.float64] | None]:
+    if a is None and b is None:
+        return None, None
+    if a is None or b is None:
+        raise InputError(
+            na if a is None else nb, None, f"given together with {nb if a is None else na}"
+        )
+    M = finite_array(na, a)
+    if M.ndim == 1:
+        M = M[None, :]
+    vec = finite_array(nb, b)
+    vec = np.atleast_1d(vec)
+    if M.ndim != 2 or M.shape[1] != k:
+        raise InputError(na, f"array of shape {M.shape}", f"shape (rows, {k})")
+    if vec.shape != (M.shape[0],):
+        raise InputError(nb, f"array of shape {vec.shape}", f"shape ({M.shape[0]},)")
+    return M, vec
+
+
+def _bound(name: str, value: ArrayLike) -> NDArray[np.float64]:
+    arr = np.asarray(value, dtype=float)
+    if np.any(np.isnan(arr)):
+        raise InputError(name, "array with NaN entries", "numbers or ±inf")
+    if arr.ndim != 1:
+        raise InputError(name, f"array of shape {arr.shape}", "a 1-D array")
+    return arr
+
+
+def _wdot(
+    W: NDArray[np.float64], x: NDArray[np.float64], y: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    return np.asarray(np.einsum("...i,...ij,...j->...", x, W, y))

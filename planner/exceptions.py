@@ -1,0 +1,78 @@
+"""Exceptions raised by planner.
+
+Every error the package raises on purpose derives from :class:`PlannerError`, so a
+caller can catch the library's failures in one place. Leaves carry the data a caller
+needs to react (the offending argument and value, a solver's name and status).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = [
+    "ClosedFormDomainError",
+    "InputError",
+    "PlannerError",
+    "SolverError",
+    "UnknownNameError",
+]
+
+
+class PlannerError(Exception):
+    """Base class of every error raised on purpose by planner."""
+
+
+class InputError(PlannerError, ValueError):
+    """An argument is outside what a function accepts.
+
+    Attributes:
+        argument: Name of the offending argument.
+        value: The value (or a short description of it, e.g. its shape).
+        allowed: What would have been accepted.
+    """
+
+    def __init__(self, argument: str, value: Any, allowed: str) -> None:
+        self.argument = argument
+        self.value = value
+        self.allowed = allowed
+        super().__init__(f"{argument}={_short(value)} is not allowed: expected {allowed}")
+
+
+class UnknownNameError(InputError):
+    """A name (solver, problem, parameter) is not one of the valid ones."""
+
+    def __init__(self, argument: str, value: str, valid: list[str] | tuple[str, ...]) -> None:
+        self.valid = tuple(sorted(valid))
+        super().__init__(argument, value, "one of " + ", ".join(repr(v) for v in self.valid))
+
+
+class ClosedFormDomainError(InputError):
+    """A closed form is undefined for the given parameters (e.g. a negative discriminant).
+
+    Attributes:
+        where: The step or state at which the closed form broke down.
+    """
+
+    def __init__(self, argument: str, value: Any, allowed: str, where: str) -> None:
+        self.where = where
+        super().__init__(argument, value, allowed)
+        self.args = (f"{self.args[0]} ({where})",)
+
+
+class SolverError(PlannerError):
+    """A numerical solver failed; the result is not a solution.
+
+    Attributes:
+        solver: Backend name.
+        status: The backend's own status (string or code), if it reported one.
+    """
+
+    def __init__(self, solver: str, status: Any, message: str) -> None:
+        self.solver = solver
+        self.status = status
+        super().__init__(f"solver {solver!r} failed (status: {status}): {message}")
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."

@@ -1,0 +1,214 @@
+r"""Contact frames, grasp Jacobians and the weighting matrices of the RB/NRB split.
+
+Frames and signs, stated once for the package:
+
+- **World frame.** Planar problems live in the world ``xy`` plane with ``z`` up; angles and
+  spins are counter-clockwise (about ``+z``) positive. Spatial problems use a right-handed
+  world frame.
+- **Object twist** ``V``: planar ``(v_x, v_y, ω)`` [m/s, m/s, rad/s]; spatial
+  ``(v_x, v_y, v_z, ω_x, ω_y, ω_z)``. ``v`` is the velocity of the object's *reference point*
+  ``p`` (an argument, default the origin), all components in the world frame.
+- **Contact frame** ``(l, m, n)``: origin at the contact point, ``n`` the object's *outward*
+  surface normal (the finger pushes along ``-n``), ``l, m`` spanning the tangent plane,
+  right-handed. A planar object is touched on its face (the thesis' card), so ``n = +z``
+  and the frame is ``l, m`` rotated by the frame angle ``φ`` from the world ``x, y``.
+- **Contact twist** ``(u_l, u_m, ω_n)``: a velocity in the tangent plane [m/s] and a spin
+  about ``n`` [rad/s], in the contact frame. The grasp Jacobian ``J`` maps an object twist to
+  the contact twists of the object's material points at the contacts, i.e. to what each
+  fingertip's twist would be if it were glued to the object (thesis eq. A.1–A.2).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._validation import finite_array, positive_array
+from .exceptions import InputError
+
+__all__ = [
+    "contact_frame",
+    "contact_weights",
+    "planar_grasp_jacobian",
+    "rotation_2d",
+    "spatial_grasp_jacobian",
+]
+
+
+def rotation_2d(angle: ArrayLike) -> NDArray[np.float64]:
+    """Rotation matrices for counter-clockwise angles [rad]; shape ``(..., 2, 2)``."""
+    a = finite_array("angle", angle)
+    c, s = np.cos(a), np.sin(a)
+    return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+
+
+def planar_grasp_jacobian(
+    contact_points: ArrayLike,
+    frame_angles: ArrayLike,
+    reference_point: ArrayLike = (0.0, 0.0),
+) -> NDArray[np.float64]:
+    r"""Grasp Jacobian of a planar object touched on its face by ``n`` soft fingers.
+
+    Row block ``i`` is
+
+    .. math::
+
+        J_i = \begin{bmatrix} R(φ_i)^T & R(φ_i)^T \begin{bmatrix} -(c_{iy}-p_y) \\
+        c_{ix}-p_x \end{bmatrix} \\ 0\ 0 & 1 \end{bmatrix},
+
+    the thesis' eq. A.1–A.2 for two fingers.
+
+    Args:
+        contact_points: ``(..., n, 2)`` contact points ``c_i`` in the world frame [m].
+        frame_angles: ``(..., n)`` angles ``φ_i`` of the contact frames' ``l`` axes from the
+            world ``x`` axis [rad].
+        reference_point: ``(..., 2)`` the point ``p`` whose velocity the object twist gives [m].
+
+    Returns:
+        ``(..., 3n, 3)`` Jacobian; leading axes broadcast (one Jacobian per step of a motion).
+    """
+    c = finite_array("contact_points", contact_points, last_dim=2)
+    if c.ndim < 2:
+        raise InputError("contact_points", f"array of shape {c.shape}", "shape (..., n, 2)")
+    phi = finite_array("frame_angles", frame_angles)
+    p = finite_array("reference_point", reference_point, last_dim=2)
+    if phi.shape != c.shape[:-1]:
+        raise InputError(
+            "frame_angles",
+            f"array of shape {phi.shape}",
+            f"shape {c.shape[:-1]} (one angle per contact point)",
+        )
+    r = c - p[..., None, :]
+    rt = np.swapaxes(rotation_2d(phi), -1, -2)  # world -> contact frame
+    lever = np.stack([-r[..., 1], r[..., 0]], -1)  # ẑ × r
+    n = c.shape[-2]
+    J = np.zeros((*c.shape[:-2], n, 3, 3))
+    J[..., :2, :2] = rt
+    J[..., :2, 2] = np.einsum("...ij,...j->...i", rt, lever)
+    J[..., 2, 2] = 1.0
+    return J.reshape(*c.shape[:-2], 3 * n, 3)
+
+
+def contact_frame(normal: ArrayLike, reference: ArrayLike = (0.0, 0.0, 1.0)) -> NDArray[np.float64]:
+    r"""Contact frame ``[l m n]`` (as columns) from an outward surface normal.
+
+    ``l = (r × n)/|r × n|`` is horizontal for the default reference ``r = +z``, and
+    ``m = n × l`` points up the surface (for an ellipsoid: along the meridian towards the
+    pole, at the angle α from ``z`` of the thesis' ch. 3). Where ``n`` is parallel to ``r``
+    the world ``x`` axis is used as reference instead.
+
+    Args:
+        normal: ``(..., 3)`` outward normals (any nonzero length).
+        reference: ``(3,)`` reference direction fixing the frame's rotation about ``n``.
+
+    Returns:
+        ``(..., 3, 3)`` rotation matrices whose columns are ``l, m, n`` in the world frame.
+    """
+    nv = finite_array("normal", normal, last_dim=3)
+    ref = finite_array("reference", reference, last_dim=3, ndim=1)
+    length = np.linalg.norm(nv, axis=-1)
+    if np.any(length == 0.0):
+        raise InputError("normal", "a zero vector", "nonzero normals")
+    if np.linalg.norm(ref) == 0.0:
+        raise InputError("reference", reference, "a nonzero direction")
+    n = nv / length[..., None]
+    ref = np.broadcast_to(ref / np.linalg.norm(ref), n.shape)
+    l = np.cross(ref, n)
+    degenerate = np.linalg.norm(l, axis=-1) < 1e-9
+    if np.any(degenerate):
+        l = np.where(degenerate[..., None], np.cross(np.array([1.0, 0.0, 0.0]), n), l)
+        still = np.linalg.norm(l, axis=-1) < 1e-9
+        l = np.where(still[..., None], np.cross(np.array([0.0, 1.0, 0.0]), n), l)
+    l = l / np.linalg.norm(l, axis=-1, keepdims=True)
+    m = np.cross(n, l)
+    return np.stack([l, m, n], -1)
+
+
+def spatial_grasp_jacobian(
+    contact_points: ArrayLike,
+    contact_frames: ArrayLike,
+    reference_point: ArrayLike = (0.0, 0.0, 0.0),
+) -> NDArray[np.float64]:
+    r"""Soft-finger grasp Jacobian of a spatial object.
+
+    Row block ``i`` maps ``V = (v, ω)`` to ``(lᵀu, mᵀu, nᵀω)`` with
+    ``u = v + ω × (c_i − p)``: the tangential velocity and the spin about the normal of the
+    object's material point at contact ``i``. The normal velocity (zero while the contact
+    holds) is not a row.
+
+    Args:
+        contact_points: ``(..., n, 3)`` contact points in the world frame [m].
+        contact_frames: ``(..., n, 3, 3)`` frames with columns ``l, m, n`` (see
+            :func:`contact_frame`); must be rotation matrices.
+        reference_point: ``(..., 3)`` the point whose velocity the object twist gives [m].
+
+    Returns:
+        ``(..., 3n, 6)`` Jacobian.
+    """
+    c = finite_array("contact_points", contact_points, last_dim=3)
+    if c.ndim < 2:
+        raise InputError("contact_points", f"array of shape {c.shape}", "shape (..., n, 3)")
+    R = finite_array("contact_frames", contact_frames)
+    if R.shape != (*c.shape, 3):
+        raise InputError(
+            "contact_frames",
+            f"array of shape {R.shape}",
+            f"shape {(*c.shape, 3)} (one 3x3 frame per contact point)",
+        )
+    orth = np.einsum("...ki,...kj->...ij", R, R) - np.eye(3)
+    if np.any(np.abs(orth) > 1e-9) or np.any(np.linalg.det(R) < 0.0):
+        raise InputError(
+            "contact_frames",
+            "matrices that are not rotations",
+            "orthonormal right-handed frames [l m n] as columns",
+        )
+    p = finite_array("reference_point", reference_point, last_dim=3)
+    r = c - p[..., None, :]
+    l, m, nrm = R[..., 0], R[..., 1], R[..., 2]
+    n = c.shape[-2]
+    J = np.zeros((*c.shape[:-2], n, 3, 6))
+    # u = v + ω × r, so eᵀu = eᵀv + (r × e)ᵀω.
+    J[..., 0, :3] = l
+    J[..., 0, 3:] = np.cross(r, l)
+    J[..., 1, :3] = m
+    J[..., 1, 3:] = np.cross(r, m)
+    J[..., 2, 3:] = nrm
+    return J.reshape(*c.shape[:-2], 3 * n, 6)
+
+
+def contact_weights(
+    characteristic_length: ArrayLike, n_contacts: int | None = None
+) -> NDArray[np.float64]:
+    r"""Diagonal weights of the RB/NRB norm, ``diag(1, 1, r²)`` per contact (thesis eq. A.3).
+
+    The weight ``r²`` [m²] on the spin makes ``uᵀWu`` a squared speed [m²/s²], so
+    translation and spin compare in one norm.
+
+    Args:
+        characteristic_length: ``r`` [m] > 0, one for all contacts or ``(n,)``, one per contact.
+        n_contacts: Number of contacts when ``characteristic_length`` is a scalar.
+
+    Returns:
+        ``(3n,)`` diagonal of ``W`` (pass it, or ``np.diag`` of it, as ``weights``).
+    """
+    r = positive_array("characteristic_length", characteristic_length)
+    if r.ndim == 0:
+        if (
+            n_contacts is None
+            or isinstance(n_contacts, bool)
+            or not isinstance(n_contacts, int)
+            or n_contacts < 1
+        ):
+            raise InputError(
+                "n_contacts", n_contacts, "a positive integer when the length is a scalar"
+            )
+        r = np.full(n_contacts, float(r))
+    elif r.ndim != 1 or (n_contacts is not None and r.shape[0] != n_contacts):
+        raise InputError(
+            "characteristic_length",
+            f"array of shape {r.shape}",
+            "a scalar or one length per contact",
+        )
+    w = np.ones((r.shape[0], 3))
+    w[:, 2] = r**2
+    return w.reshape(-1)

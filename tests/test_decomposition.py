@@ -1,0 +1,257 @@
+"""The RB/NRB split: QP backends, closed form and batched solve agree with each other and
+with the thesis' eq. A.4–A.5, and the projection has the properties of one."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planner.decomposition import (
+    build_decomposition_qp,
+    card_decomposition,
+    card_slip_decomposition,
+    pinned_point_constraint,
+    project,
+    project_batch,
+    solve_decomposition,
+)
+from planner.exceptions import InputError, SolverError, UnknownNameError
+from planner.kinematics import contact_weights, planar_grasp_jacobian
+from planner.qp import available_qp_solvers
+
+from .grasps import random_planar_grasp, random_spatial_grasp
+
+SOLVERS = available_qp_solvers()
+# Agreement with the closed form, relative to the twist's size, each backend at the tight
+# settings of planner.qp (the issue's bar is 1e-8 for OSQP).
+TOLERANCE = {
+    "osqp": 1e-9,
+    "clarabel": 1e-8,
+    "daqp": 1e-10,
+    "quadprog": 1e-10,
+    "proxqp": 1e-8,
+    "piqp": 1e-8,
+    "highs": 1e-8,
+}
+
+R, V_SPEED = 0.015, 0.003  # the thesis' card: contacts 15 mm from the centre, 3 mm/s
+
+
+def card(q: float, beta: float, r: float = R):
+    """J, v, W for the card turned clockwise by q, finger velocity at beta in the local frame."""
+    pts = np.array([[r * np.sin(q), r * np.cos(q)], [-r * np.sin(q), -r * np.cos(q)]])
+    J = planar_grasp_jacobian(pts, [-q, -q])
+    a, b = V_SPEED * np.cos(beta), V_SPEED * np.sin(beta)
+    return J, np.array([a, b, 0.0, -a, -b, 0.0]), contact_weights(r, 2)
+
+
+Q_GRID = np.radians([0.0, 10.0, 33.0, 60.0, 89.0])
+
+
+@pytest.mark.parametrize("q", Q_GRID)
+@pytest.mark.parametrize("beta", [0.0, 0.7, 2.0])
+def test_card_closed_form_a4_a5_at_every_q(q, beta):
+    J, v, W = card(q, beta)
+    v_rb, v_nrb = card_decomposition(V_SPEED, beta, R)
+    # Finger 2 mirrors finger 1 through the centre.
+    expected_rb = np.r_[v_rb, -v_rb[:2], v_rb[2]]
+    expected_nrb = np.r_[v_nrb, -v_nrb[:2], v_nrb[2]]
+    d = project(J, v, W)
+    np.testing.assert_allclose(d.rigid, expected_rb, atol=1e-15)
+    np.testing.assert_allclose(d.nonrigid, expected_nrb, atol=1e-15)
+    for solver in SOLVERS:
+        s = solve_decomposition(J, v, W, solver=solver)
+        np.testing.assert_allclose(
+            s.rigid, expected_rb, atol=TOLERANCE[solver] * V_SPEED, err_msg=solver
+        )
+
+
+def test_card_batch_over_the_whole_quarter_turn():
+    qs = np.linspace(0, np.pi / 2, 1000)
+    cards = [card(q, 0.4) for q in qs]
+    d = project_batch(
+        np.stack([c[0] for c in cards]), np.stack([c[1] for c in cards]), contact_weights(R, 2)
+    )
+    v_rb, _ = card_decomposition(V_SPEED, 0.4, R)
+    np.testing.assert_allclose(d.rigid[:, :3], np.broadcast_to(v_rb, (1000, 3)), atol=1e-15)
+    np.testing.assert_allclose(d.orthogonality_residual(), 0.0, atol=1e-15)
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 5, 6])
+def test_methods_agree_on_random_planar_grasps(n, rng):
+    for _ in range(5):
+        J, v, W = random_planar_grasp(rng, n)
+        check_agreement(J, v, W)
+
+
+@pytest.mark.parametrize("n", [3, 4, 5])
+def test_methods_agree_on_random_spatial_grasps(n, rng):
+    for _ in range(5):
+        J, v, W = random_spatial_grasp(rng, n)
+        check_agreement(J, v, W)
+
+
+def check_agreement(J, v, W):
+    scale = np.abs(v).max()
+    ref = project(J, v, W)
+    batch = project_batch(J[None], v[None], W)
+    np.testing.assert_allclose(batch.rigid[0], ref.rigid, atol=1e-12 * scale)
+    for solver in SOLVERS:
+        s = solve_decomposition(J, v, W, solver=solver)
+        np.testing.assert_allclose(
+            s.rigid, ref.rigid, atol=TOLERANCE[solver] * scale, err_msg=solver
+        )
+
+
+@pytest.mark.parametrize("kind", ["planar", "spatial"])
+def test_projection_is_idempotent_and_w_orthogonal(kind, rng):
+    J, v, W = (random_planar_grasp if kind == "planar" else random_spatial_grasp)(rng, 4)
+    d = project(J, v, W)
+    Wm = np.diag(W)
+    scale = v @ Wm @ v
+    assert abs(d.rigid @ Wm @ d.nonrigid) < 1e-13 * scale
+    again = project(J, d.rigid, W)
+    np.testing.assert_allclose(again.rigid, d.rigid, atol=1e-14)
+    np.testing.assert_allclose(project(J, d.nonrigid, W).rigid, 0.0, atol=1e-14)
+    assert d.orthogonality_residual() < 1e-14
+    assert d.range_residual() < 1e-15
+    # Pythagoras in the W-norm: the RB fraction and the two norms add up.
+    assert d.rb_norm() ** 2 + d.nrb_norm() ** 2 == pytest.approx(scale, rel=1e-12)
+    assert d.nrb_cost() == pytest.approx(0.5 * d.nrb_norm() ** 2, rel=1e-14)
+
+
+def test_rigid_motion_has_no_nrb_part(rng):
+    J, _, W = random_spatial_grasp(rng, 3)
+    V = rng.normal(size=6)
+    d = project(J, J @ V, W)
+    np.testing.assert_allclose(d.nonrigid, 0.0, atol=1e-13)
+    np.testing.assert_allclose(d.object_twist, V, rtol=1e-10)
+    assert d.rb_fraction() == pytest.approx(1.0)
+    zero = project(J, np.zeros(9), W)
+    np.testing.assert_array_equal(zero.rigid, 0.0)
+    assert zero.rb_fraction() == 0.0
+
+
+def test_split_ignores_the_weights_scale_but_not_their_shape(rng):
+    J, v, W = random_planar_grasp(rng, 3)
+    a = project(J, v, W)
+    b = project(J, v, 1e4 * W)
+    np.testing.assert_allclose(a.rigid, b.rigid, atol=1e-15)
+    c = project(J, v, contact_weights(0.05, 3))
+    assert np.abs(c.rigid - a.rigid).max() > 1e-6
+
+
+def test_full_weight_matrix_equals_its_diagonal(rng):
+    J, v, W = random_planar_grasp(rng, 3)
+    np.testing.assert_allclose(project(J, v, np.diag(W)).rigid, project(J, v, W).rigid, atol=1e-16)
+
+
+def test_rank_deficient_jacobian_still_has_a_unique_rb_part(rng):
+    # One soft contact on a spatial object: J is 3 x 6, rank 3.
+    J, v, W = random_spatial_grasp(rng, 1)
+    d = project(J, v, W)
+    np.testing.assert_allclose(d.rigid, v, atol=1e-15)  # every contact twist is rigid
+    with pytest.raises(InputError, match="rank-deficient"):
+        project_batch(J[None], v[None], W)
+
+
+def test_pinned_centre_of_rotation(rng):
+    J, v, W = card(0.3, 0.9)
+    pin = np.array([0.004, -0.002])
+    A, b = pinned_point_constraint(pin)
+    d = project(J, v, W, A=A, b=b)
+    # The pinned point does not move: velocity of the object at pin is v + ω ẑ × pin.
+    vh = d.object_twist
+    np.testing.assert_allclose(vh[:2] + vh[2] * np.array([-pin[1], pin[0]]), 0.0, atol=1e-15)
+    for solver in SOLVERS:
+        s = solve_decomposition(J, v, W, solver=solver, A=A, b=b)
+        np.testing.assert_allclose(
+            s.rigid, d.rigid, atol=TOLERANCE[solver] * V_SPEED, err_msg=solver
+        )
+    # Pinning the card's centre changes nothing here: the free optimum already turns about it.
+    free = project(J, v, W)
+    centred = project(J, v, W, A=pinned_point_constraint([0.0, 0.0])[0], b=np.zeros(2))
+    np.testing.assert_allclose(centred.rigid, free.rigid, atol=1e-16)
+
+
+def test_bounds_agree_with_the_active_set_closed_form():
+    J, v, W = card(0.3, 0.2)
+    free = project(J, v, W)
+    omega_free = free.object_twist[2]
+    cap = 0.5 * abs(omega_free)
+    lb, ub = np.array([-1.0, -1.0, -cap]), np.array([1.0, 1.0, cap])
+    # With the spin bound active, the optimum is the equality-constrained one (ω at the bound
+    # on the side of the free optimum), and its multiplier has the sign of an active bound.
+    bound = np.sign(omega_free) * cap
+    active = project(J, v, W, A=[[0.0, 0.0, 1.0]], b=[bound])
+    for solver in SOLVERS:
+        s = solve_decomposition(J, v, W, solver=solver, lb=lb, ub=ub)
+        np.testing.assert_allclose(
+            s.object_twist, active.object_twist, atol=TOLERANCE[solver], err_msg=solver
+        )
+
+
+def test_slip_decomposition_rederives_a6_a7(rng):
+    for _ in range(10):
+        q, beta = rng.uniform(0, np.pi / 2), rng.uniform(-np.pi, np.pi)
+        omega = rng.normal(0, 0.2)
+        J, v, W = card(q, beta)
+        V = np.array([0.0, 0.0, omega])  # the card spins about its centre
+        slip = v - J @ V  # fingertip relative to the card
+        d = project(J, slip, W)
+        s_rb, s_nrb = card_slip_decomposition(V_SPEED, beta, R, omega)
+        np.testing.assert_allclose(d.rigid[:3], s_rb, atol=1e-15)
+        np.testing.assert_allclose(d.nonrigid[:3], s_nrb, atol=1e-15)
+        # The NRB part of the slip is the NRB part of the fingertip motion.
+        np.testing.assert_allclose(d.nonrigid, project(J, v, W).nonrigid, atol=1e-15)
+
+
+def test_build_is_pure_and_checks_shapes(rng):
+    J, v, W = random_planar_grasp(rng, 2)
+    p = build_decomposition_qp(J, v, W, lb=[-1, -1, -1], ub=[1, 1, 1])
+    np.testing.assert_allclose(p.P, J.T @ np.diag(W) @ J)
+    np.testing.assert_allclose(p.q, -J.T @ (W * v))
+    p.check_constraints()
+    with pytest.raises(InputError, match="contact_twists"):
+        build_decomposition_qp(J, v[:-1], W)
+    with pytest.raises(InputError, match="weights"):
+        build_decomposition_qp(J, v, -W)
+    with pytest.raises(InputError, match="weights"):
+        build_decomposition_qp(J, v, np.diag(W) + np.triu(np.ones((6, 6)), 1))
+    with pytest.raises(InputError, match="lb"):
+        build_decomposition_qp(J, v, W, lb=[1, 1, 1], ub=[0, 0, 0])
+    with pytest.raises(InputError, match="b"):
+        build_decomposition_qp(J, v, W, A=[[1, 0, 0]])
+
+
+def test_unknown_solver_lists_the_installed_ones(rng):
+    J, v, W = random_planar_grasp(rng, 2)
+    with pytest.raises(UnknownNameError, match="osqp") as info:
+        solve_decomposition(J, v, W, solver="no-such-solver")
+    assert set(SOLVERS) <= set(info.value.valid)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+def test_infeasible_constraints_raise_with_the_backend_status(solver, rng):
+    J, v, W = random_planar_grasp(rng, 2)
+    with pytest.raises(SolverError) as info:
+        solve_decomposition(
+            J, v, W, solver=solver, lb=[0, 0, 0], ub=[1, 1, 1], A=[[1, 0, 0]], b=[-1.0]
+        )
+    assert info.value.solver == solver
+    assert info.value.status
+
+
+def test_an_iteration_limit_is_a_failure_not_a_solution(rng):
+    J, v, W = random_planar_grasp(rng, 4)
+    with pytest.raises(SolverError, match="osqp") as info:
+        solve_decomposition(
+            J,
+            v,
+            W,
+            solver="osqp",
+            settings={"max_iter": 1},
+            lb=-np.ones(3) * 1e-4,
+            ub=np.ones(3) * 1e-4,
+        )
+    assert "max" in str(info.value.status).lower() or "KKT" in str(info.value)
