@@ -1,0 +1,113 @@
+"""The command line: tables, CSV files, overrides and clean errors (exit 2, one line)."""
+
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from planner.cli import main
+from planner.thesis import TABLE_4_1
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def read_csv(path: Path) -> tuple[list[str], list[list[float]]]:
+    with path.open() as handle:
+        rows = list(csv.reader(handle))
+    return rows[0], [[float(x) for x in row] for row in rows[1:]]
+
+
+def test_card_table_and_csv(tmp_path, capsys):
+    target = tmp_path / "card.csv"
+    code, out, err = run(capsys, "thesis", "card", "--csv", str(target))
+    assert code == 0
+    assert err == ""
+    assert "39 steps" in out
+    header, rows = read_csv(target)
+    assert header == ["tau", "w", "q_deg", "rotation_deg", "x", "y", "r", "ft", "mn"]
+    assert len(rows) == 40
+    # MODEL.md §4 / App. C.1: the first rate, and the final rotation of the program.
+    assert rows[0][1] == pytest.approx(0.16838, abs=5e-6)
+    assert rows[-1][3] == pytest.approx(78.52, abs=0.005)
+
+
+def test_hemi_ellipsoid_csv_and_printed_table_beside(tmp_path, capsys):
+    target = tmp_path / "hemi.csv"
+    code, out, _ = run(capsys, "thesis", "hemi-ellipsoid", "--csv", str(target))
+    assert code == 0
+    assert "X_4.1" in out
+    header, rows = read_csv(target)
+    assert header == ["t", "x", "y", "z", "alpha_deg", "beta_deg", "ft", "mn", "vs", "wn"]
+    assert len(rows) == len(TABLE_4_1)
+    for row, printed in zip(rows, TABLE_4_1, strict=True):
+        assert row[0] == printed[0]
+        assert row[1:4] == pytest.approx(printed[1:], abs=0.005)
+
+
+def test_overrides_are_applied(tmp_path, capsys):
+    target = tmp_path / "hemi.csv"
+    code, _, _ = run(
+        capsys,
+        "thesis",
+        "hemi-ellipsoid",
+        "--set",
+        "lam=0.30",
+        "--set",
+        "dt=0.25",
+        "--csv",
+        str(target),
+    )
+    assert code == 0
+    _, rows = read_csv(target)
+    assert rows[1][0] == 0.25
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["thesis", "card", "--set", "nope=1"], "dtau"),
+        (["thesis", "hemi-ellipsoid", "--set", "bogus=2"], "t_end"),
+        (["thesis", "hemi-ellipsoid", "--set", "lam=0"], "lam"),
+        (["thesis", "hemi-ellipsoid", "--set", "dt=-1"], "dt"),
+        (["thesis", "hemi-ellipsoid", "--set", "z0=6"], "z0"),
+        (["thesis", "hemi-ellipsoid", "--set", "lam"], "NAME=VALUE"),
+        (["thesis", "card", "--set", "v=fast"], "a number"),
+        (["thesis", "card", "--set", "max_steps=2.5"], "an integer"),
+    ],
+)
+def test_errors_exit_2_with_one_line(argv, message, capsys):
+    code, out, err = run(capsys, *argv)
+    assert code == 2
+    assert out == ""
+    assert err.count("\n") == 1
+    assert err.startswith("planner: error:")
+    assert message in err
+
+
+def test_unknown_set_name_lists_the_valid_ones(capsys):
+    _, _, err = run(capsys, "thesis", "card", "--set", "nope=1")
+    for name in ("y0", "mu", "fn", "mn_max", "v", "dtau", "stop_y"):
+        assert f"'{name}'" in err
+
+
+def test_csv_into_a_missing_folder_is_an_error_and_writes_nothing(tmp_path, capsys):
+    code, _, err = run(capsys, "thesis", "card", "--csv", str(tmp_path / "no" / "card.csv"))
+    assert code == 2
+    assert "path" in err
+    assert not (tmp_path / "no").exists()
+
+
+def test_python_dash_m_and_version():
+    done = subprocess.run(
+        [sys.executable, "-m", "planner", "--version"], capture_output=True, text=True, check=False
+    )
+    assert done.returncode == 0
+    assert done.stdout.startswith("planner ")
