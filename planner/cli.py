@@ -28,10 +28,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
+        if getattr(args, "csv", None):
+            check_writable(args.csv)
         return int(args.run(args))
     except PlannerError as exc:
         print(f"planner: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # The reader went away (e.g. `| head`): stop quietly, as Unix tools do.
+        sys.stderr.close()
+        return 0
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -80,14 +86,29 @@ def parse_overrides(pairs: Sequence[str], defaults: Mapping[str, Any]) -> dict[s
         if not sep:
             raise InputError("--set", pair, "NAME=VALUE")
         if name not in numeric:
+            if name in defaults:
+                raise InputError("--set", name, f"a numeric parameter (set {name} with --{name})")
             raise UnknownNameError("--set", name, list(numeric))
         try:
-            value: float | int = int(text) if isinstance(numeric[name], int) else float(text)
+            number = float(text)
         except ValueError:
-            kind = "an integer" if isinstance(numeric[name], int) else "a number"
-            raise InputError(f"--set {name}", text, kind) from None
-        out[name] = value
+            raise InputError(f"--set {name}", text, "a number") from None
+        if isinstance(numeric[name], int) and not isinstance(numeric[name], bool):
+            if not number.is_integer():
+                raise InputError(f"--set {name}", text, "an integer")
+            out[name] = int(number)
+        else:
+            out[name] = number
     return out
+
+
+def check_writable(path: str) -> None:
+    """Refuse an output path whose folder does not exist, before any work is done."""
+    from pathlib import Path
+
+    folder = Path(path).parent
+    if not folder.is_dir():
+        raise InputError("--csv", path, "a file in an existing folder")
 
 
 def _run_card(args: argparse.Namespace) -> int:

@@ -152,25 +152,23 @@ def build_decomposition_qp(
     q = -J.T @ W @ v
     Am, bv = _pair("A", A, "b", b, k)
     Gm, hv = _pair("G", G, "h", h, k)
-    lbv = (
-        None
-        if lb is None
-        else finite_array("lb", lb, ndim=1)
-        if np.all(np.isfinite(lb))
-        else _bound("lb", lb)
-    )
-    ubv = (
-        None
-        if ub is None
-        else finite_array("ub", ub, ndim=1)
-        if np.all(np.isfinite(ub))
-        else _bound("ub", ub)
-    )
-    for name, bound in (("lb", lbv), ("ub", ubv)):
-        if bound is not None and bound.shape != (k,):
-            raise InputError(name, f"array of shape {bound.shape}", f"shape ({k},)")
+    lbv = None if lb is None else _bound("lb", lb, k)
+    ubv = None if ub is None else _bound("ub", ub, k)
     if lbv is not None and ubv is not None and np.any(lbv > ubv):
         raise InputError("lb", lbv.tolist(), f"lb <= ub (ub={ubv.tolist()})")
+    null = _null_space(J, W)
+    if null.shape[1]:
+        constrained = any(x is not None for x in (Am, Gm, lbv, ubv))
+        if constrained:
+            raise InputError(
+                "jacobian",
+                f"rank {k - null.shape[1]} < {k} columns",
+                "full column rank when constraints are given (the contacts leave part of the "
+                "object twist undetermined: fix it with equalities in project(), or drop it)",
+            )
+        # The objective is flat along null(J); a proximal term there makes P positive definite
+        # and picks the minimum-norm v_h without changing the RB part J v_h.
+        P = P + float(np.max(np.abs(np.diag(P)), initial=1.0)) * (null @ null.T)
     return qpsolvers.Problem(P, q, Gm, hv, Am, bv, lbv, ubv)
 
 
@@ -223,9 +221,11 @@ def project(
     Args:
         jacobian, contact_twists, weights, A, b: As in :func:`build_decomposition_qp`.
 
+    The RB part is unique even where ``v_h`` is not (rank-deficient ``J``); ``v_h`` is then
+    the minimum-norm one.
+
     Raises:
-        InputError: On bad shapes, or equalities that are inconsistent or leave the
-            minimiser non-unique.
+        InputError: On bad shapes, or inconsistent equalities.
     """
     J, v, W = _checked(jacobian, contact_twists, weights)
     k = J.shape[1]
@@ -244,12 +244,6 @@ def project(
         ):
             raise InputError(
                 "A, b", f"shapes {Am.shape}, {bv.shape}", "consistent equality constraints"
-            )
-        if np.linalg.matrix_rank(kkt) < kkt.shape[0] and np.linalg.matrix_rank(Am) == Am.shape[0]:
-            raise InputError(
-                "A",
-                f"array of shape {Am.shape}",
-                "equalities that, with J, fix the object twist uniquely",
             )
     twist: NDArray[np.float64] = np.asarray(x, dtype=np.float64)
     rigid = np.asarray(J @ twist, dtype=np.float64)
@@ -270,7 +264,7 @@ def project_batch(
         weights: ``(3n,)`` diagonal, ``(3n, 3n)`` matrix, or ``(B, 3n)`` / ``(B, 3n, 3n)``.
 
     Raises:
-        InputError: On bad shapes, or a ``J`` without full column rank (name the instance).
+        InputError: On bad shapes.
     """
     v = finite_array("contact_twists", contact_twists)
     if v.ndim != 2:
@@ -293,18 +287,22 @@ def project_batch(
     JtW = np.swapaxes(J, 1, 2) @ W
     P = JtW @ J
     rhs = np.einsum("bij,bj->bi", JtW, v)
-    # A Cholesky factorisation both solves and detects rank deficiency per instance.
+    # Cholesky solves the normal equations of well-posed instances fast; if any instance is
+    # (nearly) rank-deficient, the whole batch goes through the SVD-based pseudo-inverse of
+    # W^½ J, which gives the unique RB part and the minimum-norm v_h.
     try:
         L = np.linalg.cholesky(P)
+        y = np.linalg.solve(L, rhs[..., None])
+        x = np.linalg.solve(np.swapaxes(L, 1, 2), y)[..., 0]
+        well_posed = np.all(np.isfinite(x)) and _min_pivot_ratio(L) > 1e-7
     except np.linalg.LinAlgError:
-        bad = [i for i in range(batch) if np.linalg.matrix_rank(P[i]) < P.shape[-1]]
-        raise InputError(
-            "jacobian",
-            f"rank-deficient at instance(s) {bad[:5]}",
-            "full column rank in every instance (use project() otherwise)",
-        ) from None
-    y = np.linalg.solve(L, rhs[..., None])
-    x = np.linalg.solve(np.swapaxes(L, 1, 2), y)[..., 0]
+        well_posed = False
+    if not well_posed:
+        root = np.linalg.cholesky(W)  # W = L Lᵀ per instance
+        A = np.swapaxes(root, 1, 2) @ J
+        x = np.einsum(
+            "bij,bj->bi", np.linalg.pinv(A, rcond=1e-12), np.einsum("bji,bj->bi", root, v)
+        )
     rigid = np.einsum("bij,bj->bi", J, x)
     return Decomposition(x, rigid, v - rigid, np.asarray(J), np.asarray(W), "batch")
 
@@ -330,16 +328,16 @@ def pinned_point_constraint(
 
 
 def card_decomposition(
-    speed: float, beta: float, r: float
+    v: float, beta: float, r: float
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """RB and NRB parts of finger 1's twist on the thesis' card (eq. A.4–A.5), any ``q``.
 
     Finger 1 sits at distance ``r`` from the card's centre along the card's local ``y`` axis,
-    moving at ``speed`` along the angle ``beta`` from the local ``x`` axis (finger 2 mirrors
+    moving at speed ``v`` along the angle ``beta`` from the local ``x`` axis (finger 2 mirrors
     it through the centre); both fingertips do not spin.
 
     Args:
-        speed: Fingertip speed ``v`` [m/s].
+        v: Fingertip speed [m/s].
         beta: Angle of the fingertip velocity from the local ``x`` axis [rad].
         r: Distance of the contact from the centre, also the weights' characteristic length [m].
 
@@ -347,15 +345,17 @@ def card_decomposition(
         ``(v_rb, v_nrb)`` of finger 1 in its contact frame: ``(½v cosβ, 0, −v cosβ/(2r))`` and
         ``(½v cosβ, v sinβ, v cosβ/(2r))``.
     """
-    v = finite_scalar("speed", speed)
+    speed = finite_scalar("v", v)
     b = finite_scalar("beta", beta)
     rr = positive_scalar("r", r)
-    a = v * np.cos(b)
-    return np.array([0.5 * a, 0.0, -a / (2 * rr)]), np.array([0.5 * a, v * np.sin(b), a / (2 * rr)])
+    a = speed * np.cos(b)
+    return np.array([0.5 * a, 0.0, -a / (2 * rr)]), np.array(
+        [0.5 * a, speed * np.sin(b), a / (2 * rr)]
+    )
 
 
 def card_slip_decomposition(
-    speed: float, beta: float, r: float, omega: float
+    v: float, beta: float, r: float, omega: float
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     r"""RB and NRB parts of finger 1's slip on the card: thesis A.6–A.7, re-derived.
 
@@ -373,14 +373,14 @@ def card_slip_decomposition(
     consistent, unlike the printed A.6 (which also divides by ``sin q``).
 
     Args:
-        speed, beta, r: As in :func:`card_decomposition`.
+        v, beta, r: As in :func:`card_decomposition`.
         omega: The card's angular velocity, counter-clockwise positive [rad/s].
 
     Returns:
         ``(s_rb, s_nrb)`` in finger 1's contact frame [m/s, m/s, rad/s].
     """
     w = finite_scalar("omega", omega)
-    v_rb, v_nrb = card_decomposition(speed, beta, r)
+    v_rb, v_nrb = card_decomposition(v, beta, r)
     return v_rb - np.array([-w * r, 0.0, w]), v_nrb
 
 
@@ -455,13 +455,30 @@ def _pair(
     return M, vec
 
 
-def _bound(name: str, value: ArrayLike) -> NDArray[np.float64]:
-    arr = np.asarray(value, dtype=float)
+def _bound(name: str, value: ArrayLike, k: int) -> NDArray[np.float64]:
+    """A bound vector: numbers or ±inf, shape ``(k,)``."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(name, value, f"{k} numbers (±inf allowed)") from None
+    if arr.shape != (k,):
+        raise InputError(name, f"array of shape {arr.shape}", f"shape ({k},)")
     if np.any(np.isnan(arr)):
         raise InputError(name, "array with NaN entries", "numbers or ±inf")
-    if arr.ndim != 1:
-        raise InputError(name, f"array of shape {arr.shape}", "a 1-D array")
     return arr
+
+
+def _null_space(J: NDArray[np.float64], W: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Orthonormal basis of ``null(W^½ J) = null(J)``, by SVD with a relative threshold."""
+    _, sv, vt = np.linalg.svd(np.linalg.cholesky(W).T @ J)
+    rank = int(np.sum(sv > 1e-10 * max(float(sv[0]) if sv.size else 0.0, 1e-300)))
+    return np.asarray(vt[rank:].T)
+
+
+def _min_pivot_ratio(L: NDArray[np.float64]) -> float:
+    """Smallest ``min(diag L)/max(diag L)`` over a batch of Cholesky factors."""
+    d = np.abs(np.diagonal(L, axis1=-2, axis2=-1))
+    return float(np.min(d.min(axis=-1) / np.maximum(d.max(axis=-1), 1e-300)))
 
 
 def _wdot(

@@ -20,7 +20,8 @@ import qpsolvers
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from .exceptions import SolverError, UnknownNameError
+from ._validation import positive_scalar
+from .exceptions import InputError, SolverError, UnknownNameError
 
 __all__ = ["DEFAULT_QP_SOLVER", "TIGHT_QP_SETTINGS", "available_qp_solvers", "solve_qp_problem"]
 
@@ -57,7 +58,7 @@ def solve_qp_problem(
     solver: str = DEFAULT_QP_SOLVER,
     settings: dict[str, Any] | None = None,
     *,
-    accuracy: float = 1e-6,
+    accuracy: float = 1e-9,
 ) -> NDArray[np.float64]:
     """Solve a :class:`qpsolvers.Problem` and return its primal solution.
 
@@ -66,22 +67,35 @@ def solve_qp_problem(
         solver: Backend name, one of :func:`available_qp_solvers`.
         settings: Backend options; default :data:`TIGHT_QP_SETTINGS` for that backend.
             Given options replace the defaults key by key.
-        accuracy: Largest KKT residual (primal, dual, complementarity), relative to
-            ``1 + max|q|``, accepted from a backend that reports success.
+        accuracy: Largest KKT residual (primal, dual, duality gap) accepted from a backend
+            that reports success, relative to the problem's size (``max|q|``, ``max|P|``,
+            ``max|h|, max|b|``, or 1 if all vanish).
 
     Raises:
         UnknownNameError: If ``solver`` is not installed (the message lists those that are).
         SolverError: If the backend fails, with its status, or returns a non-finite point.
     """
     installed = available_qp_solvers()
-    if solver not in installed:
-        raise UnknownNameError("solver", solver, installed)
+    if not isinstance(solver, str) or solver not in installed:
+        raise UnknownNameError("solver", str(solver), installed)
+    if not isinstance(problem, qpsolvers.Problem):
+        raise InputError("problem", type(problem).__name__, "a qpsolvers.Problem")
+    if settings is not None and not isinstance(settings, dict):
+        raise InputError("settings", settings, "a dict of backend options or None")
+    accuracy = positive_scalar("accuracy", accuracy)
     options = dict(TIGHT_QP_SETTINGS.get(solver, {}))
     if solver == "osqp" and problem.G is None and problem.lb is None and problem.ub is None:
         # Nothing to polish against without inequalities (and OSQP 1.x then prints a notice
         # on stdout even when not verbose, osqp/osqp#785).
         options["polish"] = False
     options.update(settings or {})
+    if solver == "clarabel" and all(
+        m is None for m in (problem.G, problem.A, problem.lb, problem.ub)
+    ):
+        # qpsolvers hands unconstrained problems to SciPy's LSQR instead of Clarabel and then
+        # may call a positive-definite problem unbounded; one vacuous row (0·x <= 1) keeps
+        # the solve in Clarabel.
+        problem = qpsolvers.Problem(problem.P, problem.q, np.zeros((1, problem.q.size)), np.ones(1))
     if solver in _SPARSE_BACKENDS:
         problem = _as_sparse(problem)
     with warnings.catch_warnings(record=True) as caught, _quiet_stdout():
@@ -98,13 +112,24 @@ def solve_qp_problem(
     # A status of "solved" is not proof (OSQP's polish can accept a point far from optimal,
     # osqp/osqp#790): check the KKT conditions ourselves where the backend returned duals.
     residual = _kkt_residual(solution)
-    if residual > accuracy * (1.0 + float(np.max(np.abs(problem.q), initial=0.0))):
+    if residual > accuracy * _scale(problem):
         raise SolverError(
             solver,
             _status(solution, caught),
             f"reported success but its KKT residual is {residual:.3g}",
         )
     return x
+
+
+def _scale(problem: qpsolvers.Problem) -> float:
+    """Size of the problem's data, to make the KKT acceptance test relative."""
+    sizes = [
+        np.max(np.abs(np.asarray(m.todense() if hasattr(m, "todense") else m)), initial=0.0)
+        for m in (problem.q, problem.P, problem.h, problem.b)
+        if m is not None
+    ]
+    scale = float(max(sizes, default=0.0))
+    return scale if scale > 0 else 1.0
 
 
 def _as_sparse(problem: qpsolvers.Problem) -> qpsolvers.Problem:

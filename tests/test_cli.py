@@ -101,7 +101,7 @@ def test_unknown_set_name_lists_the_valid_ones(capsys):
 def test_csv_into_a_missing_folder_is_an_error_and_writes_nothing(tmp_path, capsys):
     code, _, err = run(capsys, "thesis", "card", "--csv", str(tmp_path / "no" / "card.csv"))
     assert code == 2
-    assert "path" in err
+    assert "--csv" in err
     assert not (tmp_path / "no").exists()
 
 
@@ -111,3 +111,21 @@ def test_python_dash_m_and_version():
     )
     assert done.returncode == 0
     assert done.stdout.startswith("planner ")
+
+
+def test_integral_float_for_an_integer_parameter(capsys):
+    code, out, _ = run(capsys, "thesis", "card", "--set", "max_steps=1e5")
+    assert code == 0
+    assert "39 steps" in out
+
+
+def test_a_closed_pipe_is_not_a_traceback():
+    done = subprocess.run(
+        f"{sys.executable} -m planner thesis card | head -n 2",
+        shell=True,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert done.stdout.count("\n") == 2
+    assert "Traceback" not in done.stderr

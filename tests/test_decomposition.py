@@ -52,13 +52,20 @@ Q_GRID = np.radians([0.0, 10.0, 33.0, 60.0, 89.0])
 @pytest.mark.parametrize("beta", [0.0, 0.7, 2.0])
 def test_card_closed_form_a4_a5_at_every_q(q, beta):
     J, v, W = card(q, beta)
-    v_rb, v_nrb = card_decomposition(V_SPEED, beta, R)
-    # Finger 2 mirrors finger 1 through the centre.
+    a, b = V_SPEED * np.cos(beta), V_SPEED * np.sin(beta)
+    # Eq. A.4-A.5 as printed, for finger 1; finger 2 mirrors it through the centre.
+    v_rb = np.array([0.5 * a, 0.0, -a / (2 * R)])
+    v_nrb = np.array([0.5 * a, b, a / (2 * R)])
     expected_rb = np.r_[v_rb, -v_rb[:2], v_rb[2]]
     expected_nrb = np.r_[v_nrb, -v_nrb[:2], v_nrb[2]]
+    np.testing.assert_allclose(
+        np.r_[card_decomposition(V_SPEED, beta, R)], np.r_[v_rb, v_nrb], atol=1e-18
+    )
     d = project(J, v, W)
     np.testing.assert_allclose(d.rigid, expected_rb, atol=1e-15)
     np.testing.assert_allclose(d.nonrigid, expected_nrb, atol=1e-15)
+    batch = project_batch(J[None], v[None], W)
+    np.testing.assert_allclose(batch.rigid[0], expected_rb, atol=1e-15)
     for solver in SOLVERS:
         s = solve_decomposition(J, v, W, solver=solver)
         np.testing.assert_allclose(
@@ -72,8 +79,10 @@ def test_card_batch_over_the_whole_quarter_turn():
     d = project_batch(
         np.stack([c[0] for c in cards]), np.stack([c[1] for c in cards]), contact_weights(R, 2)
     )
-    v_rb, _ = card_decomposition(V_SPEED, 0.4, R)
-    np.testing.assert_allclose(d.rigid[:, :3], np.broadcast_to(v_rb, (1000, 3)), atol=1e-15)
+    a = V_SPEED * np.cos(0.4)
+    np.testing.assert_allclose(
+        d.rigid[:, :3], np.broadcast_to([0.5 * a, 0.0, -a / (2 * R)], (1000, 3)), atol=1e-15
+    )
     np.testing.assert_allclose(d.orthogonality_residual(), 0.0, atol=1e-15)
 
 
@@ -84,7 +93,7 @@ def test_methods_agree_on_random_planar_grasps(n, rng):
         check_agreement(J, v, W)
 
 
-@pytest.mark.parametrize("n", [3, 4, 5])
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5])
 def test_methods_agree_on_random_spatial_grasps(n, rng):
     for _ in range(5):
         J, v, W = random_spatial_grasp(rng, n)
@@ -147,12 +156,38 @@ def test_full_weight_matrix_equals_its_diagonal(rng):
 
 
 def test_rank_deficient_jacobian_still_has_a_unique_rb_part(rng):
-    # One soft contact on a spatial object: J is 3 x 6, rank 3.
+    # One soft contact on a spatial object: J is 3 x 6, rank 3; every contact twist is rigid.
     J, v, W = random_spatial_grasp(rng, 1)
     d = project(J, v, W)
-    np.testing.assert_allclose(d.rigid, v, atol=1e-15)  # every contact twist is rigid
-    with pytest.raises(InputError, match="rank-deficient"):
-        project_batch(J[None], v[None], W)
+    np.testing.assert_allclose(d.rigid, v, atol=1e-15)
+    batch = project_batch(J[None], v[None], W)
+    np.testing.assert_allclose(batch.rigid[0], v, atol=1e-15)
+    np.testing.assert_allclose(batch.object_twist[0], d.object_twist, atol=1e-12)
+    for solver in SOLVERS:
+        s = solve_decomposition(J, v, W, solver=solver)
+        np.testing.assert_allclose(
+            s.rigid, v, atol=TOLERANCE[solver] * np.abs(v).max(), err_msg=solver
+        )
+    # Constraints on an undetermined twist are refused with the remedy named.
+    with pytest.raises(InputError, match="full column rank"):
+        build_decomposition_qp(J, v, W, lb=-np.ones(6), ub=np.ones(6))
+    # project() takes equalities on any grasp: fixing the undetermined part makes v_h unique.
+    A = np.linalg.svd(J)[2][3:]  # a basis of null(J)
+    fixed = project(J, v, W, A=A, b=np.zeros(3))
+    np.testing.assert_allclose(fixed.rigid, v, atol=1e-15)
+    np.testing.assert_allclose(A @ fixed.object_twist, 0.0, atol=1e-15)
+
+
+def test_batch_with_mixed_rank_instances(rng):
+    # Nearly and exactly rank-deficient instances in one batch take the SVD path.
+    grasps = [random_spatial_grasp(rng, n) for n in (1, 2, 3, 1, 4)]
+    Js = [np.pad(J, ((0, 12 - J.shape[0]), (0, 0))) for J, _, _ in grasps]
+    vs = [np.pad(v, (0, 12 - v.size)) for _, v, _ in grasps]
+    W = contact_weights(0.02, 4)
+    d = project_batch(np.stack(Js), np.stack(vs), W)
+    for i in range(5):
+        ref = project(Js[i], vs[i], W)
+        np.testing.assert_allclose(d.rigid[i], ref.rigid, atol=1e-14)
 
 
 def test_pinned_centre_of_rotation(rng):
@@ -200,6 +235,13 @@ def test_slip_decomposition_rederives_a6_a7(rng):
         slip = v - J @ V  # fingertip relative to the card
         d = project(J, slip, W)
         s_rb, s_nrb = card_slip_decomposition(V_SPEED, beta, R, omega)
+        # Derived by hand (the printed A.6-A.7 are not dimensionally consistent): the NRB part
+        # of the slip is the fingertips' NRB part, the RB part is J (v_h - V).
+        a, b = V_SPEED * np.cos(beta), V_SPEED * np.sin(beta)
+        np.testing.assert_allclose(
+            s_rb, [0.5 * a + omega * R, 0.0, -a / (2 * R) - omega], atol=1e-18
+        )
+        np.testing.assert_allclose(s_nrb, [0.5 * a, b, a / (2 * R)], atol=1e-18)
         np.testing.assert_allclose(d.rigid[:3], s_rb, atol=1e-15)
         np.testing.assert_allclose(d.nonrigid[:3], s_nrb, atol=1e-15)
         # The NRB part of the slip is the NRB part of the fingertip motion.

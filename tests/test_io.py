@@ -44,3 +44,14 @@ def test_a_failing_rename_keeps_the_earlier_file(tmp_path, monkeypatch):
 def test_missing_folder_is_refused(tmp_path):
     with pytest.raises(InputError, match="existing folder"):
         atomic_write_text(tmp_path / "missing" / "a.txt", "x")
+
+
+def test_written_files_get_ordinary_permissions(tmp_path):
+    import os
+
+    umask = os.umask(0o022)
+    try:
+        path = atomic_write_text(tmp_path / "a.txt", "x")
+    finally:
+        os.umask(umask)
+    assert path.stat().st_mode & 0o777 == 0o644
