@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -70,6 +71,36 @@ def _parser() -> argparse.ArgumentParser:
                 help="angular rate as coded in App. C.1 (v cos q) or as eq. 2.9 (v cos β)",
             )
         sub.set_defaults(run=runner)
+
+    simulate = commands.add_parser(
+        "simulate", help="simulate a finite quasistatic motion of a built-in problem"
+    )
+    which = simulate.add_subparsers(title="problems", metavar="PROBLEM", required=True)
+    sub = which.add_parser("card", help="the thesis' card under force-direction control (SI)")
+    sub.add_argument(
+        "--mode",
+        choices=["converged", "thesis"],
+        default="converged",
+        help="adaptive error-controlled integration, or the thesis' explicit Euler",
+    )
+    sub.add_argument(
+        "--dt",
+        type=float,
+        default=1.0,
+        help="Euler step in s (thesis mode; default 1, the program's)",
+    )
+    sub.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override a problem parameter (SI); repeatable",
+    )
+    sub.add_argument("--csv", metavar="FILE", help="write the trajectory as CSV")
+    sub.add_argument("--json", metavar="FILE", help="write the trajectory as JSON")
+    sub.add_argument("--plot", metavar="FILE", help="write a summary figure (.png/.pdf/.svg)")
+    sub.add_argument("--animate", metavar="FILE", help="write an animation (.gif)")
+    sub.set_defaults(run=_run_simulate_card)
     return parser
 
 
@@ -104,8 +135,6 @@ def parse_overrides(pairs: Sequence[str], defaults: Mapping[str, Any]) -> dict[s
 
 def check_writable(path: str) -> None:
     """Refuse an output path whose folder does not exist, before any work is done."""
-    from pathlib import Path
-
     folder = Path(path).parent
     if not folder.is_dir():
         raise InputError("--csv", path, "a file in an existing folder")
@@ -124,6 +153,60 @@ def _run_card(args: argparse.Namespace) -> int:
     print(_format_table(header, rows))
     if args.csv:
         write_csv(args.csv, header, rows)
+    return 0
+
+
+def _run_simulate_card(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from .problems import card as card_problem
+    from .simulate import simulate_card
+
+    for target, suffixes in (
+        (args.json, None),
+        (args.plot, (".png", ".pdf", ".svg")),
+        (args.animate, (".gif",)),
+    ):
+        if target:
+            check_writable(target)
+            if suffixes and Path(target).suffix.lower() not in suffixes:
+                raise InputError(
+                    "--plot" if ".png" in suffixes else "--animate",
+                    target,
+                    "a file ending in " + " or ".join(suffixes),
+                )
+    defaults = {f.name: f.default for f in dataclasses.fields(card_problem.Card)}
+    card = card_problem.make(**parse_overrides(args.set, defaults))
+    if not np.isfinite(args.dt) or args.dt <= 0:
+        raise InputError("--dt", args.dt, "a step > 0 in s")
+    traj = simulate_card(card, mode=args.mode, dt=args.dt)
+    turned = np.degrees(-traj.rotation[-1])
+    xw = traj.contacts_world()[-1]
+    print(
+        f"Card ({args.mode}): turned {turned:.4f} deg clockwise in {traj.t[-1]:.4f} s, "
+        f"{len(traj.t)} samples; ended: {traj.termination}"
+    )
+    print(
+        f"  fingertips at ({xw[0, 0] * 1e3:.4f}, {xw[0, 1] * 1e3:.4f}) mm and "
+        f"({xw[1, 0] * 1e3:.4f}, {xw[1, 1] * 1e3:.4f}) mm; "
+        f"largest residual {traj.max_residual():.2e}"
+    )
+    if args.csv:
+        traj.to_csv(args.csv)
+    if args.json:
+        traj.to_json(args.json)
+    if args.plot or args.animate:
+        import matplotlib
+
+        matplotlib.use("Agg")  # files only: never open a window
+    if args.plot:
+        from .plotting import plot_summary, save_figure
+
+        save_figure(plot_summary(traj), args.plot)
+    if args.animate:
+        from .plotting import animate_planar
+
+        animate_planar(traj, args.animate)
     return 0
 
 

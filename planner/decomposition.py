@@ -475,7 +475,7 @@ def _null_space(J: NDArray[np.float64], W: NDArray[np.float64]) -> NDArray[np.fl
     return np.asarray(vt[rank:].T)
 
 
-def _min_pivot_ratio(L: NDArray[np.float64]) -> float:
+def _min_pivot_ratio(L: NDArray[np.floating[Any]]) -> float:
     """Smallest ``min(diag L)/max(diag L)`` over a batch of Cholesky factors."""
     d = np.abs(np.diagonal(L, axis1=-2, axis2=-1))
     return float(np.min(d.min(axis=-1) / np.maximum(d.max(axis=-1), 1e-300)))

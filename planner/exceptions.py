@@ -12,6 +12,7 @@ from typing import Any
 __all__ = [
     "ClosedFormDomainError",
     "InputError",
+    "LoadNotHeldError",
     "PlannerError",
     "SolverError",
     "UnknownNameError",
@@ -76,3 +77,27 @@ class SolverError(PlannerError):
 def _short(value: Any) -> str:
     text = repr(value)
     return text if len(text) <= 80 else text[:77] + "..."
+
+
+class LoadNotHeldError(PlannerError):
+    """The contacts cannot hold the external load quasistatically: the object would accelerate.
+
+    Attributes:
+        where: The instant (time, step) at which it happened, if known.
+        contacts: Indices of the contacts that slide in the runaway motion.
+        direction: The object twist direction along which dissipation cannot balance the load.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        where: str = "",
+        contacts: tuple[int, ...] = (),
+        direction: Any = None,
+    ) -> None:
+        self.where = where
+        self.contacts = contacts
+        self.direction = direction
+        text = message if not where else f"{message} ({where})"
+        super().__init__(text)

@@ -1,0 +1,196 @@
+"""Figures of a planar trajectory: the thesis' Fig. 2.5, 4.1 and 4.2 regenerated, the
+contacts' wrenches on their limit surfaces, and an animation of the motion.
+
+Every function draws on a given matplotlib ``Axes`` (or makes a figure) and returns the
+figure; :func:`save_figure` writes it atomically. Nothing is shown on screen.
+"""
+
+from __future__ import annotations
+
+import io
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.animation import FuncAnimation, PillowWriter
+from matplotlib.figure import Figure
+
+from .exceptions import InputError
+from .io import atomic_write_bytes
+from .trajectory import PlanarTrajectory
+
+__all__ = [
+    "animate_planar",
+    "plot_fingertip_paths",
+    "plot_limit_surfaces",
+    "plot_rate",
+    "plot_rb_nrb",
+    "plot_summary",
+    "save_figure",
+]
+
+MM = 1e3  # figures in mm
+
+
+def _card_outline(tr: PlanarTrajectory, k: int) -> np.ndarray:
+    params = tr.problem.get("parameters", {})
+    hx, hy = params.get("width", 0.036) / 2, params.get("height", 0.048) / 2
+    corners = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy], [hx, hy]])
+    x, y, th = tr.pose[k]
+    c, s = np.cos(th), np.sin(th)
+    return np.asarray(corners @ np.array([[c, s], [-s, c]]) + [x, y])
+
+
+def _axes(ax: Any) -> tuple[Figure, Any]:
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(6, 5))
+        return fig, ax
+    return ax.figure, ax
+
+
+def plot_fingertip_paths(tr: PlanarTrajectory, ax: Any = None, n_outlines: int = 5) -> Figure:
+    """Fig. 2.5: fingertip paths in the world with the object's outline at a few instants."""
+    fig, ax = _axes(ax)
+    xw = tr.contacts_world() * MM
+    for k in np.linspace(0, len(tr.t) - 1, n_outlines).astype(int):
+        outline = _card_outline(tr, k) * MM
+        ax.plot(outline[:, 0], outline[:, 1], color="0.6", lw=0.8)
+    for i in range(tr.n_contacts):
+        ax.plot(xw[:, i, 0], xw[:, i, 1], lw=2, label=f"fingertip {i + 1}")
+        ax.plot(*xw[0, i], "o", color="k", ms=4)
+    ax.set_aspect("equal")
+    ax.set_xlabel("X [mm]")
+    ax.set_ylabel("Y [mm]")
+    ax.set_title(f"Fingertip trajectories ({np.degrees(abs(tr.rotation[-1])):.2f}° turned)")
+    ax.legend(loc="best", fontsize=8)
+    return fig
+
+
+def plot_rate(tr: PlanarTrajectory, ax: Any = None) -> Figure:
+    """Fig. 4.1: the object's angular speed ``|ω|`` against time."""
+    fig, ax = _axes(ax)
+    ax.plot(tr.t, np.abs(tr.object_twist[:, 2]), lw=2)
+    ax.set_xlabel("τ [s]")
+    ax.set_ylabel("|ω| [rad/s]")
+    ax.set_title("Angular speed of the object")
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def plot_rb_nrb(tr: PlanarTrajectory, ax: Any = None) -> Figure:
+    """Fig. 4.2: weighted norms of finger 1's RB and NRB velocity components, and the index."""
+    fig, ax = _axes(ax)
+    d = tr.decomposition()
+    n = tr.n_contacts
+    W = d.weights
+    rb = d.rigid.reshape(len(tr.t), n, 3)
+    nrb = d.nonrigid.reshape(len(tr.t), n, 3)
+    w1 = np.diagonal(W, axis1=1, axis2=2)[:, :3]
+    ax.plot(tr.t, np.sqrt(np.sum(w1 * rb[:, 0] ** 2, 1)) * MM, lw=2, label="RB, finger 1")
+    ax.plot(tr.t, np.sqrt(np.sum(w1 * nrb[:, 0] ** 2, 1)) * MM, lw=2, label="NRB, finger 1")
+    ax.set_xlabel("τ [s]")
+    ax.set_ylabel("weighted norm [mm/s]")
+    twin = ax.twinx()
+    twin.plot(tr.t, d.rb_fraction(), "k--", lw=1, label="RB fraction")
+    twin.set_ylabel("RB fraction |v_rb|²/|v|² [-]")
+    twin.set_ylim(0, 1)
+    ax.legend(loc="center right", fontsize=8)
+    ax.set_title("RB and NRB components of the fingertip velocity")
+    return fig
+
+
+def plot_limit_surfaces(tr: PlanarTrajectory, ax: Any = None) -> Figure:
+    """Each contact's wrench along the motion on its (elliptic) limit surface."""
+    fig, ax = _axes(ax)
+    a = np.linspace(0, 2 * np.pi, 200)
+    for i in range(tr.n_contacts):
+        F = tr.mu[i] * tr.fn[i]
+        M = F * tr.lam[i]
+        ft = np.hypot(tr.wrenches[:, i, 0], tr.wrenches[:, i, 1])
+        line = ax.plot(ft, tr.wrenches[:, i, 2] * MM, "o-", ms=3, label=f"contact {i + 1}")[0]
+        ax.plot(F * np.cos(a), M * np.sin(a) * MM, color=line.get_color(), lw=0.8, alpha=0.6)
+    ax.set_xlabel("|f_t| [N]")
+    ax.set_ylabel("m_n [N·mm]")
+    ax.set_title("Contact wrenches on their limit surfaces")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def plot_summary(tr: PlanarTrajectory) -> Figure:
+    """The four panels above in one figure."""
+    fig, axes = plt.subplots(2, 2, figsize=(11, 9))
+    plot_fingertip_paths(tr, axes[0, 0])
+    plot_rate(tr, axes[0, 1])
+    plot_rb_nrb(tr, axes[1, 0])
+    plot_limit_surfaces(tr, axes[1, 1])
+    fig.tight_layout()
+    return fig
+
+
+def save_figure(fig: Figure, path: str | Path, **kwargs: Any) -> Path:
+    """Save ``fig`` atomically (format from the suffix: .png, .pdf, .svg) and close it."""
+    suffix = Path(path).suffix.lower().lstrip(".")
+    if suffix not in ("png", "pdf", "svg"):
+        raise InputError("path", str(path), "a .png, .pdf or .svg file")
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format=suffix, dpi=kwargs.pop("dpi", 120), **kwargs)
+    plt.close(fig)
+    return atomic_write_bytes(path, buffer.getvalue())
+
+
+def animate_planar(
+    tr: PlanarTrajectory, path: str | Path, *, frames: int = 60, fps: int = 15
+) -> Path:
+    """GIF of the object turning under the fingers, with each contact's limit-surface state.
+
+    Left: the object and fingertips (paths so far); right: the current wrench of each
+    contact on its limit surface.
+    """
+    if Path(path).suffix.lower() != ".gif":
+        raise InputError("path", str(path), "a .gif file")
+    xw = tr.contacts_world() * MM
+    idx = np.unique(np.linspace(0, len(tr.t) - 1, frames).astype(int))
+    fig, (ax, ls) = plt.subplots(1, 2, figsize=(9, 4.2))
+    lim = float(
+        np.abs(np.concatenate([xw.reshape(-1), _card_outline(tr, 0).reshape(-1) * MM])).max()
+    )
+    ax.set_xlim(-1.2 * lim, 1.2 * lim)
+    ax.set_ylim(-1.2 * lim, 1.2 * lim)
+    ax.set_aspect("equal")
+    ax.set_xlabel("X [mm]")
+    ax.set_ylabel("Y [mm]")
+    (outline,) = ax.plot([], [], "k-", lw=1.5)
+    paths = [ax.plot([], [], lw=1.5)[0] for _ in range(tr.n_contacts)]
+    tips = [ax.plot([], [], "o", color=p.get_color(), ms=8)[0] for p in paths]
+    title = ax.set_title("")
+    a = np.linspace(0, 2 * np.pi, 200)
+    F = tr.mu * tr.fn
+    for i in range(tr.n_contacts):
+        ls.plot(np.cos(a), np.sin(a), color=paths[i].get_color(), lw=0.8, alpha=0.5)
+    ls.set_aspect("equal")
+    ls.set_xlabel("|f_t| / μf_n")
+    ls.set_ylabel("m_n / (λμf_n)")
+    ls.set_title("Limit-surface state")
+    marks = [ls.plot([], [], "o", color=p.get_color(), ms=8)[0] for p in paths]
+
+    def draw(k: int) -> list[Any]:
+        o = _card_outline(tr, k) * MM
+        outline.set_data(o[:, 0], o[:, 1])
+        for i in range(tr.n_contacts):
+            paths[i].set_data(xw[: k + 1, i, 0], xw[: k + 1, i, 1])
+            tips[i].set_data([xw[k, i, 0]], [xw[k, i, 1]])
+            ft = np.hypot(*tr.wrenches[k, i, :2]) / F[i]
+            mn = tr.wrenches[k, i, 2] / (F[i] * tr.lam[i]) if tr.lam[i] > 0 else 0.0
+            marks[i].set_data([ft], [mn])
+        title.set_text(f"t = {tr.t[k]:.2f} s, turned {np.degrees(abs(tr.rotation[k])):.1f}°")
+        return [outline, *paths, *tips, *marks, title]
+
+    anim = FuncAnimation(fig, draw, frames=idx, blit=False)
+    with tempfile.TemporaryDirectory() as tmp:
+        scratch = Path(tmp) / "animation.gif"
+        anim.save(str(scratch), writer=PillowWriter(fps=fps))
+        plt.close(fig)
+        return atomic_write_bytes(path, scratch.read_bytes())

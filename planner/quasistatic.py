@@ -1,0 +1,514 @@
+r"""One instant of quasistatic manipulation with motion-controlled soft fingers.
+
+Fingertip twists ``u`` and normal forces are given; the object twist ``V`` follows from
+the physics of :mod:`planner.physics`: every contact sticks or slides on its limit surface
+with the slip normal to it, the object is in equilibrium, and ``u = J V + s``. Components of
+``V`` may be prescribed (an external agent then supplies whatever wrench they need, reported
+as the *reaction*).
+
+Two solvers, which agree (sticking contacts included):
+
+- ``"min-dissipation"`` (default): ``V`` minimises the total dissipation less the power of
+  the external load, ``Σ D_i(u_i − J_i V) − w_extᵀ V`` (MODEL.md §3), a convex problem
+  solved by damped Newton on its smoothed form with the smoothing driven to zero. Its
+  optimality conditions are exactly the contact conditions. Unbounded below means the load
+  cannot be held, reported as :class:`~planner.exceptions.LoadNotHeldError`.
+- ``"complementarity"``: the contact conditions themselves (limit surface, flow rule,
+  complementarity relaxed and driven to zero, equilibrium) as a CasADi NLP solved by IPOPT.
+
+Both work in normalised units (lengths by the grasp's size, speeds by the fingertips',
+forces by the largest ``μ f_n``) so that the solvers see numbers of order one.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from . import physics
+from ._validation import finite_array, positive_scalar
+from .exceptions import InputError, LoadNotHeldError, SolverError, UnknownNameError
+from .friction import ContactState, EllipticLimitSurface
+
+__all__ = ["METHODS", "InstantSolution", "MotionInstant", "solve_instant"]
+
+METHODS = ("complementarity", "min-dissipation")
+_STICK_TOL = 1e-7  # slip below this fraction of the speed scale counts as sticking
+_RUNAWAY = 1e7  # normalised twist beyond which the minimum is taken to be unbounded
+
+
+@dataclass(frozen=True)
+class MotionInstant:
+    """A motion-controlled instant, checked on construction.
+
+    Args:
+        jacobian: ``(3n, k)`` grasp Jacobian, ``k = 3`` (planar) or ``6`` (spatial); see
+            :mod:`planner.kinematics`.
+        fingertip_twists: ``(3n,)`` fingertip twists in the contact frames
+            ``(u_l [m/s], u_m [m/s], ω_n [rad/s])`` per contact.
+        surfaces: The contacts' limit surfaces, ``n`` of them stacked
+            (:class:`~planner.friction.EllipticLimitSurface` with parameter arrays of shape
+            ``(n,)``).
+        external_wrench: ``(k,)`` wrench applied to the object by everything but the
+            fingers' tangential loads, at the twist's reference point, in the twist's frame
+            [N, N·m] (gravity, applied loads, spatial contacts' normal forces).
+        prescribed: ``{component: value}`` of the object twist fixed from outside (units of
+            that component, [m/s] or [rad/s]).
+    """
+
+    jacobian: NDArray[np.float64]
+    fingertip_twists: NDArray[np.float64]
+    surfaces: EllipticLimitSurface
+    external_wrench: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    prescribed: dict[int, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        J = finite_array("jacobian", self.jacobian, ndim=2)
+        if J.shape[1] not in (3, 6) or J.shape[0] % 3 or J.shape[0] == 0:
+            raise InputError("jacobian", f"array of shape {J.shape}", "shape (3n, 3) or (3n, 6)")
+        n, k = J.shape[0] // 3, J.shape[1]
+        u = finite_array("fingertip_twists", self.fingertip_twists, ndim=1)
+        if u.shape != (3 * n,):
+            raise InputError("fingertip_twists", f"array of shape {u.shape}", f"shape ({3 * n},)")
+        if not isinstance(self.surfaces, EllipticLimitSurface):
+            raise InputError("surfaces", type(self.surfaces).__name__, "an EllipticLimitSurface")
+        try:
+            force = np.broadcast_to(self.surfaces.max_force, (n,)).astype(float)
+            lam = np.broadcast_to(self.surfaces.lam, (n,)).astype(float)
+        except ValueError:
+            raise InputError(
+                "surfaces",
+                f"parameters of shape {self.surfaces.mu.shape}",
+                f"one limit surface per contact ({n})",
+            ) from None
+        w = finite_array("external_wrench", self.external_wrench, ndim=1)
+        if w.size == 0:  # the default: no external load
+            w = np.zeros(k)
+        if w.shape != (k,):
+            raise InputError("external_wrench", f"array of shape {w.shape}", f"shape ({k},)")
+        prescribed: dict[int, float] = {}
+        for key, value in dict(self.prescribed).items():
+            if isinstance(key, bool) or not isinstance(key, (int, np.integer)) or not 0 <= key < k:
+                raise InputError("prescribed", key, f"twist component indices 0..{k - 1}")
+            prescribed[int(key)] = float(finite_array(f"prescribed[{key}]", value, ndim=0))
+        object.__setattr__(self, "jacobian", J)
+        object.__setattr__(self, "fingertip_twists", u)
+        object.__setattr__(self, "external_wrench", w)
+        object.__setattr__(self, "prescribed", prescribed)
+        object.__setattr__(self, "_force", force)
+        object.__setattr__(self, "_lam", lam)
+
+    @property
+    def n_contacts(self) -> int:
+        """Number of contacts ``n``."""
+        return self.jacobian.shape[0] // 3
+
+    @property
+    def force(self) -> NDArray[np.float64]:
+        """``μ f_n`` per contact [N]."""
+        return self._force  # type: ignore[attr-defined]
+
+    @property
+    def lam(self) -> NDArray[np.float64]:
+        """``λ`` per contact [m]."""
+        return self._lam  # type: ignore[attr-defined]
+
+    @property
+    def free(self) -> NDArray[np.bool_]:
+        """Mask of the object-twist components the physics decides."""
+        mask = np.ones(self.jacobian.shape[1], dtype=bool)
+        mask[list(self.prescribed)] = False
+        return mask
+
+
+@dataclass(frozen=True)
+class InstantSolution:
+    """The physics of one instant, with its own residual checks.
+
+    Attributes:
+        instant: The problem solved.
+        object_twist: ``(k,)`` object twist ``V`` [m/s, rad/s].
+        slips: ``(n, 3)`` slip twists ``s = u − J V`` per contact (zero where sticking).
+        wrenches: ``(n, 3)`` wrenches of the fingers on the object, contact frames [N, N·m].
+        kappa: ``(n,)`` flow multipliers ``κ`` [m/(N·s)] (0 where sticking).
+        states: ``(n,)`` :class:`~planner.friction.ContactState` codes (STICK or SLIDE).
+        reaction: ``(k,)`` wrench the prescribed components need from outside (0 elsewhere).
+        method: The solver used.
+    """
+
+    instant: MotionInstant
+    object_twist: NDArray[np.float64]
+    slips: NDArray[np.float64]
+    wrenches: NDArray[np.float64]
+    kappa: NDArray[np.float64]
+    states: NDArray[np.int_]
+    reaction: NDArray[np.float64]
+    method: str
+
+    def residuals(self) -> dict[str, float]:
+        """Dimensionless residuals of the contact conditions (all ~0 for a solution)."""
+        return instant_residuals(
+            self.instant, self.object_twist, self.slips, self.wrenches, self.kappa
+        )
+
+    def max_residual(self) -> float:
+        """The largest of :meth:`residuals`."""
+        return max(self.residuals().values())
+
+
+def solve_instant(
+    instant: MotionInstant, method: str = "min-dissipation", *, tol: float = 1e-10
+) -> InstantSolution:
+    """Solve a motion-controlled instant.
+
+    Args:
+        instant: The problem.
+        method: ``"min-dissipation"`` or ``"complementarity"`` (see the module docstring).
+        tol: Target accuracy, relative to the problem's scales.
+
+    Raises:
+        UnknownNameError: Unknown ``method``.
+        LoadNotHeldError: The contacts cannot hold the load (the object would accelerate).
+        SolverError: The solver failed.
+    """
+    if method not in METHODS:
+        raise UnknownNameError("method", method, METHODS)
+    tol = positive_scalar("tol", tol)
+    scaled = _Scaled.of(instant)
+    if not instant.free.any():  # fully prescribed: nothing to solve, only to evaluate
+        return scaled.solution_from_twist(np.zeros(0), method)
+    if method == "min-dissipation":
+        z = _min_dissipation(scaled, tol)
+        return scaled.solution_from_twist(z, method)
+    return _complementarity(scaled, tol)
+
+
+def instant_residuals(
+    instant: MotionInstant,
+    twist: ArrayLike,
+    slips: ArrayLike,
+    wrenches: ArrayLike,
+    kappa: ArrayLike,
+) -> dict[str, float]:
+    """Residuals of the contact conditions at one instant, each made dimensionless.
+
+    ``limit_surface``: largest gauge excess over 1; ``flow_rule``: largest
+    ``|s − κ(f, m/λ²)|`` over the speed scale (:func:`planner.physics.flow_residual`);
+    ``complementarity``: largest ``|1 − gauge|`` over sliding contacts; ``equilibrium``: largest
+    free component of ``Jᵀw + w_ext`` over the force (or moment) scale; ``compatibility``:
+    largest ``|u − J V − s|`` over the speed scale.
+    """
+    sc = _Scaled.of(instant)
+    V = np.asarray(twist, dtype=float)
+    s = np.asarray(slips, dtype=float).reshape(-1, 3)
+    w = np.asarray(wrenches, dtype=float).reshape(-1, 3)
+    k = np.asarray(kappa, dtype=float)
+    s_hat = s / sc.contact_scale.reshape(-1, 3)
+    w_hat = w / sc.wrench_scale.reshape(-1, 3)
+    k_hat = k * sc.force0 / sc.speed
+    gauge = instant.surfaces.gauge(w) if w.size else np.zeros(0)
+    gauge = np.broadcast_to(gauge, (instant.n_contacts,))
+    flow = np.array(_residual_fn(instant.n_contacts)(s_hat.T, w_hat.T, k_hat, sc.lam_hat))
+    sliding = k > 0
+    eq = instant.jacobian.T @ w.reshape(-1) + instant.external_wrench
+    eq_hat = (eq / sc.object_wrench_scale)[instant.free]
+    compat = (instant.fingertip_twists - instant.jacobian @ V - s.reshape(-1)) / sc.contact_scale
+    return {
+        "limit_surface": float(np.max(np.maximum(gauge - 1.0, 0.0), initial=0.0)),
+        "flow_rule": float(np.max(np.abs(flow), initial=0.0)),
+        "complementarity": float(np.max(np.abs(1.0 - gauge[sliding]), initial=0.0)),
+        "equilibrium": float(np.max(np.abs(eq_hat), initial=0.0)),
+        "compatibility": float(np.max(np.abs(compat), initial=0.0)),
+    }
+
+
+# --- normalisation -----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Scaled:
+    """The instant in normalised units (hats), with the scales to undo it."""
+
+    instant: MotionInstant
+    length: float
+    speed: float
+    force0: float
+    J_hat: NDArray[np.float64]
+    u_hat: NDArray[np.float64]
+    force_hat: NDArray[np.float64]
+    lam_hat: NDArray[np.float64]
+    wext_hat: NDArray[np.float64]
+    twist_scale: NDArray[np.float64]
+    contact_scale: NDArray[np.float64]
+    wrench_scale: NDArray[np.float64]
+    object_wrench_scale: NDArray[np.float64]
+    v0_hat: NDArray[np.float64]
+    E: NDArray[np.float64]
+
+    @classmethod
+    def of(cls, inst: MotionInstant) -> _Scaled:
+        n, k = inst.n_contacts, inst.jacobian.shape[1]
+        rot_v = np.zeros(k, dtype=bool)
+        rot_v[2 if k == 3 else slice(3, 6)] = True
+        rot_c = np.tile([False, False, True], n)
+        J = inst.jacobian
+        lever = np.abs(J[np.ix_(~rot_c, rot_v)])
+        length = float(max(lever.max(initial=0.0), inst.lam.max(initial=0.0)))
+        length = length if length > 0 else 1.0
+        u = inst.fingertip_twists
+        pres = np.array(
+            [abs(v) * (length if rot_v[i] else 1.0) for i, v in inst.prescribed.items()]
+        )
+        speed = float(
+            max(
+                np.abs(u[~rot_c]).max(initial=0.0),
+                length * np.abs(u[rot_c]).max(initial=0.0),
+                pres.max(initial=0.0),
+            )
+        )
+        speed = speed if speed > 0 else 1.0
+        force0 = float(inst.force.max(initial=0.0))
+        force0 = force0 if force0 > 0 else 1.0
+        twist_scale = np.where(rot_v, speed / length, speed)
+        contact_scale = np.where(rot_c, speed / length, speed)
+        wrench_scale = np.where(rot_c, force0 * length, force0)
+        object_wrench_scale = np.where(rot_v, force0 * length, force0)
+        free = inst.free
+        v0 = np.zeros(k)
+        for i, v in inst.prescribed.items():
+            v0[i] = v / twist_scale[i]
+        return cls(
+            inst,
+            length,
+            speed,
+            force0,
+            J * twist_scale[None, :] / contact_scale[:, None],
+            u / contact_scale,
+            inst.force / force0,
+            inst.lam / length,
+            inst.external_wrench / object_wrench_scale,
+            twist_scale,
+            contact_scale,
+            wrench_scale,
+            object_wrench_scale,
+            v0,
+            np.eye(k)[:, free],
+        )
+
+    def twist(self, z: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.asarray(self.v0_hat + self.E @ z)
+
+    def solution_from_twist(self, z: NDArray[np.float64], method: str) -> InstantSolution:
+        """Slips, wrenches, multipliers and states from the (normalised) free twist."""
+        V_hat = self.twist(z)
+        s_hat = (self.u_hat - self.J_hat @ V_hat).reshape(-1, 3)
+        norm = np.sqrt(s_hat[:, 0] ** 2 + s_hat[:, 1] ** 2 + (self.lam_hat * s_hat[:, 2]) ** 2)
+        sliding = norm > _STICK_TOL
+        s_hat[~sliding] = 0.0
+        return self._finish(V_hat, s_hat, None, sliding, method)
+
+    def _finish(
+        self,
+        V_hat: NDArray[np.float64],
+        s_hat: NDArray[np.float64],
+        w_hat: NDArray[np.float64] | None,
+        sliding: NDArray[np.bool_],
+        method: str,
+    ) -> InstantSolution:
+        inst = self.instant
+        norm = np.sqrt(s_hat[:, 0] ** 2 + s_hat[:, 1] ** 2 + (self.lam_hat * s_hat[:, 2]) ** 2)
+        if w_hat is None:
+            w_hat = self._wrenches(V_hat, s_hat, sliding)
+        kappa_hat = np.where(sliding, norm / np.where(self.force_hat > 0, self.force_hat, 1.0), 0.0)
+        V = V_hat * self.twist_scale
+        s = s_hat * self.contact_scale.reshape(-1, 3)
+        w = w_hat * self.wrench_scale.reshape(-1, 3)
+        eq = inst.jacobian.T @ w.reshape(-1) + inst.external_wrench
+        reaction = np.where(inst.free, 0.0, -eq)
+        states = np.where(sliding, int(ContactState.SLIDE), int(ContactState.STICK))
+        return InstantSolution(
+            inst, V, s, w, kappa_hat * self.speed / self.force0, states, reaction, method
+        )
+
+    def _wrenches(
+        self, V_hat: NDArray[np.float64], s_hat: NDArray[np.float64], sliding: NDArray[np.bool_]
+    ) -> NDArray[np.float64]:
+        """Exact flow-rule wrenches on sliding contacts; sticking ones from equilibrium.
+
+        The sticking contacts' wrenches are the least-squares (minimum-norm) solution of the
+        free equilibrium rows, so they are the smallest internal load consistent with it.
+        """
+        n = self.instant.n_contacts
+        w = np.zeros((n, 3))
+        norm = np.sqrt(s_hat[:, 0] ** 2 + s_hat[:, 1] ** 2 + (self.lam_hat * s_hat[:, 2]) ** 2)
+        for i in np.flatnonzero(sliding):
+            w[i] = (
+                self.force_hat[i]
+                * np.array([s_hat[i, 0], s_hat[i, 1], self.lam_hat[i] ** 2 * s_hat[i, 2]])
+                / norm[i]
+            )
+        stick = np.flatnonzero(~sliding)
+        if stick.size:
+            free = self.instant.free
+            rest = self.J_hat.T @ w.reshape(-1) + self.wext_hat
+            cols = np.concatenate([np.arange(3 * i, 3 * i + 3) for i in stick])
+            A = self.J_hat[cols][:, free].T
+            sol = np.linalg.lstsq(A, -rest[free], rcond=None)[0]
+            w[stick] = sol.reshape(-1, 3)
+        return w
+
+
+# --- minimum dissipation ------------------------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=64)
+def _objective_fn(n: int, k: int, kf: int) -> ca.Function:
+    z = ca.SX.sym("z", kf)
+    u = ca.SX.sym("u", 3 * n)
+    J = ca.SX.sym("J", 3 * n, k)
+    E = ca.SX.sym("E", k, kf)
+    v0 = ca.SX.sym("v0", k)
+    force = ca.SX.sym("force", n)
+    lam = ca.SX.sym("lam", n)
+    wext = ca.SX.sym("wext", k)
+    eps = ca.SX.sym("eps")
+    V = v0 + ca.mtimes(E, z)
+    s = physics.slip_from_compatibility(u, J, V)
+    phi = -ca.dot(wext, V)
+    for i in range(n):
+        phi += physics.dissipation(s[3 * i : 3 * i + 3], force[i], lam[i], eps)
+    H, g = ca.hessian(phi, z)
+    return ca.Function("min_dissipation", [z, u, J, E, v0, force, lam, wext, eps], [phi, g, H])
+
+
+def _min_dissipation(sc: _Scaled, tol: float) -> NDArray[np.float64]:
+    inst = sc.instant
+    n, k = inst.n_contacts, inst.jacobian.shape[1]
+    E = sc.E
+    fn = _objective_fn(n, k, E.shape[1])
+    z = np.zeros(E.shape[1])
+    args = (sc.u_hat, sc.J_hat, E, sc.v0_hat, sc.force_hat, sc.lam_hat, sc.wext_hat)
+    eps_final = min(tol, 1e-9) * 1e-2
+    for eps in np.geomspace(1e-1, eps_final, 12):
+        for _ in range(100):
+            f, g, H = (np.asarray(a, dtype=float) for a in fn(z, *args, eps))
+            g = g.reshape(-1)
+            step = _newton_step(H, g)
+            f0 = float(f.reshape(-1)[0])
+            t = 1.0
+            while t > 1e-12:
+                trial = z + t * step
+                f1 = float(fn(trial, *args, eps)[0])
+                if f1 <= f0 + 1e-4 * t * float(g @ step):
+                    break
+                t *= 0.5
+            z = z + t * step
+            if not np.all(np.isfinite(z)) or np.abs(z).max(initial=0.0) > _RUNAWAY:
+                raise LoadNotHeldError(
+                    "the contacts cannot hold the external load quasistatically: the total "
+                    "dissipation minus the load's power is unbounded below",
+                    contacts=tuple(range(n)),
+                    direction=z / np.linalg.norm(z),
+                )
+            if np.abs(t * step).max(initial=0.0) <= 1e-14 * (1.0 + np.abs(z).max(initial=0.0)):
+                break
+    return z
+
+
+def _newton_step(H: NDArray[np.float64], g: NDArray[np.float64]) -> NDArray[np.float64]:
+    # Levenberg damping where the Hessian is (nearly) singular: a flat direction of the
+    # dissipation (hard fingers, unloaded contacts) must not produce an infinite step.
+    scale = max(float(np.abs(np.diag(H)).max(initial=0.0)), 1e-300)
+    for damping in (0.0, 1e-12, 1e-8, 1e-4, 1.0):
+        try:
+            L = np.linalg.cholesky(H + damping * scale * np.eye(H.shape[0]))
+        except np.linalg.LinAlgError:
+            continue
+        return np.asarray(-np.linalg.solve(L.T, np.linalg.solve(L, g)))
+    return np.asarray(-g / scale)
+
+
+# --- complementarity NLP ------------------------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=64)
+def _residual_fn(n: int) -> ca.Function:
+    s = ca.SX.sym("s", 3)
+    w = ca.SX.sym("w", 3)
+    kappa = ca.SX.sym("kappa")
+    lam = ca.SX.sym("lam")
+    r = physics.flow_residual(s, w, kappa, lam)
+    # Normalise the spin row (λ² s_ω − κ m) back to a slip: divide by λ² where λ > 0.
+    r = ca.vertcat(r[0], r[1], ca.if_else(lam > 0, r[2] / (lam**2 + 1e-300), 0))
+    return ca.Function("flow", [s, w, kappa, lam], [r]).map(n)
+
+
+def _complementarity(sc: _Scaled, tol: float) -> InstantSolution:
+    inst = sc.instant
+    n = inst.n_contacts
+    kf = sc.E.shape[1]
+    z = ca.SX.sym("z", kf)
+    w = ca.SX.sym("w", 3 * n)
+    kap = ca.SX.sym("kappa", n)
+    tau = ca.SX.sym("tau")
+    V = sc.v0_hat + ca.mtimes(ca.DM(sc.E), z)
+    s = physics.slip_from_compatibility(ca.DM(sc.u_hat), ca.DM(sc.J_hat), V)
+    g_eq, g_ineq = [], []
+    for i in range(n):
+        si, wi = s[3 * i : 3 * i + 3], w[3 * i : 3 * i + 3]
+        g_eq.append(physics.flow_residual(si, wi, kap[i], sc.lam_hat[i]))
+        margin = physics.limit_margin(wi, sc.force_hat[i], sc.lam_hat[i])
+        g_ineq.append(margin)
+        g_ineq.append(tau - kap[i] * margin)
+    eq = physics.equilibrium_residual(ca.DM(sc.J_hat), w, ca.DM(sc.wext_hat))
+    g_eq.append(eq[np.flatnonzero(inst.free).tolist()])
+    g = ca.vertcat(*g_eq, *g_ineq)
+    n_eq = int(ca.vertcat(*g_eq).numel())
+    x = ca.vertcat(z, w, kap)
+    # Sticking contacts leave internal forces undetermined; a small penalty on the wrenches
+    # picks the least internal load and gives IPOPT a well-posed problem.
+    objective = 1e-3 * ca.sumsqr(w)
+    solver = ca.nlpsol(
+        "complementarity",
+        "ipopt",
+        {"x": x, "p": tau, "f": objective, "g": g},
+        {
+            "ipopt.print_level": 0,
+            "print_time": 0,
+            "ipopt.sb": "yes",
+            "ipopt.tol": min(tol, 1e-10) * 1e-2,
+            "ipopt.max_iter": 3000,
+            "ipopt.bound_relax_factor": 0.0,
+        },
+    )
+    lbx = np.r_[-np.inf * np.ones(kf + 3 * n), np.zeros(n)]
+    lbg = np.r_[np.zeros(n_eq), np.zeros(2 * n)]
+    ubg = np.r_[np.zeros(n_eq), np.full(2 * n, np.inf)]
+    x0 = np.zeros(kf + 4 * n)
+    for relax in (1e-2, 1e-4, 1e-6, 1e-8, 1e-10, 1e-12, 1e-14, 1e-16, 1e-18):
+        sol = solver(x0=x0, p=relax, lbx=lbx, ubx=np.inf, lbg=lbg, ubg=ubg)
+        stats = solver.stats()
+        if not stats["success"] and "Infeasible" in str(stats["return_status"]):
+            raise LoadNotHeldError(
+                "the contacts cannot hold the external load quasistatically: no equilibrium "
+                f"inside the limit surfaces (IPOPT: {stats['return_status']})",
+                contacts=tuple(range(n)),
+            )
+        if not stats["success"]:
+            raise SolverError(
+                "ipopt",
+                stats["return_status"],
+                f"complementarity relaxation {relax:g} did not converge",
+            )
+        x0 = np.asarray(sol["x"], dtype=float).reshape(-1)
+    zs, ws = x0[:kf], x0[kf : kf + 3 * n]
+    V_hat = sc.twist(zs)
+    s_hat = (sc.u_hat - sc.J_hat @ V_hat).reshape(-1, 3)
+    norm = np.sqrt(s_hat[:, 0] ** 2 + s_hat[:, 1] ** 2 + (sc.lam_hat * s_hat[:, 2]) ** 2)
+    sliding = norm > _STICK_TOL
+    s_hat[~sliding] = 0.0
+    return sc._finish(V_hat, s_hat, ws.reshape(-1, 3), sliding, "complementarity")

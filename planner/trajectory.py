@@ -1,0 +1,253 @@
+r"""The result of a finite planar motion: arrays per sample, self-checks, files.
+
+Frames: poses are world-frame ``(x [m], y [m], θ [rad])`` of the object's origin and axes,
+θ counter-clockwise. Per-contact twists and wrenches are in the contact frames, which for
+planar face contacts are aligned with the object's axes (see :mod:`planner.force_control`);
+fingertip *positions and velocities in the world* are given separately.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .decomposition import project_batch
+from .exceptions import InputError
+from .friction import EllipticLimitSurface
+from .io import atomic_write_text, write_csv
+from .kinematics import contact_weights, planar_grasp_jacobian
+from .quasistatic import MotionInstant, instant_residuals
+
+__all__ = ["FORMAT", "PlanarTrajectory"]
+
+FORMAT = "planner.trajectory/1"
+
+_ARRAYS = (
+    "t",
+    "pose",
+    "contacts_body",
+    "object_twist",
+    "fingertip_twists",
+    "slips",
+    "wrenches",
+    "states",
+)
+
+
+@dataclass(frozen=True)
+class PlanarTrajectory:
+    """A simulated planar motion with ``N`` samples and ``n`` contacts.
+
+    Attributes:
+        t: ``(N,)`` times [s].
+        pose: ``(N, 3)`` object pose ``(x, y, θ)`` in the world [m, m, rad].
+        contacts_body: ``(N, n, 2)`` contact points in the object frame [m].
+        object_twist: ``(N, 3)`` object twist ``(v_x, v_y, ω)`` in the object frame [m/s, rad/s].
+        fingertip_twists: ``(N, n, 3)`` fingertip twists, contact frames [m/s, m/s, rad/s].
+        slips: ``(N, n, 3)`` slip twists (fingertip relative to object), contact frames.
+        wrenches: ``(N, n, 3)`` wrenches of the fingers on the object, contact frames [N, N·m].
+        states: ``(N, n)`` :class:`~planner.friction.ContactState` codes.
+        mu, fn, lam: ``(n,)`` friction coefficient [-], normal force [N], λ [m] per contact.
+        problem: Name and parameters of the problem simulated.
+        mode: ``"converged"`` (adaptive, error-controlled) or ``"thesis"`` (fixed-step Euler).
+        termination: Why the motion ended (an event or the time limit).
+    """
+
+    t: NDArray[np.float64]
+    pose: NDArray[np.float64]
+    contacts_body: NDArray[np.float64]
+    object_twist: NDArray[np.float64]
+    fingertip_twists: NDArray[np.float64]
+    slips: NDArray[np.float64]
+    wrenches: NDArray[np.float64]
+    states: NDArray[np.int_]
+    mu: NDArray[np.float64]
+    fn: NDArray[np.float64]
+    lam: NDArray[np.float64]
+    problem: dict[str, Any] = field(default_factory=dict)
+    mode: str = "converged"
+    termination: str = ""
+
+    @property
+    def n_contacts(self) -> int:
+        """Number of contacts."""
+        return int(self.contacts_body.shape[1])
+
+    @property
+    def rotation(self) -> NDArray[np.float64]:
+        """``θ(t) − θ(0)`` [rad], counter-clockwise."""
+        return np.asarray(self.pose[:, 2] - self.pose[0, 2])
+
+    def contacts_world(self) -> NDArray[np.float64]:
+        """``(N, n, 2)`` contact (fingertip) positions in the world [m]."""
+        c, s = np.cos(self.pose[:, 2]), np.sin(self.pose[:, 2])
+        R = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+        return np.asarray(self.pose[:, None, :2] + np.einsum("kij,knj->kni", R, self.contacts_body))
+
+    def fingertip_velocities_world(self) -> NDArray[np.float64]:
+        """``(N, n, 2)`` fingertip velocities in the world [m/s]."""
+        c, s = np.cos(self.pose[:, 2]), np.sin(self.pose[:, 2])
+        R = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+        return np.asarray(np.einsum("kij,knj->kni", R, self.fingertip_twists[..., :2]))
+
+    def decomposition(self):  # type: ignore[no-untyped-def]
+        """RB/NRB split of the fingertip twists at every sample (eq. A.3 weights, ``r = |c_i|``)."""
+        J = planar_grasp_jacobian(self.contacts_body, np.zeros(self.contacts_body.shape[:2]))
+        r = np.maximum(np.linalg.norm(self.contacts_body, axis=-1), 1e-12)
+        W = np.stack([contact_weights(ri) for ri in r])
+        return project_batch(J, self.fingertip_twists.reshape(len(self.t), -1), W)
+
+    def residuals(self) -> dict[str, NDArray[np.float64]]:
+        """Per-sample residuals of the contact conditions (see
+        :func:`planner.quasistatic.instant_residuals`), re-evaluated from the stored arrays."""
+        out: dict[str, list[float]] = {}
+        surfaces = EllipticLimitSurface(self.mu, self.fn, self.lam)
+        force = self.mu * self.fn
+        for k in range(len(self.t)):
+            J = planar_grasp_jacobian(self.contacts_body[k], np.zeros(self.n_contacts))
+            inst = MotionInstant(J, self.fingertip_twists[k].reshape(-1), surfaces)
+            s = self.slips[k]
+            norm = np.sqrt(s[:, 0] ** 2 + s[:, 1] ** 2 + (self.lam * s[:, 2]) ** 2)
+            kappa = np.where(norm > 0, norm / force, 0.0)
+            for name, value in instant_residuals(
+                inst, self.object_twist[k], s, self.wrenches[k], kappa
+            ).items():
+                out.setdefault(name, []).append(value)
+        return {name: np.asarray(v) for name, v in out.items()}
+
+    def max_residual(self) -> float:
+        """The largest residual over all samples and conditions."""
+        return float(max(np.max(v) for v in self.residuals().values()))
+
+    # --- files ---------------------------------------------------------------------------------
+
+    def csv_columns(self) -> tuple[list[str], NDArray[np.float64]]:
+        """Header and rows: ``t,theta_deg,x1,y1,...`` (fingertips in the world), then more."""
+        xw = self.contacts_world()
+        uw = self.fingertip_velocities_world()
+        header = ["t", "theta_deg"]
+        cols = [self.t, np.degrees(self.pose[:, 2])]
+        for i in range(self.n_contacts):
+            header += [f"x{i + 1}", f"y{i + 1}"]
+            cols += [xw[:, i, 0], xw[:, i, 1]]
+        header += ["obj_x", "obj_y", "omega", "rb_fraction"]
+        cols += [
+            self.pose[:, 0],
+            self.pose[:, 1],
+            self.object_twist[:, 2],
+            self.decomposition().rb_fraction(),
+        ]
+        for i in range(self.n_contacts):
+            j = i + 1
+            header += [
+                f"vx{j}",
+                f"vy{j}",
+                f"cx{j}",
+                f"cy{j}",
+                f"fx{j}",
+                f"fy{j}",
+                f"mn{j}",
+                f"sx{j}",
+                f"sy{j}",
+                f"sw{j}",
+                f"state{j}",
+            ]
+            cols += [
+                uw[:, i, 0],
+                uw[:, i, 1],
+                self.contacts_body[:, i, 0],
+                self.contacts_body[:, i, 1],
+                *self.wrenches[:, i].T,
+                *self.slips[:, i].T,
+                self.states[:, i].astype(float),
+            ]
+        return header, np.stack(cols, 1)
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write :meth:`csv_columns` atomically."""
+        header, rows = self.csv_columns()
+        return write_csv(path, header, rows)
+
+    def to_json(self, path: str | Path) -> Path:
+        """Write every array and the metadata as JSON (``"format": "planner.trajectory/1"``)."""
+        doc: dict[str, Any] = {
+            "format": FORMAT,
+            "problem": self.problem,
+            "mode": self.mode,
+            "termination": self.termination,
+            "mu": self.mu.tolist(),
+            "fn": self.fn.tolist(),
+            "lam": self.lam.tolist(),
+        }
+        for name in _ARRAYS:
+            doc[name] = np.asarray(getattr(self, name)).tolist()
+        return atomic_write_text(path, json.dumps(doc, allow_nan=False))
+
+    @classmethod
+    def from_json(cls, path: str | Path) -> PlanarTrajectory:
+        """Load a file written by :meth:`to_json`, validating it.
+
+        Raises:
+            InputError: With what is wrong and where (format, missing field, shape, NaN).
+        """
+        try:
+            text = Path(path).read_text(encoding="utf-8")
+        except OSError as exc:
+            raise InputError("path", str(path), f"a readable file ({exc.strerror})") from exc
+        try:
+            doc = json.loads(text, parse_constant=_refuse_constant)
+        except (json.JSONDecodeError, ValueError) as exc:
+            raise InputError("path", str(path), f"a JSON trajectory file ({exc})") from exc
+        if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+            got = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
+            raise InputError(f"{path}: format", got, repr(FORMAT))
+        arrays: dict[str, Any] = {}
+        for name in (*_ARRAYS, "mu", "fn", "lam"):
+            if name not in doc:
+                raise InputError(f"{path}: {name}", "missing", "a field of the trajectory file")
+            try:
+                arr = np.asarray(doc[name], dtype=float)
+            except (TypeError, ValueError):
+                raise InputError(
+                    f"{path}: {name}", "non-numeric or ragged", "a numeric array"
+                ) from None
+            if not np.all(np.isfinite(arr)):
+                raise InputError(f"{path}: {name}", "NaN or inf", "finite numbers")
+            arrays[name] = arr
+        N = arrays["t"].shape[0] if arrays["t"].ndim == 1 else -1
+        n = arrays["mu"].shape[0] if arrays["mu"].ndim == 1 else -1
+        expected = {
+            "t": (N,),
+            "pose": (N, 3),
+            "contacts_body": (N, n, 2),
+            "object_twist": (N, 3),
+            "fingertip_twists": (N, n, 3),
+            "slips": (N, n, 3),
+            "wrenches": (N, n, 3),
+            "states": (N, n),
+            "mu": (n,),
+            "fn": (n,),
+            "lam": (n,),
+        }
+        for name, shape in expected.items():
+            if N < 1 or n < 1 or arrays[name].shape != shape:
+                raise InputError(f"{path}: {name}", f"shape {arrays[name].shape}", f"shape {shape}")
+        arrays["states"] = arrays["states"].astype(int)
+        problem = doc.get("problem", {})
+        if not isinstance(problem, dict):
+            raise InputError(f"{path}: problem", type(problem).__name__, "an object")
+        return cls(
+            **arrays,
+            problem=problem,
+            mode=str(doc.get("mode", "")),
+            termination=str(doc.get("termination", "")),
+        )
+
+
+def _refuse_constant(name: str) -> float:
+    raise ValueError(f"{name} is not a number JSON allows")

@@ -1,0 +1,197 @@
+"""Motion-controlled instants: the two solvers agree, and the answers obey the physics."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planner.exceptions import InputError, LoadNotHeldError, UnknownNameError
+from planner.friction import ContactState, EllipticLimitSurface
+from planner.kinematics import planar_grasp_jacobian, rotation_2d
+from planner.quasistatic import METHODS, MotionInstant, solve_instant
+
+R, LAM, MU, FN = 0.015, 0.0065, 0.38, 1.0  # the thesis' card (MODEL.md §4)
+
+
+def card_instant(u: np.ndarray, **kw) -> MotionInstant:
+    J = planar_grasp_jacobian([[0.0, R], [0.0, -R]], [0.0, 0.0])
+    surfaces = EllipticLimitSurface([MU, MU], [FN, FN], [LAM, LAM])
+    return MotionInstant(J, u, surfaces, **kw)
+
+
+def random_instant(rng: np.random.Generator, n: int) -> MotionInstant:
+    points = rng.uniform(-0.03, 0.03, (n, 2))
+    J = planar_grasp_jacobian(points, rng.uniform(-np.pi, np.pi, n))
+    u = np.concatenate([np.r_[rng.normal(0, 3e-3, 2), rng.normal(0, 0.1)] for _ in range(n)])
+    surfaces = EllipticLimitSurface(
+        rng.uniform(0.2, 1, n), rng.uniform(0.5, 2, n), rng.uniform(0.002, 0.01, n)
+    )
+    return MotionInstant(J, u, surfaces)
+
+
+def test_card_fingertip_motion_of_model_section_4_turns_the_card_as_predicted():
+    # MODEL.md §4: with forces along ±X the fingertip moves with dX/dθ = Y + λ²/Y, dY/dθ = −X
+    # (θ clockwise). Driving the fingertips that way must turn the card at dθ/dt = 1 with
+    # f_t = λμf_n/√(λ²+Y²) along ±X and m_n = Y f_t.
+    u1 = np.array([R + LAM**2 / R, 0.0, 0.0])
+    inst = card_instant(np.r_[u1, -u1])
+    ft = LAM * MU * FN / np.hypot(LAM, R)
+    for method in METHODS:
+        sol = solve_instant(inst, method)
+        np.testing.assert_allclose(sol.object_twist, [0, 0, -1.0], atol=1e-9)
+        np.testing.assert_allclose(sol.wrenches, [[ft, 0, R * ft], [-ft, 0, R * ft]], atol=1e-9)
+        assert sol.states.tolist() == [ContactState.SLIDE] * 2
+        assert sol.max_residual() < 1e-8
+
+
+@pytest.mark.parametrize("n", [2, 3, 4])
+def test_both_methods_agree_on_random_instants(n, rng):
+    for _ in range(4):
+        inst = random_instant(rng, n)
+        a = solve_instant(inst, "min-dissipation")
+        b = solve_instant(inst, "complementarity")
+        scale = np.abs(inst.fingertip_twists).max()
+        np.testing.assert_allclose(a.object_twist, b.object_twist, atol=1e-8 * scale / 0.03)
+        np.testing.assert_array_equal(a.states, b.states)
+        sliding = a.states == ContactState.SLIDE
+        np.testing.assert_allclose(a.wrenches[sliding], b.wrenches[sliding], atol=1e-7)
+        assert a.max_residual() < 1e-8
+        assert b.max_residual() < 1e-8
+
+
+def test_rigid_grasp_sticks_and_moves_the_object_with_the_fingers(rng):
+    V = np.array([2e-3, -1e-3, 0.3])
+    inst0 = card_instant(np.zeros(6))
+    u = inst0.jacobian @ V  # fingertips translate and spin with the card
+    for method in METHODS:
+        sol = solve_instant(card_instant(u), method)
+        np.testing.assert_allclose(sol.object_twist, V, rtol=1e-9)
+        assert sol.states.tolist() == [ContactState.STICK] * 2
+        np.testing.assert_array_equal(sol.slips, 0.0)
+        assert sol.max_residual() < 1e-8
+
+
+def test_pure_translation_gives_no_slip():
+    u = np.array([1e-3, 2e-3, 0.0, 1e-3, 2e-3, 0.0])
+    sol = solve_instant(card_instant(u))
+    np.testing.assert_allclose(sol.object_twist, [1e-3, 2e-3, 0.0], atol=1e-15)
+    np.testing.assert_array_equal(sol.slips, 0.0)
+
+
+def test_prescribed_rotation_with_non_spinning_fingertips_gives_spin_slip_only():
+    # The fingertips follow the card's material points but do not spin: with the card's
+    # motion prescribed, each contact slips in spin by −ω and in nothing else.
+    omega = 0.3
+    J = card_instant(np.zeros(6)).jacobian
+    u = J @ np.array([0.0, 0.0, omega]) - np.array([0, 0, omega, 0, 0, omega])
+    sol = solve_instant(card_instant(u, prescribed={0: 0.0, 1: 0.0, 2: omega}))
+    np.testing.assert_allclose(sol.slips, [[0, 0, -omega], [0, 0, -omega]], atol=1e-15)
+    # The spin slip drags each finger's moment against the rotation (flow rule), which the
+    # prescribed motion must overcome: a reaction of 2 λ μ f_n, clockwise resisted.
+    np.testing.assert_allclose(sol.reaction, [0, 0, 2 * LAM * MU * FN], rtol=1e-9)
+
+
+def test_free_card_turns_less_than_fingertips_that_do_not_spin():
+    # Same fingertip motion, card free: the friction moments resist the rotation, so the card
+    # turns slower and the fingers slide (a physics fact the prescribed case hides).
+    omega = 0.3
+    J = card_instant(np.zeros(6)).jacobian
+    u = J @ np.array([0.0, 0.0, omega]) - np.array([0, 0, omega, 0, 0, omega])
+    for method in METHODS:
+        sol = solve_instant(card_instant(u), method)
+        assert 0 < sol.object_twist[2] < omega
+        assert np.all(np.abs(sol.slips[:, 0]) > 1e-6)
+        assert sol.max_residual() < 1e-8
+
+
+def test_rate_independence(rng):
+    inst = random_instant(rng, 3)
+    a = solve_instant(inst)
+    fast = MotionInstant(inst.jacobian, 7.0 * inst.fingertip_twists, inst.surfaces)
+    b = solve_instant(fast)
+    np.testing.assert_allclose(b.object_twist, 7.0 * a.object_twist, rtol=1e-8, atol=1e-14)
+    np.testing.assert_allclose(b.wrenches, a.wrenches, atol=1e-9)
+
+
+def test_frame_invariance(rng):
+    # Rotating the whole planar problem by ψ rotates the object twist's translation by ψ.
+    n, psi = 3, 0.7
+    points = rng.uniform(-0.03, 0.03, (n, 2))
+    angles = rng.uniform(-np.pi, np.pi, n)
+    u = np.concatenate([np.r_[rng.normal(0, 3e-3, 2), rng.normal(0, 0.1)] for _ in range(n)])
+    surfaces = EllipticLimitSurface(0.5, 1.0, 0.005)
+    a = solve_instant(
+        MotionInstant(
+            planar_grasp_jacobian(points, angles),
+            u,
+            EllipticLimitSurface(np.full(n, 0.5), np.ones(n), 0.005),
+        )
+    )
+    Rz = rotation_2d(psi)
+    b = solve_instant(
+        MotionInstant(
+            planar_grasp_jacobian(points @ Rz.T, angles + psi),
+            u,
+            EllipticLimitSurface(np.full(n, 0.5), np.ones(n), 0.005),
+        )
+    )
+    np.testing.assert_allclose(b.object_twist[:2], Rz @ a.object_twist[:2], atol=1e-12)
+    assert b.object_twist[2] == pytest.approx(a.object_twist[2], abs=1e-10)
+    np.testing.assert_allclose(b.wrenches, a.wrenches, atol=1e-9)
+    del surfaces
+
+
+def test_zero_fingertip_motion_gives_zero_object_motion(rng):
+    inst = random_instant(rng, 3)
+    still = MotionInstant(inst.jacobian, np.zeros(9), inst.surfaces)
+    for method in METHODS:
+        sol = solve_instant(still, method)
+        np.testing.assert_allclose(sol.object_twist, 0.0, atol=1e-12)
+
+
+def test_a_load_the_contacts_hold_and_one_they_cannot():
+    # Two fingers can resist a push along x up to 2 μ f_n while sticking.
+    held = solve_instant(card_instant(np.zeros(6), external_wrench=[0.5 * MU, 0, 0]))
+    assert held.states.tolist() == [ContactState.STICK] * 2
+    np.testing.assert_allclose(held.object_twist, 0.0, atol=1e-12)
+    assert held.residuals()["equilibrium"] < 1e-10
+    for method in METHODS:
+        with pytest.raises(LoadNotHeldError, match="cannot hold"):
+            solve_instant(card_instant(np.zeros(6), external_wrench=[2.5 * MU, 0, 0]), method)
+
+
+def test_bad_instants_are_refused():
+    J = card_instant(np.zeros(6)).jacobian
+    surfaces = EllipticLimitSurface([MU] * 2, [FN] * 2, [LAM] * 2)
+    with pytest.raises(InputError, match="fingertip_twists"):
+        MotionInstant(J, np.zeros(5), surfaces)
+    with pytest.raises(InputError, match="jacobian"):
+        MotionInstant(J[:, :2], np.zeros(6), surfaces)
+    with pytest.raises(InputError, match="surfaces"):
+        MotionInstant(J, np.zeros(6), EllipticLimitSurface([MU] * 3, FN, LAM))
+    with pytest.raises(InputError, match="prescribed"):
+        MotionInstant(J, np.zeros(6), surfaces, prescribed={5: 0.0})
+    with pytest.raises(InputError, match="prescribed"):
+        MotionInstant(J, np.zeros(6), surfaces, prescribed={0: np.nan})
+    with pytest.raises(UnknownNameError, match="min-dissipation"):
+        solve_instant(card_instant(np.zeros(6)), "newton")
+
+
+def test_mixed_sticking_and_sliding_contacts_agree_across_methods():
+    # Two strong fingers move rigidly with a motion V; a weak third finger is dragged
+    # elsewhere. The strong ones stick, the weak one slides, V is unchanged.
+    points = np.array([[0.0, R], [0.0, -R], [0.02, 0.0]])
+    J = planar_grasp_jacobian(points, [0.0, 0.0, 0.0])
+    V = np.array([1e-3, 0.0, 0.1])
+    u = J @ V
+    u[6:] = [-2e-3, 3e-3, 0.0]
+    surfaces = EllipticLimitSurface([MU] * 3, [FN, FN, 0.05 * FN], [LAM] * 3)
+    inst = MotionInstant(J, u, surfaces)
+    for method in METHODS:
+        sol = solve_instant(inst, method)
+        np.testing.assert_allclose(sol.object_twist, V, rtol=1e-8, atol=1e-14)
+        assert sol.states.tolist() == [ContactState.STICK, ContactState.STICK, ContactState.SLIDE]
+        assert sol.max_residual() < 1e-8
+        # The sliding finger transmits the flow-rule wrench; the sticking ones stay inside.
+        assert surfaces.gauge(sol.wrenches)[2] == pytest.approx(1.0, abs=1e-10)
+        assert np.all(surfaces.gauge(sol.wrenches)[:2] < 1.0)
