@@ -62,10 +62,15 @@ def planar_grasp_jacobian(
         contact_points: ``(..., n, 2)`` contact points ``c_i`` in the world frame [m].
         frame_angles: ``(..., n)`` angles ``φ_i`` of the contact frames' ``l`` axes from the
             world ``x`` axis [rad].
-        reference_point: ``(..., 2)`` the point ``p`` whose velocity the object twist gives [m].
+        reference_point: ``(..., 2)`` the point ``p`` whose velocity the object twist gives [m];
+            its leading axes broadcast against those of ``contact_points``.
 
     Returns:
         ``(..., 3n, 3)`` Jacobian; leading axes broadcast (one Jacobian per step of a motion).
+
+    Raises:
+        InputError: If an array has the wrong shape or non-finite entries, or the leading axes
+            of ``reference_point`` and ``contact_points`` do not broadcast.
     """
     c = finite_array("contact_points", contact_points, last_dim=2)
     if c.ndim < 2:
@@ -78,15 +83,29 @@ def planar_grasp_jacobian(
             f"array of shape {phi.shape}",
             f"shape {c.shape[:-1]} (one angle per contact point)",
         )
-    r = c - p[..., None, :]
-    rt = np.swapaxes(rotation_2d(phi), -1, -2)  # world -> contact frame
-    lever = np.stack([-r[..., 1], r[..., 0]], -1)  # ẑ × r
+    lead = _leading_shape(c, p)
     n = c.shape[-2]
-    J = np.zeros((*c.shape[:-2], n, 3, 3))
+    r = c - p[..., None, :]
+    rt = np.broadcast_to(np.swapaxes(rotation_2d(phi), -1, -2), (*lead, n, 2, 2))  # world->contact
+    lever = np.stack([-r[..., 1], r[..., 0]], -1)  # ẑ × r
+    J = np.zeros((*lead, n, 3, 3))
     J[..., :2, :2] = rt
     J[..., :2, 2] = np.einsum("...ij,...j->...i", rt, lever)
     J[..., 2, 2] = 1.0
-    return J.reshape(*c.shape[:-2], 3 * n, 3)
+    return J.reshape(*lead, 3 * n, 3)
+
+
+def _leading_shape(c: NDArray[np.float64], p: NDArray[np.float64]) -> tuple[int, ...]:
+    """Broadcast of the leading axes of contact points ``(..., n, d)`` and a point ``(..., d)``."""
+    try:
+        return np.broadcast_shapes(c.shape[:-2], p.shape[:-1])
+    except ValueError as exc:
+        raise InputError(
+            "reference_point",
+            f"array of shape {p.shape}",
+            f"shape (..., {p.shape[-1]}) whose leading axes broadcast with those of the "
+            f"contact points {c.shape[:-2]} (contact_points of shape {c.shape})",
+        ) from exc
 
 
 def contact_frame(normal: ArrayLike, reference: ArrayLike = (0.0, 0.0, 1.0)) -> NDArray[np.float64]:
@@ -94,8 +113,15 @@ def contact_frame(normal: ArrayLike, reference: ArrayLike = (0.0, 0.0, 1.0)) -> 
 
     ``l = (r × n)/|r × n|`` is horizontal for the default reference ``r = +z``, and
     ``m = n × l`` points up the surface (for an ellipsoid: along the meridian towards the
-    pole, at the angle α from ``z`` of the thesis' ch. 3). Where ``n`` is parallel to ``r``
-    the world ``x`` axis is used as reference instead.
+    pole). Where ``n`` is parallel to ``r`` the world ``x`` axis is used as reference instead.
+
+    On the thesis' hemi-ellipsoid (ch. 3, App. B.2), with the normal's elevation above the
+    horizontal ``θ = atan((b²/c²) z/y)`` (B.2, contact in the ``YZ`` plane) and
+    ``α = 90° − θ``: ``m`` makes the angle ``θ`` with ``z``, and ``α`` is the angle between
+    the normal ``n`` and ``z`` (equivalently, between ``m`` and the horizontal), as in eq. 3.4
+    (``f_n1 = −f_n (0, sin α, cos α)``; at the equator ``α = 90°`` and the normal force is
+    horizontal). The thesis' nomenclature line "α: angle between axes m_i and Z" contradicts
+    its own B.2 and eq. 3.4.
 
     Args:
         normal: ``(..., 3)`` outward normals (any nonzero length).
@@ -140,10 +166,16 @@ def spatial_grasp_jacobian(
         contact_points: ``(..., n, 3)`` contact points in the world frame [m].
         contact_frames: ``(..., n, 3, 3)`` frames with columns ``l, m, n`` (see
             :func:`contact_frame`); must be rotation matrices.
-        reference_point: ``(..., 3)`` the point whose velocity the object twist gives [m].
+        reference_point: ``(..., 3)`` the point whose velocity the object twist gives [m];
+            its leading axes broadcast against those of ``contact_points``.
 
     Returns:
-        ``(..., 3n, 6)`` Jacobian.
+        ``(..., 3n, 6)`` Jacobian; leading axes broadcast.
+
+    Raises:
+        InputError: If an array has the wrong shape or non-finite entries, a frame is not a
+            rotation, or the leading axes of ``reference_point`` and ``contact_points`` do not
+            broadcast.
     """
     c = finite_array("contact_points", contact_points, last_dim=3)
     if c.ndim < 2:
@@ -163,17 +195,19 @@ def spatial_grasp_jacobian(
             "orthonormal right-handed frames [l m n] as columns",
         )
     p = finite_array("reference_point", reference_point, last_dim=3)
-    r = c - p[..., None, :]
-    l, m, nrm = R[..., 0], R[..., 1], R[..., 2]
+    lead = _leading_shape(c, p)
     n = c.shape[-2]
-    J = np.zeros((*c.shape[:-2], n, 3, 6))
+    r = c - p[..., None, :]
+    R = np.broadcast_to(R, (*lead, n, 3, 3))
+    l, m, nrm = R[..., 0], R[..., 1], R[..., 2]
+    J = np.zeros((*lead, n, 3, 6))
     # u = v + ω × r, so eᵀu = eᵀv + (r × e)ᵀω.
     J[..., 0, :3] = l
     J[..., 0, 3:] = np.cross(r, l)
     J[..., 1, :3] = m
     J[..., 1, 3:] = np.cross(r, m)
     J[..., 2, 3:] = nrm
-    return J.reshape(*c.shape[:-2], 3 * n, 6)
+    return J.reshape(*lead, 3 * n, 6)
 
 
 def contact_weights(

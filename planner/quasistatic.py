@@ -161,7 +161,11 @@ class InstantSolution:
 
 
 def solve_instant(
-    instant: MotionInstant, method: str = "min-dissipation", *, tol: float = 1e-10
+    instant: MotionInstant,
+    method: str = "min-dissipation",
+    *,
+    tol: float = 1e-10,
+    initial_twist: ArrayLike | None = None,
 ) -> InstantSolution:
     """Solve a motion-controlled instant.
 
@@ -169,6 +173,8 @@ def solve_instant(
         instant: The problem.
         method: ``"min-dissipation"`` or ``"complementarity"`` (see the module docstring).
         tol: Target accuracy, relative to the problem's scales.
+        initial_twist: ``(k,)`` a nearby answer (the previous step's) to start from; the
+            minimum-dissipation solver then skips the coarse smoothing stages.
 
     Raises:
         UnknownNameError: Unknown ``method``.
@@ -182,7 +188,17 @@ def solve_instant(
     if not instant.free.any():  # fully prescribed: nothing to solve, only to evaluate
         return scaled.solution_from_twist(np.zeros(0), method)
     if method == "min-dissipation":
-        z = _min_dissipation(scaled, tol)
+        start = None
+        if initial_twist is not None:
+            guess = finite_array("initial_twist", initial_twist, ndim=1)
+            if guess.shape != (instant.jacobian.shape[1],):
+                raise InputError(
+                    "initial_twist",
+                    f"array of shape {guess.shape}",
+                    f"shape ({instant.jacobian.shape[1]},)",
+                )
+            start = (guess / scaled.twist_scale)[instant.free]
+        z = _min_dissipation(scaled, tol, start)
         return scaled.solution_from_twist(z, method)
     return _complementarity(scaled, tol)
 
@@ -385,15 +401,21 @@ def _objective_fn(n: int, k: int, kf: int) -> ca.Function:
     return ca.Function("min_dissipation", [z, u, J, E, v0, force, lam, wext, eps], [phi, g, H])
 
 
-def _min_dissipation(sc: _Scaled, tol: float) -> NDArray[np.float64]:
+def _min_dissipation(
+    sc: _Scaled, tol: float, start: NDArray[np.float64] | None = None
+) -> NDArray[np.float64]:
     inst = sc.instant
     n, k = inst.n_contacts, inst.jacobian.shape[1]
     E = sc.E
     fn = _objective_fn(n, k, E.shape[1])
-    z = np.zeros(E.shape[1])
+    z = np.zeros(E.shape[1]) if start is None else np.asarray(start, dtype=float)
     args = (sc.u_hat, sc.J_hat, E, sc.v0_hat, sc.force_hat, sc.lam_hat, sc.wext_hat)
     eps_final = min(tol, 1e-9) * 1e-2
-    for eps in np.geomspace(1e-1, eps_final, 12):
+    # From a warm start the coarse stages only move the answer away; start finer.
+    stages = (
+        np.geomspace(1e-1, eps_final, 12) if start is None else np.geomspace(1e-4, eps_final, 6)
+    )
+    for eps in stages:
         for _ in range(100):
             f, g, H = (np.asarray(a, dtype=float) for a in fn(z, *args, eps))
             g = g.reshape(-1)

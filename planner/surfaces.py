@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validation import finite_array, finite_scalar, positive_scalar
+from ._validation import finite_array, nonnegative_scalar, positive_scalar
 from .exceptions import InputError
 
 __all__ = ["Ellipsoid"]
@@ -63,11 +63,25 @@ class Ellipsoid:
 
         The azimuth follows the thesis' App. C.2 (``x = r sin ψ``, ``y = r cos ψ``).
 
+        Args:
+            height: Heights ``z`` [m], ``|z| <= c``.
+            azimuth: Azimuths ``ψ`` [rad]; broadcasts against ``height``.
+
+        Returns:
+            ``(..., 3)`` points, the broadcast shape of the arguments first.
+
         Raises:
-            InputError: If ``|z| > c``.
+            InputError: If ``|z| > c``, or the shapes of ``height`` and ``azimuth`` do not
+                broadcast together.
         """
         z = finite_array("height", height)
         psi = finite_array("azimuth", azimuth)
+        try:
+            np.broadcast_shapes(z.shape, psi.shape)
+        except ValueError as exc:
+            raise InputError(
+                "height, azimuth", f"shapes {z.shape}, {psi.shape}", "shapes that broadcast"
+            ) from exc
         if np.any(np.abs(z) > self.c):
             raise InputError(
                 "height", z.tolist() if z.size < 8 else "array", f"|z| <= c = {self.c:g}"
@@ -77,5 +91,10 @@ class Ellipsoid:
         return np.stack([self.a * s * np.sin(psi), self.b * s * np.cos(psi), z], -1)
 
     def contains(self, point: ArrayLike, *, tol: float = 1e-9) -> NDArray[np.bool_]:
-        """Whether points lie on the surface, ``|F| <= tol``."""
-        return np.abs(self.value(point)) <= finite_scalar("tol", tol)
+        """Whether points lie on the surface, ``|F| <= tol``.
+
+        Raises:
+            InputError: If ``tol`` is negative or not finite.
+        """
+        tol = nonnegative_scalar("tol", tol)
+        return np.abs(self.value(point)) <= tol

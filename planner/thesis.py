@@ -62,6 +62,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import integrate
 
+from planner.problems.card import Card
+from planner.problems.hemi_ellipsoid import HemiEllipsoid
+
 from ._validation import finite_scalar, nonnegative_scalar, positive_scalar
 from .exceptions import ClosedFormDomainError, InputError, UnknownNameError
 
@@ -84,15 +87,45 @@ __all__ = [
 #: Valid values of ``card_program(rate=...)``.
 CARD_RATES: tuple[str, ...] = ("eq2.9", "program")
 
-#: Keyword arguments of :func:`card_program` and their defaults (SI units; App. C.1's values),
-#: read-only; ``dict(CARD_DEFAULTS)`` for a mutable copy.
+# The physical values are those of the problem definitions (one source): the card's in SI,
+# the hemi-ellipsoid's converted from SI to the thesis' cm.
+_CARD = Card()
+_HEMI = HemiEllipsoid()
+
+
+def _cm(metres: float) -> float:
+    """Metres (or m/s) to cm (cm/s), rounded to 12 significant digits.
+
+    The rounding only removes the binary residue of the conversion (``0.0035 * 100`` is
+    ``0.35000000000000003``), so the thesis' values come out exactly as printed (0.35 cm).
+    """
+    return float(f"{100.0 * metres:.12g}")
+
+
+_CARD_Y0: float = _CARD.y0
+_CARD_MU: float = _CARD.mu
+_CARD_FN: float = _CARD.fn
+_CARD_MN_MAX: float = _CARD.mn_max
+_CARD_V: float = _CARD.v
+_HEMI_A: float = _cm(_HEMI.a)
+_HEMI_B: float = _cm(_HEMI.b)
+_HEMI_C: float = _cm(_HEMI.c)
+_HEMI_Z0: float = _cm(_HEMI.z0)
+_HEMI_LAM: float = _cm(_HEMI.lam)
+_HEMI_FN: float = _HEMI.fn
+_HEMI_V: float = _cm(_HEMI.v)
+_HEMI_VB: float = _cm(_HEMI.vb)
+
+#: Keyword arguments of :func:`card_program` and their defaults (SI units; App. C.1's values,
+#: the physical ones from :class:`planner.problems.card.Card`), read-only;
+#: ``dict(CARD_DEFAULTS)`` for a mutable copy.
 CARD_DEFAULTS: Mapping[str, float | int | str] = MappingProxyType(
     {
-        "y0": 0.015,
-        "mu": 0.38,
-        "fn": 1.0,
-        "mn_max": 0.00247,
-        "v": 0.003,
+        "y0": _CARD_Y0,
+        "mu": _CARD_MU,
+        "fn": _CARD_FN,
+        "mn_max": _CARD_MN_MAX,
+        "v": _CARD_V,
         "dtau": 1.0,
         "stop_y": 1e-4,
         "rate": "program",
@@ -100,17 +133,19 @@ CARD_DEFAULTS: Mapping[str, float | int | str] = MappingProxyType(
     }
 )
 
-#: Keyword arguments of :func:`hemi_ellipsoid_program` and their defaults (cm, s; App. C.2).
+#: Keyword arguments of :func:`hemi_ellipsoid_program` and their defaults (cm, s; App. C.2; the
+#: geometry, λ, f_n and speeds from :class:`planner.problems.hemi_ellipsoid.HemiEllipsoid`,
+#: converted from SI to cm), read-only.
 HEMI_ELLIPSOID_DEFAULTS: Mapping[str, float | int] = MappingProxyType(
     {
-        "a": 3.0,
-        "b": 3.0,
-        "c": 5.0,
-        "z0": 4.0,
-        "lam": 0.35,
-        "fn": 1.0,
-        "v": 0.5,
-        "vb": 0.5,
+        "a": _HEMI_A,
+        "b": _HEMI_B,
+        "c": _HEMI_C,
+        "z0": _HEMI_Z0,
+        "lam": _HEMI_LAM,
+        "fn": _HEMI_FN,
+        "v": _HEMI_V,
+        "vb": _HEMI_VB,
         "dt": 0.5,
         "t_end": 7.5,
         "z_stop": 1.0,
@@ -265,11 +300,11 @@ def _card_state(
 
 def card_program(
     *,
-    y0: float = 0.015,
-    mu: float = 0.38,
-    fn: float = 1.0,
-    mn_max: float = 0.00247,
-    v: float = 0.003,
+    y0: float = _CARD_Y0,
+    mu: float = _CARD_MU,
+    fn: float = _CARD_FN,
+    mn_max: float = _CARD_MN_MAX,
+    v: float = _CARD_V,
     dtau: float = 1.0,
     stop_y: float = 1e-4,
     rate: str = "program",
@@ -410,7 +445,7 @@ def card_exact_rotation(
     y: list[float] | tuple[float, ...] | NDArray[Any], *, y0: float = ..., lam: float = ...
 ) -> _FloatArray: ...
 def card_exact_rotation(
-    y: ArrayLike, *, y0: float = 0.015, lam: float = 0.0065
+    y: ArrayLike, *, y0: float = _CARD_Y0, lam: float = 0.0065
 ) -> float | _FloatArray:
     """Exact clockwise card rotation θ(Y) [rad] when finger 1 is at height Y (MODEL.md §4).
 
@@ -460,7 +495,7 @@ def card_exact_x(y: float, *, y0: float = ..., lam: float = ...) -> float: ...
 def card_exact_x(
     y: list[float] | tuple[float, ...] | NDArray[Any], *, y0: float = ..., lam: float = ...
 ) -> _FloatArray: ...
-def card_exact_x(y: ArrayLike, *, y0: float = 0.015, lam: float = 0.0065) -> float | _FloatArray:
+def card_exact_x(y: ArrayLike, *, y0: float = _CARD_Y0, lam: float = 0.0065) -> float | _FloatArray:
     """Exact X [m] of finger 1 when it is at height Y (MODEL.md §4).
 
     ``X = sqrt(Y0² − Y² + 2λ² ln(Y0/Y))`` (X = 0.012620 m at Y = 0.010 m for the thesis'
@@ -594,10 +629,14 @@ class HemiEllipsoidProgramResult:
                 use the position arrays and the per-step arrays directly).
         """
         if self.final_contact is None:
+            names, described = _hemi_domain_parameters(
+                a=self.a, c=self.c, z0=self.z0, lam=self.lam, v=self.v, vb=self.vb, dt=self.dt
+            )
             raise ClosedFormDomainError(
-                "lam",
-                self.lam,
-                "a closed form defined at the final state, to fill the table's last row",
+                names,
+                described,
+                "parameters for which the closed form is defined at the final state, to fill "
+                "the table's last row",
                 where=str(self.final_contact_error),
             )
         out: dict[str, _FloatArray] = {}
@@ -633,22 +672,64 @@ def hemi_ellipsoid_coefficients(
     The expressions mix dimensions (module notes): pass cm, as the thesis does.
 
     Args:
-        r: Radius of the contact circle [cm].
-        alpha: α [rad].
-        lam: λ [cm].
-        speed_ratio: v / v_b [-].
+        r: Radius of the contact circle [cm], >= 0.
+        alpha: α [rad], finite.
+        lam: λ [cm], >= 0.
+        speed_ratio: v / v_b [-], > 0.
 
     Returns:
-        ``(A, B, C, D, E)``.
+        ``(A, B, C, D, E)``, finite.
+
+    Raises:
+        InputError: If an argument is not a real number in its range, or the coefficients
+            overflow (argument ``r, lam, speed_ratio``).
     """
-    sa = math.sin(alpha)
-    k = (r * math.sin(2.0 * alpha)) ** 2
-    a_ = (r * r - lam**2) * sa
-    b_ = lam**2 * speed_ratio - r * sa**2
-    c_ = k + 4.0 * (lam * sa) ** 2 - 4.0 * a_ * a_
-    d_ = -8.0 * (a_ * b_ + sa * lam**2 * speed_ratio)
-    e_ = k + 4.0 * lam**2 * speed_ratio**2 - 4.0 * b_ * b_
+    r = nonnegative_scalar("r", r)
+    alpha = finite_scalar("alpha", alpha)
+    lam = nonnegative_scalar("lam", lam)
+    speed_ratio = positive_scalar("speed_ratio", speed_ratio)
+    try:
+        sa = math.sin(alpha)
+        k = (r * math.sin(2.0 * alpha)) ** 2
+        a_ = (r * r - lam**2) * sa
+        b_ = lam**2 * speed_ratio - r * sa**2
+        c_ = k + 4.0 * (lam * sa) ** 2 - 4.0 * a_ * a_
+        d_ = -8.0 * (a_ * b_ + sa * lam**2 * speed_ratio)
+        e_ = k + 4.0 * lam**2 * speed_ratio**2 - 4.0 * b_ * b_
+    except OverflowError:
+        ok = False
+    else:
+        ok = all(math.isfinite(u) for u in (a_, b_, c_, d_, e_))
+    if not ok:
+        raise InputError(
+            "r, lam, speed_ratio",
+            f"r={r:g}, lam={lam:g}, speed_ratio={speed_ratio:g}",
+            "values for which the coefficients are finite floats",
+        )
     return a_, b_, c_, d_, e_
+
+
+def _hemi_domain_parameters(
+    *, a: float, c: float, z0: float, lam: float, v: float, vb: float, dt: float | None
+) -> tuple[str, str]:
+    """Names and values of the parameters a failure of the closed form at a state depends on.
+
+    The closed form at height ``z`` depends on ``lam``, ``v/vb`` and the geometry ``a, c``; the
+    height is ``z0`` at the start and, after a step (``dt`` given), follows the path
+    ``z −= vb sin²α dt`` from ``z0``. Values in cm, cm/s and s, without units to keep the
+    message short.
+    """
+    pairs: list[tuple[str, float]] = [
+        ("lam", lam),
+        ("z0", z0),
+        ("v/vb", v / vb),
+        ("a", a),
+        ("c", c),
+    ]
+    if dt is not None:
+        pairs += [("vb", vb), ("dt", dt)]
+    names = ", ".join(name for name, _ in pairs)
+    return names, ", ".join(f"{name}={value:g}" for name, value in pairs)
 
 
 def _hemi_contact(
@@ -684,14 +765,14 @@ def _hemi_contact(
 
 def hemi_ellipsoid_program(
     *,
-    a: float = 3.0,
-    b: float = 3.0,
-    c: float = 5.0,
-    z0: float = 4.0,
-    lam: float = 0.35,
-    fn: float = 1.0,
-    v: float = 0.5,
-    vb: float = 0.5,
+    a: float = _HEMI_A,
+    b: float = _HEMI_B,
+    c: float = _HEMI_C,
+    z0: float = _HEMI_Z0,
+    lam: float = _HEMI_LAM,
+    fn: float = _HEMI_FN,
+    v: float = _HEMI_V,
+    vb: float = _HEMI_VB,
     dt: float = 0.5,
     t_end: float = 7.5,
     z_stop: float = 1.0,
@@ -739,8 +820,10 @@ def hemi_ellipsoid_program(
     Raises:
         InputError: If a parameter is outside its range (the error names it).
         ClosedFormDomainError: If B.1 has no real root (``D² − 4CE < 0``) or ``C = 0`` (or f_t,
-            ``F`` vanish) at a step (argument ``lam``, ``where`` giving step, t, z); if a step
-            takes the contact off the ellipsoid, ``|z| >= c`` (argument ``dt``); or if
+            ``F`` vanish) at a step: the argument names the parameters the closed form there
+            depends on, ``"lam, z0, v/vb, a, c"`` at the initial state and
+            ``"lam, z0, v/vb, a, c, vb, dt"`` after a step, and ``where`` gives step, t, z; if a
+            step takes the contact off the ellipsoid, ``|z| >= c`` (argument ``dt``); or if
             ``max_steps`` is exceeded (argument ``max_steps``).
     """
     a = positive_scalar("a", a)
@@ -787,10 +870,13 @@ def hemi_ellipsoid_program(
             )
         got = _hemi_contact(r, z, **kw)
         if isinstance(got, str):
+            names, values = _hemi_domain_parameters(
+                a=a, c=c, z0=z0, lam=lam, v=v, vb=vb, dt=dt if k > 0 else None
+            )
             raise ClosedFormDomainError(
-                "lam",
-                lam,
-                "a λ [cm] for which B.1 has a real root (D² − 4CE >= 0, C != 0) at every step",
+                names,
+                values,
+                "parameters for which B.1 has a real root (D² − 4CE >= 0, C != 0) at every step",
                 where=f"step {k + 1}, at t={k * dt:g} s, z={z:g} cm: {got}",
             )
         contact, alpha, beta = got

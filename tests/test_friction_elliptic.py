@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -185,3 +187,97 @@ def test_bad_wrench_and_interior_slip_direction_are_refused():
         surface.slip_direction([0.01, 0.0, 0.0])
     with pytest.raises(InputError, match="mn_max"):
         EllipticLimitSurface.from_max_moment(MU, 0.0, MN_MAX)
+
+
+def test_stacked_parameters_refuse_wrenches_of_another_leading_shape():
+    surface = EllipticLimitSurface(MU, [1.0, 2.0], 0.0065)  # parameters of shape (2,)
+    w = np.full((3, 3), 0.01)
+    for method in (surface.gauge, surface.gauge_gradient, surface.classify):
+        with pytest.raises(InputError, match=r"^wrench=.*broadcasts with the parameters' shape"):
+            method(w)
+    with pytest.raises(InputError, match=r"^wrench="):
+        surface.slip_direction(w)
+    for method in (surface.dissipation, surface.wrench_from_slip):
+        with pytest.raises(InputError, match=r"^slip=.*broadcasts with the parameters' shape"):
+            method(w)
+    # Leading shapes that broadcast are fine: (2,), (4, 2) and one wrench for both contacts.
+    assert surface.gauge(np.zeros((4, 2, 3))).shape == (4, 2)
+    assert surface.wrench_from_slip([1e-3, 0.0, 0.0]).shape == (2, 3)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "argument"),
+    [
+        ({"mu": None, "fn": 1.0, "lam": 0.01}, "mu"),
+        ({"mu": 0.3, "fn": [1.0, None], "lam": 0.01}, "fn"),
+        ({"mu": 0.3, "fn": 1.0, "lam": "0.01"}, "lam"),
+        ({"mu": 0.3 + 0j, "fn": 1.0, "lam": 0.01}, "mu"),
+        ({"mu": 0.3, "fn": [[1.0], [1.0, 2.0]], "lam": 0.01}, "fn"),
+    ],
+)
+def test_parameters_that_are_not_real_numbers_say_so(kwargs, argument):
+    with pytest.raises(InputError, match=rf"^{argument}=.*expected real numbers") as info:
+        EllipticLimitSurface(**kwargs)
+    assert "NaN" not in str(info.value)
+
+
+def test_wrench_that_is_not_real_numbers_says_so():
+    surface = EllipticLimitSurface(MU, FN, 0.0065)
+    with pytest.raises(InputError, match=r"^wrench=.*expected real numbers"):
+        surface.gauge([0.1, None, 0.0])
+    with pytest.raises(InputError, match=r"^slip=.*expected real numbers"):
+        surface.dissipation(["a", 0.0, 0.0])
+
+
+def test_from_max_moment_refuses_shapes_that_do_not_broadcast():
+    with pytest.raises(InputError, match=r"^mu, fn, mn_max="):
+        EllipticLimitSurface.from_max_moment([MU, MU], [FN, FN, FN], MN_MAX)
+    with pytest.raises(InputError, match=r"^mn_max="):
+        EllipticLimitSurface.from_max_moment([MU, MU], [FN, 0.0], MN_MAX)
+
+
+@pytest.mark.parametrize("size", [1e200, 1e-200, 1e300, 1e-300, 5e-324])
+def test_flow_rule_at_extreme_slip_magnitudes(size):
+    # s = size·(1, 1, 1) [m/s, m/s, rad/s]: |s|_λ = size·sqrt(2 + λ²), so by hand
+    # w = F (1, 1, λ²) / sqrt(2 + λ²) for every size and D = F size sqrt(2 + λ²).
+    lam = 0.0065
+    surface = EllipticLimitSurface(MU, FN, lam)
+    F = MU * FN
+    expected = F * np.array([1.0, 1.0, lam**2]) / np.sqrt(2 + lam**2)
+    slip = np.full(3, size)
+    np.testing.assert_allclose(surface.wrench_from_slip(slip), expected, rtol=1e-14)
+    np.testing.assert_allclose(surface.wrench_from_slip(-slip), -expected, rtol=1e-14)
+    if size >= 1e-300:  # (D itself is subnormal for size = 5e-324)
+        dissipation = float(surface.dissipation(slip))
+        assert dissipation == pytest.approx(F * size * math.sqrt(2 + lam**2), rel=1e-14, abs=0)
+    d = surface.slip_direction(surface.wrench_from_slip(slip))
+    np.testing.assert_allclose(d, np.array([1.0, 1.0, 1.0]) / math.sqrt(2 + lam**2), rtol=1e-13)
+
+
+@pytest.mark.parametrize("lam", [1e-200, 1e-150, 1e150])
+def test_slip_direction_at_extreme_lambda(lam):
+    # On the ellipse w = (F cos t, 0, λF sin t) the unit slip is (cos t, 0, sin t / λ), since
+    # s ∝ (f_t, m_n/λ²) and sqrt(|s_t|² + λ² s_ω²) = 1.
+    surface = EllipticLimitSurface(MU, FN, lam)
+    F = MU * FN
+    t = np.array([0.1, 0.7, 1.3, 2.5, -1.0])
+    w = np.stack([F * np.cos(t), 0 * t, lam * F * np.sin(t)], -1)
+    d = surface.slip_direction(w)
+    np.testing.assert_allclose(d[:, 0], np.cos(t), rtol=1e-13)
+    np.testing.assert_array_equal(d[:, 1], 0.0)
+    np.testing.assert_allclose(d[:, 2], np.sin(t) / lam, rtol=1e-13)
+    # ... and the flow rule maps it back onto the same wrench.
+    np.testing.assert_allclose(surface.wrench_from_slip(d), w, rtol=1e-13, atol=1e-300)
+
+
+@pytest.mark.parametrize("fn", [1e300, 1e-300])
+def test_gauge_gradient_at_extreme_loads(fn):
+    # g = sqrt(|f|²/F² + m²/M²), ∇g = (f/(F² g), m/(M² g)): at w = (F/2, 0, M/2), g = 1/√2 and
+    # ∇g = (1/(√2 F), 0, 1/(√2 M)).
+    lam = 0.0065
+    surface = EllipticLimitSurface(MU, fn, lam)
+    F, M = MU * fn, lam * MU * fn
+    grad = surface.gauge_gradient([F / 2, 0.0, M / 2])
+    np.testing.assert_allclose(
+        grad, [1 / (math.sqrt(2) * F), 0.0, 1 / (math.sqrt(2) * M)], rtol=1e-14
+    )

@@ -1,7 +1,9 @@
 """Tests of planner.friction.pressure against independent references.
 
 References: closed forms derived by hand (Hertz p0 = 3 f_n / (2π a²), c_2 = 3π/16,
-c_inf = 2/3, small/large-COR asymptotes), direct scipy quadrature and brute-force 2-D sums.
+c_inf = 2/3, small/large-COR asymptotes, c_k from log-gamma functions and its small-k Stirling
+asymptote), direct scipy quadrature, brute-force 2-D sums and a direct 2-D quadrature in polar
+coordinates about the centre of rotation.
 """
 
 from __future__ import annotations
@@ -11,10 +13,12 @@ import math
 import numpy as np
 import pytest
 from scipy.integrate import quad
-from scipy.special import ellipe
+from scipy.optimize import minimize_scalar
+from scipy.special import ellipe, roots_jacobi, roots_legendre
 
 from planner.exceptions import InputError
 from planner.friction.pressure import (
+    K_MIN,
     PowerLawPressure,
     _ring_integrals,
     moment_ratio,
@@ -58,6 +62,30 @@ def test_moment_ratio_matches_quadrature(k):
     num = _quad(lambda r: g(r) * r**2, 0, 1, points=pts)
     den = _quad(lambda r: g(r) * r, 0, 1, points=pts)
     assert moment_ratio(k) == pytest.approx(num / den, rel=1e-9)
+
+
+@pytest.mark.parametrize("k", [1e-3, 3e-3, 0.01, 0.05])
+def test_moment_ratio_small_k_matches_log_gamma_and_stirling(k):
+    # c_k = Γ(3x)Γ(3x+1) / (Γ(4x+1)Γ(2x)), x = 1/k (the betas written out), and Stirling's
+    # c_k ≈ exp(−(10 ln 2 − 6 ln 3) x)/√2 for large x.
+    x = 1 / k
+    log_c = (
+        2 * math.lgamma(3 * x) + math.log(3 * x) - math.lgamma(4 * x) - math.log(4 * x)
+        - math.lgamma(2 * x)
+    )  # fmt: skip
+    assert moment_ratio(k) == pytest.approx(math.exp(log_c), rel=1e-9)
+    stirling = math.exp(-(10 * math.log(2) - 6 * math.log(3)) * x) / math.sqrt(2)
+    assert moment_ratio(k) == pytest.approx(stirling, rel=0.02 * k)  # error O(k)
+
+
+def test_moment_ratio_tiny_k_underflows_to_zero_not_nan():
+    # c_k < exp(−0.33/k) / √2: below the smallest float for k < 4.5e-4.
+    for k in (4.5e-4, 1e-4, 1e-20, 1e-308, 5e-324):
+        assert moment_ratio(k) == 0.0
+    ks = np.geomspace(1e-308, 1.0, 200)
+    c = np.array([moment_ratio(k) for k in ks])
+    assert np.all(np.isfinite(c))
+    assert np.all(np.diff(c) >= 0)
 
 
 def test_moment_ratio_monotone():
@@ -189,7 +217,7 @@ def test_exact_curve_matches_2d_quadrature(k):
         assert curve.normal_moment[i] == pytest.approx(mn_ref, rel=1e-4)
 
 
-@pytest.mark.parametrize("k", [0.7, 2.0, math.inf])
+@pytest.mark.parametrize("k", [K_MIN, 0.7, 2.0, math.inf])
 def test_exact_curve_monotone_and_convex(k):
     model = PowerLawPressure(MU, DELTA, GAMMA, k)
     curve = model.exact_limit_curve(FN, n=25)
@@ -203,19 +231,78 @@ def test_exact_curve_monotone_and_convex(k):
     assert np.all(cross <= 1e-12)
 
 
-@pytest.mark.parametrize("k", [2.0, math.inf])
-def test_elliptic_fit_error_small_but_nonzero(k):
+def _direct_point(k, c, n_psi=128, n_s=40):
+    """(|f_t|, m_n) / (μ f_n, μ f_n a) of a rotation about a COR at (c a, 0), 0 < c < 1.
+
+    Direct 2-D quadrature of μ p over the disc in polar coordinates (s, ψ) about the COR, where
+    the slip direction is simply (−sin ψ, cos ψ): a = 1, μ f_n = 1, textbook pressures 3/(2π)
+    sqrt(1 − ρ²) (Hertz) and 1/π (uniform). The disc is s ∈ [0, s₊(ψ)], s± = −c cos ψ ±
+    sqrt(1 − c² sin²ψ), and 1 − ρ² = (s₊ − s)(s − s₋): Gauss–Jacobi nodes with weight
+    (1 − t)^½ take the Hertz edge singularity, Gauss–Legendre the uniform disc, and the
+    trapezoidal rule (exponentially accurate for a smooth periodic integrand) the angle ψ.
+    Independent of the module's ring integrals, Landen transformation and betas.
+    """
+    psi = 2 * np.pi * (np.arange(n_psi) + 0.5) / n_psi
+    root = np.sqrt(1 - (c * np.sin(psi)) ** 2)
+    s_hi, s_lo = -c * np.cos(psi) + root, -c * np.cos(psi) - root
+    if math.isinf(k):
+        t, w = roots_legendre(n_s)
+    else:
+        t, w = roots_jacobi(n_s, 0.5, 0.0)
+    s = s_hi[:, None] * (1 + t) / 2
+    if math.isinf(k):
+        p = np.full_like(s, 1 / np.pi)
+    else:  # sqrt((s₊ − s)(s − s₋)) with (s₊ − s)^½ = (s₊/2)^½ (1 − t)^½ in the weight
+        p = 3 / (2 * np.pi) * np.sqrt(s_hi[:, None] / 2) * np.sqrt(s - s_lo[:, None])
+    density = w * p * (s_hi[:, None] / 2) * s * (2 * np.pi / n_psi)  # × ds dψ, area s ds dψ
+    fx = np.sum(density * -np.sin(psi)[:, None])
+    fy = np.sum(density * np.cos(psi)[:, None])
+    mn = np.sum(density * (c * np.cos(psi)[:, None] + s))  # (x − 0) × slip direction
+    return math.hypot(fx, fy), float(mn)
+
+
+@pytest.mark.parametrize(
+    # Reference values from a separate direct 2-D quadrature (a reviewer's, independent of this
+    # code and of _direct_point): Hertz 0.0600010 at c ≈ 0.686 a, uniform 0.0657948 at 0.766 a.
+    ("k", "c_k", "printed_error", "printed_c"),
+    [(2.0, 3 * math.pi / 16, 0.0600010, 0.686), (math.inf, 2 / 3, 0.0657948, 0.766)],
+)
+def test_elliptic_fit_error_matches_direct_quadrature(k, c_k, printed_error, printed_c):
+    def direct_error(c):  # |gauge − 1| against the ellipse with intercepts 1 and c_k
+        ft, mn = _direct_point(k, c)
+        return abs(math.hypot(ft, mn / c_k) - 1)
+
+    # The direct reference's own checks: it is exact at c → 0 (pure spin, m_n = c_k), and
+    # doubling its nodes changes nothing at this accuracy.
+    assert _direct_point(k, 1e-12)[1] == pytest.approx(c_k, rel=1e-13)
+    np.testing.assert_allclose(_direct_point(k, 0.7), _direct_point(k, 0.7, 256, 80), rtol=1e-13)
+    best = minimize_scalar(
+        lambda c: -direct_error(c), bounds=(0.2, 0.98), method="bounded", options={"xatol": 1e-9}
+    )
+    assert 0.25 < best.x < 0.95  # an interior maximum of the bracket
+    reference = -best.fun
+    assert reference == pytest.approx(printed_error, abs=2e-6)
+    assert best.x == pytest.approx(printed_c, abs=1e-3)
+
     model = PowerLawPressure(MU, DELTA, GAMMA, k)
-    err = model.elliptic_fit_error(FN, n=11)
-    assert 0.01 < err < 0.1
+    err = model.elliptic_fit_error(FN)
+    assert err == pytest.approx(reference, abs=1e-9)
+    assert err == pytest.approx(printed_error, abs=2e-6)
     # Dimensionless: another μ, δ, γ, f_n give the same error.
     other = PowerLawPressure(0.2, 0.05, 0.1, k).elliptic_fit_error(0.3, n=11)
-    assert other == pytest.approx(err, rel=1e-7)
+    assert other == pytest.approx(err, abs=1e-10)
     # Not smaller than the error at any sampled point of the exact curve.
     curve = model.exact_limit_curve(FN, n=11)
     ft, mn = curve.tangential_force, curve.normal_moment
     gauge = model.limit_surface(FN).gauge(np.stack((ft, 0 * ft, mn), axis=-1))
     assert err >= np.max(np.abs(gauge - 1)) - 1e-12
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 100])
+def test_elliptic_fit_error_does_not_depend_on_n(n):
+    # n = 1 samples c = 1e-4 a only, far from the worst point near c ≈ 0.69 a.
+    model = PowerLawPressure(MU, DELTA, GAMMA, 2.0)
+    assert model.elliptic_fit_error(FN, n=n) == pytest.approx(0.0600010, abs=2e-6)
 
 
 def test_uniform_disc_max_moment():
@@ -226,6 +313,8 @@ def test_uniform_disc_max_moment():
     # γ = 0 keeps the disc radius at δ, the thesis' fixed-radius uniform disc.
     fixed = PowerLawPressure(MU, radius, 0.0, math.inf)
     np.testing.assert_allclose(fixed.max_moment(fn), expected, rtol=1e-14)
+    with pytest.raises(InputError, match=r"^mu, fn, radius="):
+        uniform_disc_max_moment([MU, MU], [1.0, 2.0, 3.0], radius)
 
 
 # --- bad input --------------------------------------------------------------------------------
@@ -239,6 +328,8 @@ def test_uniform_disc_max_moment():
         ({"k": 0}, "k"),
         ({"k": -math.inf}, "k"),
         ({"k": math.nan}, "k"),
+        ({"k": K_MIN / 2}, "k"),
+        ({"k": 1e-308}, "k"),
         ({"delta": -1.0}, "delta"),
         ({"delta": 0.0}, "delta"),
         ({"mu": -0.1}, "mu"),
@@ -260,6 +351,8 @@ def test_bad_inputs_to_methods():
         model.exact_limit_curve(0.0)
     with pytest.raises(InputError, match=r"^n="):
         model.exact_limit_curve(FN, n=0)
+    with pytest.raises(InputError, match=r"^n="):
+        model.elliptic_fit_error(FN, n=0)
     with pytest.raises(InputError, match=r"^rho="):
         model.pressure(-0.5, FN)
     with pytest.raises(InputError, match=r"^k="):

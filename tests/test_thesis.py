@@ -9,12 +9,15 @@ from __future__ import annotations
 
 import inspect
 import math
+import re
 from collections.abc import Callable, Mapping
 
 import numpy as np
 import pytest
 
 from planner.exceptions import ClosedFormDomainError, InputError, UnknownNameError
+from planner.problems.card import Card
+from planner.problems.hemi_ellipsoid import HemiEllipsoid
 from planner.thesis import (
     CARD_DEFAULTS,
     HEMI_ELLIPSOID_DEFAULTS,
@@ -382,10 +385,42 @@ def test_hemi_final_state_outside_the_domain() -> None:
     assert run.beta_deg.shape == (run.n_steps,)
     assert np.all(np.isfinite(run.x))
     assert np.all(np.isfinite(run.beta_deg))
-    with pytest.raises(ClosedFormDomainError, match="lam"):
+    with pytest.raises(ClosedFormDomainError, match="lam") as info:
         run.columns()
+    # The final state depends on the path (z0, vb, dt) as well as on λ and v/vb.
+    assert info.value.argument == "lam, z0, v/vb, a, c, vb, dt"
+    assert "z0=4.92," in str(info.value)
     with pytest.raises(ClosedFormDomainError, match="lam"):
         run.as_table()
+
+
+def test_card_defaults_are_the_problem_definition() -> None:
+    # One source for the card's physical values: planner.problems.card (SI, as App. C.1).
+    card = Card()
+    for name in ("y0", "mu", "fn", "mn_max", "v"):
+        assert CARD_DEFAULTS[name] == getattr(card, name)
+    # ... which are the thesis' values (App. C.1).
+    assert [CARD_DEFAULTS[n] for n in ("y0", "mu", "fn", "mn_max", "v")] == [
+        0.015, 0.38, 1.0, 0.00247, 0.003,
+    ]  # fmt: skip
+    with pytest.raises(TypeError):
+        CARD_DEFAULTS["mu"] = 0.5  # type: ignore[index]
+
+
+def test_hemi_defaults_are_the_problem_definition_in_cm() -> None:
+    # One source: planner.problems.hemi_ellipsoid (SI), converted to the thesis' cm, and
+    # exactly the printed values (ch. 3: a = b = 3 cm, c = 5 cm, z0 = 4 cm, λ = 0.35 cm,
+    # f_n = 1 N, speeds 0.5 cm/s), not 0.35000000000000003.
+    hemi = HemiEllipsoid()
+    names = ("a", "b", "c", "z0", "lam", "v", "vb")
+    for name in names:
+        assert HEMI_ELLIPSOID_DEFAULTS[name] == pytest.approx(100 * getattr(hemi, name), rel=1e-15)
+    assert HEMI_ELLIPSOID_DEFAULTS["fn"] == hemi.fn
+    assert [HEMI_ELLIPSOID_DEFAULTS[n] for n in (*names, "fn")] == [
+        3.0, 3.0, 5.0, 4.0, 0.35, 0.5, 0.5, 1.0,
+    ]  # fmt: skip
+    with pytest.raises(TypeError):
+        HEMI_ELLIPSOID_DEFAULTS["lam"] = 0.5  # type: ignore[index]
 
 
 def test_hemi_defaults_match_signature() -> None:
@@ -479,19 +514,66 @@ def test_card_max_steps() -> None:
 
 
 @pytest.mark.parametrize(
-    "kwargs",
+    ("kwargs", "cause"),
     [
-        {"lam": 1.8, "v": 0.05},  # v/vb = 0.1: no real β already at the start
-        {"z0": 4.9},  # contact near the pole (r < λ-ish): no real β
+        ({"lam": 1.8, "v": 0.05}, "lam=1.8,"),  # v/vb = 0.1: no real β already at the start
+        ({"lam": 1.8, "v": 0.05}, "v/vb=0.1,"),
+        ({"z0": 4.9}, "z0=4.9,"),  # contact near the pole (r < λ-ish): no real β
     ],
 )
-def test_hemi_negative_discriminant(kwargs: dict[str, float]) -> None:
-    with pytest.raises(ClosedFormDomainError, match="lam") as info:
+def test_hemi_negative_discriminant(kwargs: dict[str, float], cause: str) -> None:
+    # At the start the closed form depends on the geometry, z0, λ and v/vb: all are named.
+    with pytest.raises(ClosedFormDomainError, match="z0") as info:
         hemi_ellipsoid_program(**kwargs)  # type: ignore[arg-type]
-    assert info.value.argument == "lam"
+    assert info.value.argument == "lam, z0, v/vb, a, c"
+    assert cause in str(info.value)
     assert "discriminant" in info.value.where
+    assert "step 1," in info.value.where
     assert "z=" in info.value.where
     assert "t=" in info.value.where
+
+
+def test_hemi_negative_discriminant_after_a_step_names_the_path() -> None:
+    # λ = 2.1 cm, v/vb = 0.6: B.1 (generalised, see hemi_ellipsoid_coefficients) has real
+    # roots at the start, r = 1.8 cm, z = 4 cm ...
+    r, z, lam, rho = 1.8, 4.0, 2.1, 0.6
+    alpha = math.pi / 2 - math.atan(9 * z / (25 * r))
+    s = math.sin(alpha)
+    a_, b_ = s * (r**2 - lam**2), lam**2 * rho - r * s**2
+    c_ = r**2 * math.sin(2 * alpha) ** 2 + 4 * lam**2 * s**2 - 4 * a_**2
+    d_ = -8 * (a_ * b_ + lam**2 * rho * s)
+    e_ = r**2 * math.sin(2 * alpha) ** 2 + 4 * lam**2 * rho**2 - 4 * b_**2
+    assert d_**2 - 4 * c_ * e_ > 0
+    # ... but not on the way down, where the height also depends on vb and dt.
+    with pytest.raises(ClosedFormDomainError, match="dt") as info:
+        hemi_ellipsoid_program(lam=lam, v=rho * 0.5)
+    assert info.value.argument == "lam, z0, v/vb, a, c, vb, dt"
+    assert "step 1," not in info.value.where
+    assert "discriminant" in info.value.where
+
+
+@pytest.mark.parametrize(
+    ("args", "kwargs", "name"),
+    [
+        ((math.nan, 1.0), {"lam": 0.35}, "r"),
+        (("a", 1.0), {"lam": 0.35}, "r"),
+        ((-1.0, 1.0), {"lam": 0.35}, "r"),
+        ((1.8, math.inf), {"lam": 0.35}, "alpha"),
+        ((1.8, None), {"lam": 0.35}, "alpha"),
+        ((1.8, 1.0), {"lam": math.inf}, "lam"),
+        ((1.8, 1.0), {"lam": -0.35}, "lam"),
+        ((1.8, 1.0), {"lam": 0.35, "speed_ratio": 0.0}, "speed_ratio"),
+        ((1.8, 1.0), {"lam": 0.35, "speed_ratio": math.nan}, "speed_ratio"),
+        ((1e200, 1.0), {"lam": 0.35}, "r, lam, speed_ratio"),  # r⁴ overflows
+        ((1.8, 1.0), {"lam": 1e100}, "r, lam, speed_ratio"),
+    ],
+)
+def test_hemi_coefficients_bad_input(
+    args: tuple[object, object], kwargs: dict[str, float], name: str
+) -> None:
+    with pytest.raises(InputError, match=rf"^{re.escape(name)}=") as info:
+        hemi_ellipsoid_coefficients(*args, **kwargs)  # type: ignore[arg-type]
+    assert info.value.argument == name
 
 
 def test_hemi_huge_lam_still_has_a_root() -> None:

@@ -35,16 +35,31 @@ from .._validation import finite_scalar, nonnegative_array, nonnegative_scalar, 
 from ..exceptions import InputError, SolverError
 from .elliptic import EllipticLimitSurface
 
-__all__ = ["LimitCurve", "PowerLawPressure", "moment_ratio", "uniform_disc_max_moment"]
+__all__ = ["K_MIN", "LimitCurve", "PowerLawPressure", "moment_ratio", "uniform_disc_max_moment"]
 
 _GRID_SPAN = 1e4  # COR distances c/a sampled on a log grid over [1/_GRID_SPAN, _GRID_SPAN].
+_FIT_GRID = 41  # points of that grid from which elliptic_fit_error brackets its worst point
+
+#: Smallest pressure exponent ``k`` :class:`PowerLawPressure` accepts. The pressure
+#: ``(1 − ρ^k)^(1/k)`` concentrates at the contact centre as ``k → 0``: the share of the load
+#: within ``1e-4 a`` of it, inside the smallest COR distance sampled, is 1e-5 at ``k = 0.2``,
+#: 0.3 % at ``k = 0.1`` and 33 % at ``k = 0.05``, where the exact limit curve comes out wrong;
+#: below ``k ≈ 0.0025`` the normalisation ``∫(1 − ρ^k)^(1/k) ρ dρ`` underflows to 0.
+K_MIN = 0.2
+
+# Below this k, c_k ≈ 0.707 exp(-0.3398/k) < 1e-1400 is under the smallest float: 0.0 is its
+# correctly rounded value.
+_K_UNDERFLOW = 1e-4
 
 
-def _exponent(value: Any) -> float:
-    """Validate the pressure exponent ``k``: a number > 0, or ``math.inf`` (uniform)."""
+def _exponent(value: Any, minimum: float = 0.0) -> float:
+    """Validate the pressure exponent ``k``: a number > 0 and >= ``minimum``, or ``math.inf``."""
     if isinstance(value, (int, float, np.integer, np.floating)) and value == math.inf:
         return math.inf
-    return positive_scalar("k", value)
+    k = positive_scalar("k", value)
+    if k < minimum:
+        raise InputError("k", value, f"a number >= {minimum:g}, or math.inf (uniform pressure)")
+    return k
 
 
 def _radial_moment(k: float, m: int) -> float:
@@ -59,13 +74,17 @@ def moment_ratio(k: float) -> float:
 
     :math:`c_k = B(3/k, 1+1/k) / B(2/k, 1+1/k)`, computed from log-beta functions so it
     stays accurate for large ``k``. It increases with ``k`` from 0 (``k → 0``) through
-    ``3π/16`` (Hertz, ``k = 2``) to ``2/3`` (uniform, ``k = inf``).
+    ``3π/16`` (Hertz, ``k = 2``) to ``2/3`` (uniform, ``k = inf``). For small ``k``,
+    ``c_k ≈ exp(−(10 ln 2 − 6 ln 3)/k)/√2 = 0.707 exp(−0.3398/k)``: it underflows to ``0.0``
+    (its correctly rounded value) for ``k`` below about ``4.6e-4``, and ``0.0`` is returned
+    without evaluating the betas for ``k < 1e-4``, where their arguments ``3/k`` would
+    overflow. (:class:`PowerLawPressure` itself needs ``k >= K_MIN``.)
 
     Args:
         k: Pressure exponent > 0, or ``math.inf`` [-].
 
     Returns:
-        ``c_k`` [-].
+        ``c_k`` [-], finite and >= 0.
 
     Raises:
         InputError: If ``k`` is not a number > 0 or ``inf``.
@@ -73,6 +92,8 @@ def moment_ratio(k: float) -> float:
     k = _exponent(k)
     if math.isinf(k):
         return 2.0 / 3.0
+    if k < _K_UNDERFLOW:
+        return 0.0
     return math.exp(float(betaln(3.0 / k, 1.0 + 1.0 / k) - betaln(2.0 / k, 1.0 + 1.0 / k)))
 
 
@@ -91,11 +112,19 @@ def uniform_disc_max_moment(mu: ArrayLike, fn: ArrayLike, radius: ArrayLike) -> 
         ``M_b`` [N·m], broadcast over the arguments.
 
     Raises:
-        InputError: If an argument is negative or not finite.
+        InputError: If an argument is negative or not finite, or the shapes do not broadcast.
     """
     mu_a = nonnegative_array("mu", mu)
     fn_a = nonnegative_array("fn", fn)
     r_a = nonnegative_array("radius", radius)
+    try:
+        np.broadcast_shapes(mu_a.shape, fn_a.shape, r_a.shape)
+    except ValueError as exc:
+        raise InputError(
+            "mu, fn, radius",
+            f"shapes {mu_a.shape}, {fn_a.shape}, {r_a.shape}",
+            "shapes that broadcast together",
+        ) from exc
     return np.asarray(moment_ratio(math.inf) * mu_a * fn_a * r_a, dtype=float)
 
 
@@ -122,7 +151,8 @@ class PowerLawPressure:
         mu: Friction coefficient μ >= 0 [-].
         delta: Radius coefficient δ > 0 [m/N^γ], so that ``a = δ f_n^γ``.
         gamma: Radius exponent γ in ``[0, 1/3]`` [-] (1/3 is Hertz).
-        k: Pressure exponent > 0, or ``math.inf`` for uniform pressure [-] (2 is Hertz).
+        k: Pressure exponent >= :data:`K_MIN` (0.2), or ``math.inf`` for uniform pressure [-]
+            (2 is Hertz).
 
     Raises:
         InputError: If a parameter is outside its range.
@@ -134,7 +164,7 @@ class PowerLawPressure:
         self.gamma = finite_scalar("gamma", gamma)
         if not 0.0 <= self.gamma <= 1.0 / 3.0:
             raise InputError("gamma", gamma, "a number in [0, 1/3] (1/3 is Hertz)")
-        self.k = _exponent(k)
+        self.k = _exponent(k, K_MIN)
         self.c_k = moment_ratio(self.k)
 
     def radius(self, fn: ArrayLike) -> NDArray[np.float64]:
@@ -220,51 +250,53 @@ class PowerLawPressure:
 
         The maximum of ``|gauge − 1|`` along the exact curve, where ``gauge`` is that of the
         ellipse with the same intercepts (``μ f_n``, ``m_n,max``): ``0.03`` means the exact
-        curve lies within 3 % of the ellipse along rays from the origin. The worst of the
-        sampled points is refined by a bounded search over the COR distance, so the result does
-        not depend on ``n``. It depends on ``k`` only, not on ``μ``, ``δ``, ``γ`` or ``fn``.
-        (Numerically, for 0.5 <= k <= inf the exact curve lies inside the ellipse, worst at a
-        COR distance near ``a``.)
+        curve lies within 3 % of the ellipse along rays from the origin. The curve is sampled at
+        a fixed internal grid of 41 COR distances ``c/a`` log-spaced over ``[1e-4, 1e4]``, plus
+        the ``n`` of :meth:`exact_limit_curve`; the worst sample is then refined by a bounded
+        search over ``log(c/a)`` between its neighbours. The bracket always comes from the
+        internal grid (or a finer one), so the result does not depend on ``n``, ``n = 1``
+        included. It depends on ``k`` only, not on ``μ``, ``δ``, ``γ`` or ``fn``. (Numerically,
+        for 0.5 <= k <= inf the exact curve lies inside the ellipse, worst at a COR distance
+        near ``a``: 0.0600 at ``c ≈ 0.686 a`` for Hertz, 0.0658 at ``c ≈ 0.766 a`` uniform.)
 
         Args:
             fn: Normal force > 0 [N].
-            n: Number of interior COR distances sampled (see :meth:`exact_limit_curve`).
+            n: Number of extra interior COR distances sampled (as in
+                :meth:`exact_limit_curve`), an integer >= 1.
 
         Returns:
             The relative error [-].
 
         Raises:
-            InputError: If ``μ = 0`` (no limit surface to compare) or ``fn`` is not > 0.
+            InputError: If ``μ = 0`` (no limit surface to compare), ``fn`` is not > 0 or ``n``
+                is not an integer >= 1.
         """
         if self.mu == 0.0:
             raise InputError("mu", self.mu, "mu > 0 to compare limit curves")
         fn = positive_scalar("fn", fn)
-        curve = self.exact_limit_curve(fn, n)
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise InputError("n", n, "an integer >= 1")
         surface = self.limit_surface(fn)
         force, a = self.mu * fn, float(self.radius(fn))
 
-        def error(ft: ArrayLike, mn: ArrayLike) -> NDArray[np.float64]:
-            ft_a, mn_a = np.asarray(ft, dtype=float), np.asarray(mn, dtype=float)
-            wrench = np.stack((ft_a, np.zeros_like(ft_a), mn_a), axis=-1)
-            return np.abs(surface.gauge(wrench) - 1.0)
-
-        def negative_error(log_u: float) -> float:
+        def point_error(log_u: float) -> float:
             ft_hat, mn_hat = self._normalised_point(math.exp(log_u))
-            return -float(error(force * ft_hat, force * a * mn_hat))
+            wrench = np.array([force * ft_hat, 0.0, force * a * mn_hat])
+            return abs(float(surface.gauge(wrench)) - 1.0)
 
-        errors = error(curve.tangential_force, curve.normal_moment)
+        # The end points c = 0 and c = inf lie exactly on both curves and are left out.
+        span = math.log(_GRID_SPAN)
+        log_u = np.union1d(np.linspace(-span, span, _FIT_GRID), np.linspace(-span, span, int(n)))
+        errors = np.array([point_error(float(x)) for x in log_u])
         worst = int(np.argmax(errors))
-        if worst in (0, len(errors) - 1):  # an exact end point (error 0 up to rounding)
-            return float(errors[worst])
-        # Refine between the neighbouring samples in log(c/a); the grid's end points c = 0 and
-        # c = inf are replaced by one grid step beyond the log grid.
-        log_u = np.log(curve.cor_distance[1:-1] / a)
-        step = float(log_u[1] - log_u[0]) if n > 1 else 1.0
-        i = worst - 1
-        lo = float(log_u[i - 1]) if i > 0 else float(log_u[0]) - step
-        hi = float(log_u[i + 1]) if i < n - 1 else float(log_u[-1]) + step
+        step = 2.0 * span / (_FIT_GRID - 1)
+        lo = float(log_u[worst - 1]) if worst > 0 else float(log_u[0]) - step
+        hi = float(log_u[worst + 1]) if worst < len(log_u) - 1 else float(log_u[-1]) + step
         best = minimize_scalar(
-            negative_error, bounds=(lo, hi), method="bounded", options={"xatol": 1e-6}
+            lambda x: -point_error(float(x)),
+            bounds=(lo, hi),
+            method="bounded",
+            options={"xatol": 1e-6},
         )
         return max(float(errors[worst]), -float(best.fun))
 

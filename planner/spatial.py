@@ -1,0 +1,398 @@
+r"""Finite quasistatic motion of a spatial object held by motion-controlled soft fingers:
+the hemi-ellipsoid of the thesis' ch. 3, posed as a well-defined problem.
+
+**The problem** (the thesis' ch. 3 leaves the fingertip motion, the support and μ open, and
+its eq. 3.9–3.15 mix dimensions; this is the closest well-posed version):
+
+- The object is the upper half of an ellipsoid (:class:`planner.surfaces.Ellipsoid`), its
+  base on a lifter that raises it at the prescribed speed ``v_b`` (the thesis: "moving up
+  with a small linear constant velocity"). The lifter's face is a uniform-pressure disc of
+  radius ``R`` pressing with ``F_b``; its friction resists the object's turning about the
+  vertical (eq. B.4: ``m_max = (2/3) μ_b R F_b``), modelled as a soft contact with
+  ``λ_b = (2/3) R`` (the elliptic fit of a uniform disc).
+- Each finger presses with the normal force ``f_n`` (normal-force control) and moves its tip
+  at speed ``v`` along the contact's horizontal tangent ``−l`` (motion control; the sense in
+  which Table 4.1's contact advances), without spinning. The fingertips' tangential twists
+  are given; the object's twist, every slip and every wrench follow from the physics of
+  :mod:`planner.quasistatic`.
+- All other object motions are free (symmetry keeps them zero for three equal fingers).
+
+The contacts are tracked on the surface by height and azimuth in the object frame; they
+move over it at the slip velocity. Object twist and contact frames are in the object frame.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.integrate import solve_ivp
+
+from ._validation import positive_scalar
+from .exceptions import InputError, SolverError, UnknownNameError
+from .friction import EllipticLimitSurface
+from .io import atomic_write_text, write_csv
+from .kinematics import contact_frame, spatial_grasp_jacobian
+from .quasistatic import InstantSolution, MotionInstant, instant_residuals, solve_instant
+from .surfaces import Ellipsoid
+
+__all__ = ["HemiEllipsoidSetup", "SpatialTrajectory", "simulate_hemi_ellipsoid"]
+
+MODES = ("converged", "thesis")
+
+
+@dataclass(frozen=True)
+class HemiEllipsoidSetup:
+    """Everything the spatial simulation needs beyond the problem's geometry (SI).
+
+    Attributes:
+        mu: Fingertip friction coefficient [-]. The thesis gives none; 1.0 is the value its
+            eq. 3.15 implies once the factor 2 of eq. 3.13 is removed (``μ f_n = 1 N``).
+        support_mu: Lifter friction coefficient μ_b [-].
+        support_force: Lifter normal force ``F_b`` [N].
+        support_radius: Lifter disc radius ``R`` [m] (default: the base radius ``a``).
+        z_stop: End the motion when a contact comes down to this height [m] (the thesis'
+            program stops at z <= 1 cm).
+        t_end: Time limit [s] (the thesis' Table 4.1 ends at 7.5 s).
+    """
+
+    mu: float = 1.0
+    support_mu: float = 0.5
+    support_force: float = 1.0
+    support_radius: float | None = None
+    z_stop: float = 0.01
+    t_end: float = 7.5
+
+
+@dataclass(frozen=True)
+class SpatialTrajectory:
+    """A simulated spatial motion with ``N`` samples, ``n`` fingers and one support.
+
+    Attributes:
+        t: ``(N,)`` times [s].
+        position: ``(N, 3)`` object origin in the world [m].
+        quaternion: ``(N, 4)`` object orientation ``(w, x, y, z)``, object to world.
+        heights, azimuths: ``(N, n)`` contact positions on the surface, object frame
+            (height ``z`` [m], azimuth ``ψ`` [rad] from ``+y`` towards ``+x``).
+        object_twist: ``(N, 6)`` ``(v, ω)`` of the object in its own frame [m/s, rad/s].
+        fingertip_twists, slips, wrenches: ``(N, n, 3)`` per finger, contact frames
+            ``(l, m, n)``: fingertip twist, slip (fingertip relative to object), wrench of the
+            finger on the object [N, N, N·m].
+        support_wrench: ``(N, 3)`` the lifter's friction wrench on the object, in its contact
+            frame (normal ``−z``).
+        states: ``(N, n + 1)`` contact states (fingers, then the support).
+        reaction: ``(N, 6)`` what the prescribed lift needs from outside [N, N·m].
+        parameters: The problem and setup simulated.
+        mode, termination: As in :class:`planner.trajectory.PlanarTrajectory`.
+    """
+
+    t: NDArray[np.float64]
+    position: NDArray[np.float64]
+    quaternion: NDArray[np.float64]
+    heights: NDArray[np.float64]
+    azimuths: NDArray[np.float64]
+    object_twist: NDArray[np.float64]
+    fingertip_twists: NDArray[np.float64]
+    slips: NDArray[np.float64]
+    wrenches: NDArray[np.float64]
+    support_wrench: NDArray[np.float64]
+    states: NDArray[np.int_]
+    reaction: NDArray[np.float64]
+    parameters: dict[str, Any] = field(default_factory=dict)
+    mode: str = "converged"
+    termination: str = ""
+
+    @property
+    def sliding_angle(self) -> NDArray[np.float64]:
+        """``(N, n)`` angle β of each friction force from the contact's ``l`` axis [rad]."""
+        return np.arctan2(self.wrenches[..., 1], self.wrenches[..., 0])
+
+    def contact_points(self) -> NDArray[np.float64]:
+        """``(N, n, 3)`` contact points in the object frame [m]."""
+        return _body(self.parameters).point_at(self.heights, self.azimuths)
+
+    def residuals(self) -> dict[str, NDArray[np.float64]]:
+        """Per-sample residuals of the contact conditions, re-evaluated from the arrays."""
+        out: dict[str, list[float]] = {}
+        p = self.parameters
+        for k in range(len(self.t)):
+            inst, _ = _instant(p, self.heights[k], self.azimuths[k])
+            s = np.vstack([self.slips[k], _support_slip(self, k)])
+            w = np.vstack([self.wrenches[k], self.support_wrench[k]])
+            lam = inst.lam
+            norm = np.sqrt(s[:, 0] ** 2 + s[:, 1] ** 2 + (lam * s[:, 2]) ** 2)
+            kappa = np.where(norm > 0, norm / np.where(inst.force > 0, inst.force, 1.0), 0.0)
+            for name, value in instant_residuals(inst, self.object_twist[k], s, w, kappa).items():
+                out.setdefault(name, []).append(value)
+        return {name: np.asarray(v) for name, v in out.items()}
+
+    def max_residual(self) -> float:
+        """The largest residual over all samples and conditions."""
+        return float(max(np.max(v) for v in self.residuals().values()))
+
+    def csv_columns(self) -> tuple[list[str], NDArray[np.float64]]:
+        """``t, x1, y1, z1`` (finger 1's contact on the object [m]), β, ω_z, f_t, m_n, ...
+
+        The first columns are finger 1's, comparable with the thesis' Table 4.1 (in cm there)
+        and Fig. 4.3–4.4.
+        """
+        pts = self.contact_points()
+        f = self.wrenches[:, 0]
+        header = [
+            "t",
+            "x1",
+            "y1",
+            "z1",
+            "beta1_deg",
+            "omega_z",
+            "ft1",
+            "mn1",
+            "slip_speed1",
+            "spin_slip1",
+            "lift_reaction",
+        ]
+        cols = [
+            self.t,
+            pts[:, 0, 0],
+            pts[:, 0, 1],
+            pts[:, 0, 2],
+            np.degrees(self.sliding_angle[:, 0]),
+            self.object_twist[:, 5],
+            np.hypot(f[:, 0], f[:, 1]),
+            f[:, 2],
+            np.hypot(self.slips[:, 0, 0], self.slips[:, 0, 1]),
+            self.slips[:, 0, 2],
+            self.reaction[:, 2],
+        ]
+        return header, np.stack(cols, 1)
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write :meth:`csv_columns` atomically."""
+        header, rows = self.csv_columns()
+        return write_csv(path, header, rows)
+
+    def to_json(self, path: str | Path) -> Path:
+        """Write every array and the metadata as JSON (``"planner.spatial-trajectory/1"``)."""
+        doc: dict[str, Any] = {
+            "format": "planner.spatial-trajectory/1",
+            "parameters": self.parameters,
+            "mode": self.mode,
+            "termination": self.termination,
+        }
+        for name in (
+            "t",
+            "position",
+            "quaternion",
+            "heights",
+            "azimuths",
+            "object_twist",
+            "fingertip_twists",
+            "slips",
+            "wrenches",
+            "support_wrench",
+            "states",
+            "reaction",
+        ):
+            doc[name] = np.asarray(getattr(self, name)).tolist()
+        return atomic_write_text(path, json.dumps(doc, allow_nan=False))
+
+
+def simulate_hemi_ellipsoid(
+    problem: Any = None,
+    setup: HemiEllipsoidSetup | None = None,
+    *,
+    mode: str = "converged",
+    dt: float = 0.5,
+    rtol: float = 1e-9,
+) -> SpatialTrajectory:
+    """Simulate the hemi-ellipsoid problem (see the module docstring).
+
+    Args:
+        problem: A :class:`planner.problems.hemi_ellipsoid.HemiEllipsoid` (default: the thesis').
+        setup: Friction, support and stopping choices (default :class:`HemiEllipsoidSetup`).
+        mode: ``"converged"`` (adaptive RK, error-controlled) or ``"thesis"`` (explicit Euler).
+        dt: Euler step [s] (thesis mode; the thesis' 0.5 s).
+        rtol: Relative tolerance of the adaptive integrator.
+
+    Raises:
+        LoadNotHeldError: If at some instant the fingers cannot hold the object.
+    """
+    from .problems import hemi_ellipsoid as hemi_module
+
+    if mode not in MODES:
+        raise UnknownNameError("mode", mode, MODES)
+    problem = hemi_module.make() if problem is None else problem
+    setup = HemiEllipsoidSetup() if setup is None else setup
+    dt = positive_scalar("dt", dt)
+    for name in ("mu", "support_mu", "support_force", "t_end"):
+        positive_scalar(name, getattr(setup, name))
+    if not 0 <= setup.z_stop < problem.z0:
+        raise InputError("z_stop", setup.z_stop, f"a height in [0, z0 = {problem.z0:g})")
+    params = {"problem": asdict(problem), "setup": asdict(setup)}
+    n = problem.n_fingers
+    last: list[NDArray[np.float64] | None] = [None]
+
+    def solve(y: NDArray[np.float64]) -> tuple[InstantSolution, MotionInstant]:
+        inst, _ = _instant(params, y[7 : 7 + n], y[7 + n :])
+        sol = solve_instant(inst, initial_twist=last[0])
+        last[0] = sol.object_twist
+        return sol, inst
+
+    body = problem.surface
+
+    def rhs(_t: float, y: NDArray[np.float64]) -> NDArray[np.float64]:
+        sol, _ = solve(y)
+        q = y[3:7]
+        V = sol.object_twist
+        dpos = _rotate(q, V[:3])
+        dq = 0.5 * _quat_mul(q, np.r_[0.0, V[3:]])
+        heights, azimuths = y[7 : 7 + n], y[7 + n :]
+        dz, dpsi = _surface_rates(body, heights, azimuths, sol.slips[:n])
+        return np.concatenate([dpos, dq, dz, dpsi])
+
+    def bottom(_t: float, y: NDArray[np.float64]) -> float:
+        return float(np.min(y[7 : 7 + n]) - setup.z_stop)
+
+    bottom.terminal = True  # type: ignore[attr-defined]
+    bottom.direction = -1  # type: ignore[attr-defined]
+    azimuth0 = 2 * np.pi * np.arange(n) / n
+    y0 = np.concatenate([[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0], np.full(n, problem.z0), azimuth0])
+    if mode == "converged":
+        res = solve_ivp(
+            rhs,
+            (0.0, setup.t_end),
+            y0,
+            method="DOP853",
+            rtol=rtol,
+            atol=rtol * problem.a,
+            events=[bottom],
+        )
+        if res.status < 0:
+            raise SolverError("scipy.solve_ivp/DOP853", res.status, res.message)
+        ts, ys = res.t, res.y.T
+        why = "contact reached z_stop" if res.status == 1 else "time limit"
+    else:
+        ts_l, ys_l = [0.0], [y0]
+        y, t, why = y0, 0.0, "time limit"
+        while t < setup.t_end - 1e-12:
+            h = min(dt, setup.t_end - t)  # the last step lands on t_end
+            y = y + h * rhs(t, y)
+            y[3:7] /= np.linalg.norm(y[3:7])
+            t += h
+            ts_l.append(t)
+            ys_l.append(y)
+            if bottom(t, y) <= 0:
+                why = "contact reached z_stop"
+                break
+        ts, ys = np.asarray(ts_l), np.asarray(ys_l)
+    last[0] = None
+    sols = [solve(y)[0] for y in ys]
+    return SpatialTrajectory(
+        t=np.asarray(ts, dtype=float),
+        position=ys[:, :3].copy(),
+        quaternion=ys[:, 3:7] / np.linalg.norm(ys[:, 3:7], axis=1, keepdims=True),
+        heights=ys[:, 7 : 7 + n].copy(),
+        azimuths=ys[:, 7 + n :].copy(),
+        object_twist=np.stack([s.object_twist for s in sols]),
+        fingertip_twists=np.stack([s.instant.fingertip_twists.reshape(-1, 3)[:n] for s in sols]),
+        slips=np.stack([s.slips[:n] for s in sols]),
+        wrenches=np.stack([s.wrenches[:n] for s in sols]),
+        support_wrench=np.stack([s.wrenches[n] for s in sols]),
+        states=np.stack([s.states for s in sols]),
+        reaction=np.stack([s.reaction for s in sols]),
+        parameters=params,
+        mode=mode,
+        termination=why,
+    )
+
+
+# --- the instant ---------------------------------------------------------------------------------
+
+
+def _body(params: dict[str, Any]) -> Ellipsoid:
+    p = params["problem"]
+    return Ellipsoid(p["a"], p["b"], p["c"])
+
+
+def _instant(
+    params: dict[str, Any], heights: NDArray[np.float64], azimuths: NDArray[np.float64]
+) -> tuple[MotionInstant, NDArray[np.float64]]:
+    """The motion-controlled instant at given contact positions (object frame)."""
+    p, s = params["problem"], params["setup"]
+    body = _body(params)
+    n = len(heights)
+    points = body.point_at(np.asarray(heights), np.asarray(azimuths))
+    normals = body.normal(points)
+    frames = contact_frame(normals)
+    base_point = np.zeros((1, 3))
+    base_frame = contact_frame(np.array([[0.0, 0.0, -1.0]]))
+    J = spatial_grasp_jacobian(
+        np.vstack([points, base_point]), np.concatenate([frames, base_frame])
+    )
+    u = np.zeros(3 * (n + 1))
+    # Fingertips move along −l at v (so the contacts advance towards +x, as in Table 4.1),
+    # not along m, without spinning; the lifter has no tangential motion.
+    u[0 : 3 * n : 3] = -p["v"]
+    radius = s["support_radius"] if s["support_radius"] is not None else p["a"]
+    surfaces = EllipticLimitSurface(
+        np.r_[np.full(n, s["mu"]), s["support_mu"]],
+        np.r_[np.full(n, p["fn"]), s["support_force"]],
+        np.r_[np.full(n, p["lam"]), 2.0 * radius / 3.0],
+    )
+    # Normal forces: each finger pushes along −n_i; the lifter pushes up through the origin.
+    external = np.zeros(6)
+    for i in range(n):
+        f = -p["fn"] * normals[i]
+        external += np.r_[f, np.cross(points[i], f)]
+    external[2] += s["support_force"]
+    inst = MotionInstant(J, u, surfaces, external_wrench=external, prescribed={2: p["vb"]})
+    return inst, points
+
+
+def _support_slip(tr: SpatialTrajectory, k: int) -> NDArray[np.float64]:
+    """The lifter's slip relative to the object (the lifter has no tangential motion)."""
+    J = spatial_grasp_jacobian(np.zeros((1, 3)), contact_frame(np.array([[0.0, 0.0, -1.0]])))
+    return np.asarray(-(J @ tr.object_twist[k]))
+
+
+def _surface_rates(
+    body: Ellipsoid,
+    heights: NDArray[np.float64],
+    azimuths: NDArray[np.float64],
+    slips: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Rates of (height, azimuth) of contacts moving over the surface at their slip velocity."""
+    points = body.point_at(heights, azimuths)
+    frames = contact_frame(body.normal(points))
+    dz, dpsi = np.empty(len(heights)), np.empty(len(heights))
+    for i, (z, psi) in enumerate(zip(heights, azimuths, strict=True)):
+        s = np.sqrt(max(1.0 - (z / body.c) ** 2, 1e-300))
+        ds = -z / (body.c**2 * s)
+        tz = np.array([body.a * np.sin(psi) * ds, body.b * np.cos(psi) * ds, 1.0])
+        tp = np.array([body.a * s * np.cos(psi), -body.b * s * np.sin(psi), 0.0])
+        velocity = frames[i][:, 0] * slips[i, 0] + frames[i][:, 1] * slips[i, 1]
+        rates = np.linalg.lstsq(np.stack([tz, tp], 1), velocity, rcond=None)[0]
+        dz[i], dpsi[i] = rates
+    return dz, dpsi
+
+
+def _quat_mul(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ]
+    )
+
+
+def _rotate(q: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+    q = q / np.linalg.norm(q)
+    return np.asarray(_quat_mul(_quat_mul(q, np.r_[0.0, v]), q * np.array([1, -1, -1, -1]))[1:])

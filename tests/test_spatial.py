@@ -1,0 +1,107 @@
+"""The hemi-ellipsoid under motion and normal-force control (the general spatial model)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from planner import problems
+from planner.spatial import HemiEllipsoidSetup, simulate_hemi_ellipsoid
+from planner.thesis import TABLE_4_1
+
+HEMI = problems.get("hemi-ellipsoid")
+
+
+@pytest.fixture(scope="module")
+def converged():
+    return simulate_hemi_ellipsoid()
+
+
+@pytest.fixture(scope="module")
+def thesis_mode():
+    return simulate_hemi_ellipsoid(mode="thesis", setup=HemiEllipsoidSetup(z_stop=0.0))
+
+
+def test_residuals_vanish_at_every_step(converged, thesis_mode):
+    for tr in (converged, thesis_mode):
+        for name, values in tr.residuals().items():
+            assert values.max() < 1e-8, name
+
+
+def test_thesis_mode_reproduces_the_printed_z_column(thesis_mode):
+    # The contact comes down the surface at the lift's speed projected on the meridian,
+    # dz/dt = −v_b sin²α: pure geometry, the same in the thesis' closed form and in the
+    # general model. Euler with dt = 0.5 s must give Table 4.1's Z (cm, to its 3 decimals).
+    z_cm = thesis_mode.heights[:16, 0] * 100
+    printed = np.array([row[3] for row in TABLE_4_1])
+    # (Within half a printed unit except at 5.5 s, where the table prints 1.81252 as 1.812,
+    # the same entry the thesis' own closed form misses; see tests/test_thesis.py.)
+    np.testing.assert_allclose(z_cm, printed, atol=5.3e-4)
+    assert np.count_nonzero(np.abs(z_cm - printed) > 5e-4 + 1e-9) == 1
+    # And the contact stays on the ellipsoid: its radius is the printed one too.
+    pts = thesis_mode.contact_points()[:16, 0] * 100
+    printed_r = np.hypot([row[1] for row in TABLE_4_1], [row[2] for row in TABLE_4_1])
+    np.testing.assert_allclose(np.hypot(pts[:, 0], pts[:, 1]), printed_r, atol=3e-3)
+
+
+def test_converged_height_follows_the_meridian_ode(converged):
+    # Independent check of dz/dt = −v_b sin²α(z) with α from App. B.2, by scipy's quad:
+    # t(z) = ∫ dz / (v_b sin²α).
+    from scipy.integrate import quad
+
+    hemi = HEMI.make()
+    a, c = hemi.a, hemi.c
+
+    def rate(z: float) -> float:
+        r = a * np.sqrt(1 - (z / c) ** 2)
+        theta = np.arctan(a**2 * z / (c**2 * r))
+        return hemi.vb * np.cos(theta) ** 2  # sin²α with α = 90° − θ
+
+    for k in range(1, len(converged.t)):
+        z = converged.heights[k, 0]
+        t_exact = quad(lambda s: 1.0 / rate(s), z, hemi.z0, epsabs=1e-13, epsrel=1e-13)[0]
+        assert converged.t[k] == pytest.approx(t_exact, rel=1e-7, abs=1e-9)
+
+
+def test_three_fold_symmetry(converged):
+    # The fingers stay 120° apart at equal heights; the object only rises and turns.
+    np.testing.assert_allclose(converged.heights - converged.heights[:, :1], 0.0, atol=1e-12)
+    spacing = np.diff(converged.azimuths, axis=1)
+    np.testing.assert_allclose(spacing, 2 * np.pi / 3, atol=1e-10)
+    np.testing.assert_allclose(converged.object_twist[:, [0, 1, 3, 4]], 0.0, atol=1e-12)
+    np.testing.assert_allclose(converged.object_twist[:, 2], HEMI.make().vb, rtol=1e-14)
+    np.testing.assert_allclose(converged.wrenches - converged.wrenches[:, :1], 0.0, atol=1e-9)
+
+
+def test_rate_independence():
+    base = HEMI.make()
+    fast = dataclasses.replace(base, v=3 * base.v, vb=3 * base.vb)
+    a = simulate_hemi_ellipsoid(base)
+    b = simulate_hemi_ellipsoid(fast, HemiEllipsoidSetup(t_end=2.5))
+    assert b.t[-1] == pytest.approx(a.t[-1] / 3, rel=1e-6)
+    assert b.heights[-1, 0] == pytest.approx(a.heights[-1, 0], abs=1e-9)
+    assert b.azimuths[-1, 0] == pytest.approx(a.azimuths[-1, 0], abs=1e-7)
+    np.testing.assert_allclose(b.wrenches[-1], a.wrenches[-1], atol=1e-7)
+
+
+def test_converged_and_thesis_mode_agree_as_the_step_shrinks(converged):
+    errors = []
+    final = converged.t[-1]
+    for dt in (0.5, 0.25, 0.125):
+        tr = simulate_hemi_ellipsoid(
+            mode="thesis", dt=dt, setup=HemiEllipsoidSetup(t_end=float(final), z_stop=0.0)
+        )
+        # Compare at the common final time against the converged run's final azimuth.
+        errors.append(abs(tr.azimuths[-1, 0] - converged.azimuths[-1, 0]))
+    ratios = np.array(errors[:-1]) / np.array(errors[1:])
+    assert np.all((ratios > 1.6) & (ratios < 2.5))  # explicit Euler: first order
+
+
+def test_the_lift_needs_a_reaction_and_the_support_resists_turning(converged):
+    # Fingers press inwards and down, friction drags the rising object: the lifter pushes up.
+    assert np.all(converged.reaction[:, 2] != 0.0)
+    # The lifter's friction moment opposes the object's spin about z (its contact normal is −z,
+    # so the moment about the normal has the sign of ω_z).
+    assert np.all(np.sign(converged.support_wrench[:, 2]) == np.sign(converged.object_twist[:, 5]))
