@@ -101,6 +101,39 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_argument("--plot", metavar="FILE", help="write a summary figure (.png/.pdf/.svg)")
     sub.add_argument("--animate", metavar="FILE", help="write an animation (.gif)")
     sub.set_defaults(run=_run_simulate_card)
+    sub = which.add_parser(
+        "hemi-ellipsoid",
+        help="the thesis' hemi-ellipsoid: lifted, turned by three motion-controlled fingers (SI)",
+    )
+    sub.add_argument(
+        "--mode",
+        choices=["converged", "thesis"],
+        default="converged",
+        help="adaptive error-controlled integration, or the thesis' explicit Euler",
+    )
+    sub.add_argument(
+        "--dt",
+        type=float,
+        default=0.5,
+        help="Euler step in s (thesis mode; default 0.5, the program's)",
+    )
+    sub.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override a problem or setup parameter (SI); repeatable",
+    )
+    sub.add_argument("--csv", metavar="FILE", help="write the trajectory as CSV")
+    sub.add_argument("--json", metavar="FILE", help="write the trajectory as JSON")
+    sub.add_argument("--plot", metavar="FILE", help="write a summary figure (.png/.pdf/.svg)")
+    sub.set_defaults(run=_run_simulate_hemi, animate=None)
+
+    figure = commands.add_parser("figure", help="regenerate a figure of the thesis by name")
+    figure.add_argument("name", nargs="?", help="figure name (see --list)")
+    figure.add_argument("--out", metavar="FILE", help="where to write it (.png/.pdf/.svg)")
+    figure.add_argument("--list", action="store_true", help="list the figures")
+    figure.set_defaults(run=_run_figure, csv=None)
     return parser
 
 
@@ -162,19 +195,7 @@ def _run_simulate_card(args: argparse.Namespace) -> int:
     from .problems import card as card_problem
     from .simulate import simulate_card
 
-    for target, suffixes in (
-        (args.json, None),
-        (args.plot, (".png", ".pdf", ".svg")),
-        (args.animate, (".gif",)),
-    ):
-        if target:
-            check_writable(target)
-            if suffixes and Path(target).suffix.lower() not in suffixes:
-                raise InputError(
-                    "--plot" if ".png" in suffixes else "--animate",
-                    target,
-                    "a file ending in " + " or ".join(suffixes),
-                )
+    _check_outputs(args)
     defaults = {f.name: f.default for f in dataclasses.fields(card_problem.Card)}
     card = card_problem.make(**parse_overrides(args.set, defaults))
     if not np.isfinite(args.dt) or args.dt <= 0:
@@ -207,6 +228,79 @@ def _run_simulate_card(args: argparse.Namespace) -> int:
         from .plotting import animate_planar
 
         animate_planar(traj, args.animate)
+    return 0
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    for target, option, suffixes in (
+        (getattr(args, "json", None), "--json", (".json",)),
+        (getattr(args, "plot", None), "--plot", (".png", ".pdf", ".svg")),
+        (getattr(args, "animate", None), "--animate", (".gif",)),
+        (getattr(args, "out", None), "--out", (".png", ".pdf", ".svg")),
+    ):
+        if target:
+            check_writable(target)
+            if Path(target).suffix.lower() not in suffixes:
+                raise InputError(option, target, "a file ending in " + " or ".join(suffixes))
+
+
+def _run_simulate_hemi(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from .problems import hemi_ellipsoid as hemi_problem
+    from .spatial import HemiEllipsoidSetup, simulate_hemi_ellipsoid
+
+    _check_outputs(args)
+    problem_names = {f.name: f.default for f in dataclasses.fields(hemi_problem.HemiEllipsoid)}
+    setup_names = {f.name: f.default for f in dataclasses.fields(HemiEllipsoidSetup)}
+    setup_names["support_radius"] = problem_names["a"]
+    overrides = parse_overrides(args.set, {**problem_names, **setup_names})
+    problem = hemi_problem.make(**{k: v for k, v in overrides.items() if k in problem_names})
+    setup = HemiEllipsoidSetup(**{k: v for k, v in overrides.items() if k in setup_names})
+    if not np.isfinite(args.dt) or args.dt <= 0:
+        raise InputError("--dt", args.dt, "a step > 0 in s")
+    traj = simulate_hemi_ellipsoid(problem, setup, mode=args.mode, dt=args.dt)
+    p = traj.contact_points()[-1, 0] * 100
+    q = traj.quaternion[-1]  # the object turns about z only (checked in the tests)
+    turned = np.degrees(2 * np.arctan2(q[3], q[0]))
+    print(
+        f"Hemi-ellipsoid ({args.mode}): {len(traj.t)} samples to t = {traj.t[-1]:.4f} s; "
+        f"ended: {traj.termination}"
+    )
+    print(
+        f"  contact 1 on the object at ({p[0]:.4f}, {p[1]:.4f}, {p[2]:.4f}) cm; object turned "
+        f"{turned:.3f} deg about z; largest residual {traj.max_residual():.2e}"
+    )
+    if args.csv:
+        traj.to_csv(args.csv)
+    if args.json:
+        traj.to_json(args.json)
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from .plotting import plot_hemi_ellipsoid, save_figure
+        from .thesis import hemi_ellipsoid_program
+
+        save_figure(plot_hemi_ellipsoid(traj, hemi_ellipsoid_program()), args.plot)
+    return 0
+
+
+def _run_figure(args: argparse.Namespace) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from .plotting import FIGURES, make_figure, save_figure
+
+    if args.list or not args.name:
+        for name, what in FIGURES.items():
+            print(f"{name:>20}  {what}")
+        return 0
+    if not args.out:
+        raise InputError("--out", None, "a file to write the figure to (.png/.pdf/.svg)")
+    _check_outputs(args)
+    save_figure(make_figure(args.name), args.out)
+    print(f"wrote {args.out}")
     return 0
 
 

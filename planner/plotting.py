@@ -22,8 +22,15 @@ from .io import atomic_write_bytes
 from .trajectory import PlanarTrajectory
 
 __all__ = [
+    "FIGURES",
     "animate_planar",
+    "make_figure",
     "plot_fingertip_paths",
+    "plot_hemi_ellipsoid",
+    "plot_hemi_limit_surface",
+    "plot_hemi_path",
+    "plot_hemi_rates",
+    "plot_hemi_sliding_angle",
     "plot_limit_surfaces",
     "plot_rate",
     "plot_rb_nrb",
@@ -194,3 +201,137 @@ def animate_planar(
         anim.save(str(scratch), writer=PillowWriter(fps=fps))
         plt.close(fig)
         return atomic_write_bytes(path, scratch.read_bytes())
+
+
+def plot_hemi_path(tr: Any, thesis: Any = None, ax: Any = None) -> Figure:
+    """Table 4.1 as a figure: finger 1's contact on the object [cm] against time.
+
+    Args:
+        tr: A :class:`planner.spatial.SpatialTrajectory`.
+        thesis: A :class:`planner.thesis.HemiEllipsoidProgramResult` (cm) to draw beside it.
+        ax: Axes to draw on (default: a new figure).
+    """
+    fig, ax = _axes(ax)
+    pts = tr.contact_points()[:, 0] * 100  # cm, as the thesis
+    for j, name in enumerate("XYZ"):
+        line = ax.plot(tr.t, pts[:, j], lw=2, label=f"{name}, general model")[0]
+        if thesis is not None:
+            ax.plot(
+                thesis.t,
+                [thesis.x, thesis.y, thesis.z][j],
+                "o--",
+                ms=3,
+                color=line.get_color(),
+                label=f"{name}, thesis (Table 4.1)",
+            )
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("contact 1 on the object [cm]")
+    ax.set_title("Fingertip trajectory on the object")
+    ax.legend(fontsize=7, ncol=2)
+    return fig
+
+
+def plot_hemi_rates(tr: Any, thesis: Any = None, ax: Any = None) -> Figure:
+    """Fig. 4.3: the object's ω_z and contact 1's spin slip ω_n; the thesis' ω_n beside."""
+    fig, ax = _axes(ax)
+    ax.plot(tr.t, tr.object_twist[:, 5], lw=2, label="object ω_z, general model")
+    ax.plot(tr.t, tr.slips[:, 0, 2], lw=2, label="contact spin slip ω_n, general model")
+    if thesis is not None:
+        ax.plot(thesis.t[:-1], thesis.wn, "o--", ms=3, label="ω_n, thesis closed form")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("[rad/s]")
+    ax.set_title("Rotation rates (Fig. 4.3)")
+    ax.legend(fontsize=7)
+    return fig
+
+
+def plot_hemi_sliding_angle(tr: Any, thesis: Any = None, ax: Any = None) -> Figure:
+    """Fig. 4.4: elevation of contact 1's friction force above the horizontal tangent."""
+    fig, ax = _axes(ax)
+    f = tr.wrenches[:, 0]
+    ax.plot(
+        tr.t,
+        np.degrees(np.arctan2(np.abs(f[:, 1]), np.abs(f[:, 0]))),
+        lw=2,
+        label="friction force above the horizontal, general model",
+    )
+    if thesis is not None:
+        ax.plot(thesis.t[:-1], thesis.beta_deg, "o--", ms=3, label="β, thesis closed form")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("[deg]")
+    ax.set_title("Sliding angle (Fig. 4.4)")
+    ax.legend(fontsize=7)
+    return fig
+
+
+def plot_hemi_limit_surface(tr: Any, ax: Any = None) -> Figure:
+    """Contact 1's wrench along the motion on its limit surface."""
+    fig, ax = _axes(ax)
+    f = tr.wrenches[:, 0]
+    p = tr.parameters
+    F = p["setup"]["mu"] * p["problem"]["fn"]
+    lam = p["problem"]["lam"]
+    a = np.linspace(0, 2 * np.pi, 200)
+    ax.plot(F * np.cos(a), F * lam * np.sin(a) * MM, color="0.6", lw=0.8)
+    ax.plot(np.hypot(f[:, 0], f[:, 1]), f[:, 2] * MM, "o-", ms=3, label="contact 1")
+    ax.set_xlabel("|f_t| [N]")
+    ax.set_ylabel("m_n [N·mm]")
+    ax.set_title("Contact wrench on its limit surface")
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def plot_hemi_ellipsoid(tr: Any, thesis: Any = None) -> Figure:
+    """The four hemi-ellipsoid panels above in one figure (general model beside the thesis)."""
+    fig, axes = plt.subplots(2, 2, figsize=(11, 9))
+    plot_hemi_path(tr, thesis, axes[0, 0])
+    plot_hemi_rates(tr, thesis, axes[0, 1])
+    plot_hemi_sliding_angle(tr, thesis, axes[1, 0])
+    plot_hemi_limit_surface(tr, axes[1, 1])
+    fig.tight_layout()
+    return fig
+
+
+FIGURES = {
+    "2.5": "fingertip trajectories and the card (converged card)",
+    "4.1": "angular speed of the card against time",
+    "4.2": "RB and NRB components of the fingertip velocity",
+    "4.3": "hemi-ellipsoid rotation rates, general model beside the thesis",
+    "4.4": "hemi-ellipsoid sliding angle, general model beside the thesis",
+    "table-4.1": "hemi-ellipsoid contact path, general model beside Table 4.1",
+    "card-limit-surfaces": "the card's contact wrenches on their limit surfaces",
+    "hemi-limit-surface": "the hemi-ellipsoid's contact wrench on its limit surface",
+    "card-summary": "Fig. 2.5, 4.1, 4.2 and the limit surfaces in one figure",
+    "hemi-summary": "Fig. 4.3, 4.4, Table 4.1 and the limit surface in one figure",
+}
+"""Figures :func:`make_figure` regenerates, by name."""
+
+
+def make_figure(name: str) -> Figure:
+    """Regenerate a named figure (:data:`FIGURES`) from the built-in problems."""
+    from .exceptions import UnknownNameError
+
+    if name not in FIGURES:
+        raise UnknownNameError("figure", name, list(FIGURES))
+    if name in ("2.5", "4.1", "4.2", "card-limit-surfaces", "card-summary"):
+        from .simulate import simulate_card
+
+        card = simulate_card()
+        return {
+            "2.5": plot_fingertip_paths,
+            "4.1": plot_rate,
+            "4.2": plot_rb_nrb,
+            "card-limit-surfaces": plot_limit_surfaces,
+            "card-summary": plot_summary,
+        }[name](card)
+    from .spatial import simulate_hemi_ellipsoid
+    from .thesis import hemi_ellipsoid_program
+
+    hemi, thesis = simulate_hemi_ellipsoid(), hemi_ellipsoid_program()
+    if name == "hemi-limit-surface":
+        return plot_hemi_limit_surface(hemi)
+    if name == "hemi-summary":
+        return plot_hemi_ellipsoid(hemi, thesis)
+    return {"4.3": plot_hemi_rates, "4.4": plot_hemi_sliding_angle, "table-4.1": plot_hemi_path}[
+        name
+    ](hemi, thesis)

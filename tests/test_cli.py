@@ -129,3 +129,79 @@ def test_a_closed_pipe_is_not_a_traceback():
     )
     assert done.stdout.count("\n") == 2
     assert "Traceback" not in done.stderr
+
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def test_simulate_card_writes_every_output(tmp_path, capsys):
+    out = {k: tmp_path / f"card.{k}" for k in ("csv", "json", "png", "gif")}
+    code, text, err = run(
+        capsys,
+        "simulate",
+        "card",
+        "--csv",
+        str(out["csv"]),
+        "--json",
+        str(out["json"]),
+        "--plot",
+        str(out["png"]),
+        "--animate",
+        str(out["gif"]),
+    )
+    assert (code, err) == (0, "")
+    assert "77.2772 deg" in text  # MODEL.md §4: the edge is reached after 77.277°
+    assert out["png"].read_bytes().startswith(PNG)
+    assert out["gif"].read_bytes().startswith(b"GIF8")
+    header = out["csv"].read_text().splitlines()[0].split(",")
+    assert header[:6] == ["t", "theta_deg", "x1", "y1", "x2", "y2"]
+
+
+def test_simulate_card_overrides_and_thesis_mode(capsys):
+    code, text, _ = run(capsys, "simulate", "card", "--set", "width=1", "--set", "height=1")
+    assert code == 0
+    assert "77.6506 deg" in text  # the large card turns until the fingers align
+    code, text, _ = run(capsys, "simulate", "card", "--mode", "thesis", "--dt", "0.5")
+    assert code == 0
+    assert "thesis" in text
+
+
+def test_simulate_hemi_ellipsoid(tmp_path, capsys):
+    target = tmp_path / "hemi.csv"
+    code, text, _ = run(capsys, "simulate", "hemi-ellipsoid", "--csv", str(target))
+    assert code == 0
+    assert "contact reached z_stop" in text
+    header = target.read_text().splitlines()[0].split(",")
+    assert header[:4] == ["t", "x1", "y1", "z1"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["simulate", "card", "--set", "mass=1"], "height"),
+        (["simulate", "card", "--plot", "x.jpg"], "--plot"),
+        (["simulate", "card", "--animate", "x.png"], "--animate"),
+        (["simulate", "card", "--dt", "0", "--mode", "thesis"], "--dt"),
+        (["simulate", "card", "--set", "y0=0.03"], "y0"),
+        (["simulate", "hemi-ellipsoid", "--set", "z0=0.06"], "z0"),
+        (["simulate", "hemi-ellipsoid", "--set", "support_mu=-1"], "support_mu"),
+        (["figure", "9.9", "--out", "x.png"], "2.5"),
+        (["figure", "4.1"], "--out"),
+    ],
+)
+def test_simulate_and_figure_errors(argv, message, capsys):
+    code, out, err = run(capsys, *argv)
+    assert code == 2
+    assert out == ""
+    assert err.count("\n") == 1
+    assert message in err
+
+
+def test_figure_by_name(tmp_path, capsys):
+    code, text, _ = run(capsys, "figure", "--list")
+    assert code == 0
+    assert "4.4" in text
+    target = tmp_path / "fig.png"
+    code, _, _ = run(capsys, "figure", "2.5", "--out", str(target))
+    assert code == 0
+    assert target.read_bytes().startswith(PNG)
