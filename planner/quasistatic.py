@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -411,6 +412,12 @@ def _min_dissipation(
     z = np.zeros(E.shape[1]) if start is None else np.asarray(start, dtype=float)
     args = (sc.u_hat, sc.J_hat, E, sc.v0_hat, sc.force_hat, sc.lam_hat, sc.wext_hat)
     eps_final = min(tol, 1e-9) * 1e-2
+    if start is not None:
+        # Near the previous answer, with every contact sliding, the exact (unsmoothed)
+        # objective is smooth: plain Newton converges in a few steps.
+        exact = _exact_newton(fn, z, args, sc)
+        if exact is not None:
+            return exact
     # From a warm start the coarse stages only move the answer away; start finer.
     stages = (
         np.geomspace(1e-1, eps_final, 12) if start is None else np.geomspace(1e-4, eps_final, 6)
@@ -439,6 +446,40 @@ def _min_dissipation(
             if np.abs(t * step).max(initial=0.0) <= 1e-14 * (1.0 + np.abs(z).max(initial=0.0)):
                 break
     return z
+
+
+def _exact_newton(
+    fn: ca.Function, z: NDArray[np.float64], args: tuple[Any, ...], sc: _Scaled
+) -> NDArray[np.float64] | None:
+    """Newton on the exact objective while every contact slides; None if one sticks."""
+
+    def sliding(z: NDArray[np.float64]) -> bool:
+        s = (sc.u_hat - sc.J_hat @ sc.twist(z)).reshape(-1, 3)
+        norm = np.sqrt(s[:, 0] ** 2 + s[:, 1] ** 2 + (sc.lam_hat * s[:, 2]) ** 2)
+        return bool(np.all(norm > 1e-4))
+
+    if not sliding(z):
+        return None
+    for _ in range(30):
+        f, g, H = (np.asarray(a, dtype=float) for a in fn(z, *args, 0.0))
+        g = g.reshape(-1)
+        if not (np.all(np.isfinite(g)) and np.all(np.isfinite(H))):
+            return None
+        step = _newton_step(H, g)
+        t, f0 = 1.0, float(f.reshape(-1)[0])
+        while t > 1e-6:
+            trial = z + t * step
+            if sliding(trial) and float(fn(trial, *args, 0.0)[0]) <= f0 + 1e-4 * t * float(
+                g @ step
+            ):
+                break
+            t *= 0.5
+        else:
+            return None
+        z = trial
+        if np.abs(t * step).max(initial=0.0) <= 1e-15 * (1.0 + np.abs(z).max(initial=0.0)):
+            return z
+    return None
 
 
 def _newton_step(H: NDArray[np.float64], g: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -24,7 +24,7 @@ from .friction import ContactState
 from .kinematics import rotation_2d
 from .trajectory import PlanarTrajectory
 
-__all__ = ["MODES", "simulate_card", "simulate_force_direction"]
+__all__ = ["MODES", "simulate_card", "simulate_force_direction", "simulate_planar_motion"]
 
 MODES = ("converged", "thesis")
 _ALIGNED = 1e-9  # |ω|·r0/v below this: the fingers have aligned, the object no longer turns
@@ -240,6 +240,152 @@ def _assemble(
         fn=fn,
         lam=lam,
         problem=problem,
+        mode=mode,
+        termination=why,
+    )
+
+
+def simulate_planar_motion(
+    *,
+    contacts_body: NDArray[np.float64],
+    fingertip_velocity: Callable[[float], NDArray[np.float64]] | NDArray[np.float64],
+    mu: NDArray[np.float64],
+    fn: NDArray[np.float64],
+    lam: NDArray[np.float64],
+    duration: float,
+    pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    fingertip_spin: NDArray[np.float64] | None = None,
+    external_wrench_world: NDArray[np.float64] | None = None,
+    half_extent: tuple[float, float] | None = None,
+    mode: str = "converged",
+    dt: float = 0.01,
+    rtol: float = 1e-10,
+    problem: dict[str, Any] | None = None,
+) -> PlanarTrajectory:
+    """Simulate a planar object under motion control: fingertip velocities are given.
+
+    At every instant the object twist follows from the motion-controlled physics
+    (:func:`planner.quasistatic.solve_instant`, minimum dissipation), sticking and sliding
+    both allowed.
+
+    Args:
+        contacts_body: ``(n, 2)`` initial contact points in the object frame [m].
+        fingertip_velocity: ``(n, 2)`` world fingertip velocities [m/s], constant, or a
+            function of time returning them (e.g. piecewise constant over a plan's intervals).
+        mu, fn, lam: ``(n,)`` friction coefficient [-], normal force [N], λ [m].
+        duration: Length of the motion [s].
+        pose: Initial world pose ``(x [m], y [m], θ [rad])``.
+        fingertip_spin: ``(n,)`` fingertip spin rates [rad/s] (default 0: no rotation).
+        external_wrench_world: ``(3,)`` constant load on the object's origin, world frame
+            [N, N, N·m].
+        half_extent: Half the object's size along its axes [m]; the motion ends when a
+            contact reaches the edge. ``None``: no edge.
+        mode: ``"converged"`` or ``"thesis"`` (explicit Euler with step ``dt``).
+        dt: Euler step [s] (thesis mode only).
+        rtol: Relative tolerance of the adaptive integrator.
+        problem: Name and parameters recorded in the trajectory.
+
+    Raises:
+        LoadNotHeldError: If at some instant the contacts cannot hold the load (with the time).
+    """
+    from .exceptions import InputError, LoadNotHeldError
+    from .friction import EllipticLimitSurface
+    from .kinematics import planar_grasp_jacobian
+    from .quasistatic import MotionInstant, solve_instant
+
+    if mode not in MODES:
+        raise UnknownNameError("mode", mode, MODES)
+    duration = positive_scalar("duration", duration)
+    dt = positive_scalar("dt", dt)
+    c0 = np.asarray(contacts_body, dtype=float)
+    n = c0.shape[0]
+    surfaces = EllipticLimitSurface(
+        np.asarray(mu, float), np.asarray(fn, float), np.asarray(lam, float)
+    )
+    spin = np.zeros(n) if fingertip_spin is None else np.asarray(fingertip_spin, dtype=float)
+    wext = (
+        np.zeros(3)
+        if external_wrench_world is None
+        else np.asarray(external_wrench_world, dtype=float)
+    )
+    if callable(fingertip_velocity):
+        velocity = fingertip_velocity
+    else:
+        constant = np.asarray(fingertip_velocity, dtype=float)
+
+        def velocity(_t: float) -> NDArray[np.float64]:
+            return constant
+
+    if np.shape(velocity(0.0)) != (n, 2):
+        raise InputError(
+            "fingertip_velocity",
+            f"shape {np.shape(velocity(0.0))}",
+            f"shape ({n}, 2): one world velocity per fingertip",
+        )
+    last: list[NDArray[np.float64] | None] = [None]
+
+    def instant(t: float, y: NDArray[np.float64]) -> Any:
+        c = y[3:].reshape(n, 2)
+        R = rotation_2d(y[2])
+        u_body = np.asarray(velocity(t), dtype=float) @ R  # world → object frame: Rᵀ u
+        u = np.column_stack([u_body, spin]).reshape(-1)
+        w_body = np.r_[R.T @ wext[:2], wext[2]]
+        inst = MotionInstant(
+            planar_grasp_jacobian(c, np.zeros(n)), u, surfaces, external_wrench=w_body
+        )
+        try:
+            sol = solve_instant(inst, initial_twist=last[0])
+        except LoadNotHeldError as exc:
+            raise LoadNotHeldError(
+                "the contacts cannot hold the load quasistatically",
+                where=f"t = {t:.6g} s",
+                contacts=exc.contacts,
+                direction=exc.direction,
+            ) from exc
+        last[0] = sol.object_twist
+        return sol
+
+    def rhs(t: float, y: NDArray[np.float64]) -> NDArray[np.float64]:
+        sol = instant(t, y)
+        V = sol.object_twist
+        return np.concatenate([rotation_2d(y[2]) @ V[:2], [V[2]], sol.slips[:, :2].reshape(-1)])
+
+    events: list[Any] = []
+    if half_extent is not None:
+        hx, hy = (positive_scalar("half_extent", h) for h in half_extent)
+
+        def edge(_t: float, y: NDArray[np.float64]) -> float:
+            c = y[3:].reshape(n, 2)
+            return float(min(np.min(hx - np.abs(c[:, 0])), np.min(hy - np.abs(c[:, 1]))))
+
+        edge.terminal = True  # type: ignore[attr-defined]
+        edge.direction = -1  # type: ignore[attr-defined]
+        events.append(edge)
+    y0 = np.concatenate([np.asarray(pose, dtype=float), c0.reshape(-1)])
+    length = float(max(np.linalg.norm(c0, axis=1).max(), 1e-3))
+    if mode == "converged":
+        ts, ys, why = _integrate_adaptive(rhs, y0, duration, rtol, events, length)
+        if why == "time limit":
+            why = "end of the motion"
+    else:
+        ts, ys, why = _integrate_euler(rhs, y0, duration, dt, events)
+        if why == "time limit":
+            why = "end of the motion"
+    last[0] = None
+    sols = [instant(float(t), y) for t, y in zip(ts, ys, strict=True)]
+    return PlanarTrajectory(
+        t=np.asarray(ts, dtype=float),
+        pose=ys[:, :3].copy(),
+        contacts_body=ys[:, 3:].reshape(-1, n, 2).copy(),
+        object_twist=np.stack([s.object_twist for s in sols]),
+        fingertip_twists=np.stack([s.instant.fingertip_twists.reshape(n, 3) for s in sols]),
+        slips=np.stack([s.slips for s in sols]),
+        wrenches=np.stack([s.wrenches for s in sols]),
+        states=np.stack([s.states for s in sols]),
+        mu=np.asarray(mu, float),
+        fn=np.asarray(fn, float),
+        lam=np.asarray(lam, float),
+        problem=problem or {},
         mode=mode,
         termination=why,
     )
