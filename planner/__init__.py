@@ -6,6 +6,7 @@ decomposition as a weighted QP (:mod:`planner.decomposition`, :mod:`planner.qp`)
 closed forms of Xue (1994) as printed (:mod:`planner.thesis`).
 """
 
+from ._layout import ensure_problems_package as _ensure_problems_package
 from .decomposition import (
     Decomposition,
     build_decomposition_qp,
@@ -32,6 +33,8 @@ from .qp import available_qp_solvers
 from .surfaces import Ellipsoid
 
 __version__ = "0.1.0"
+
+_ensure_problems_package()
 
 __all__ = [
     "ClosedFormDomainError",
