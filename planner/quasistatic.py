@@ -437,15 +437,33 @@ def _min_dissipation(
                 t *= 0.5
             z = z + t * step
             if not np.all(np.isfinite(z)) or np.abs(z).max(initial=0.0) > _RUNAWAY:
-                raise LoadNotHeldError(
-                    "the contacts cannot hold the external load quasistatically: the total "
-                    "dissipation minus the load's power is unbounded below",
-                    contacts=tuple(range(n)),
-                    direction=z / np.linalg.norm(z),
-                )
+                raise _runaway(sc, z)
             if np.abs(t * step).max(initial=0.0) <= 1e-14 * (1.0 + np.abs(z).max(initial=0.0)):
                 break
     return z
+
+
+def _runaway(sc: _Scaled, z: NDArray[np.float64]) -> LoadNotHeldError:
+    """The error for an unbounded minimum: the runaway twist and the contacts that give way.
+
+    Along the runaway direction the object outruns the fingertips; the contacts that slip
+    in it (their limit surfaces saturated) are the ones that fail to hold the load.
+    """
+    direction = np.where(np.isfinite(z), z, 0.0)
+    norm = float(np.linalg.norm(direction))
+    direction = direction / norm if norm > 0 else direction
+    V = sc.E @ direction
+    s = (-(sc.J_hat @ V)).reshape(-1, 3)
+    size = np.sqrt(s[:, 0] ** 2 + s[:, 1] ** 2 + (sc.lam_hat * s[:, 2]) ** 2)
+    failing = tuple(
+        int(i) for i in np.flatnonzero(size > 1e-6 * max(size.max(initial=0.0), 1e-300))
+    )
+    return LoadNotHeldError(
+        "the contacts cannot hold the external load quasistatically: the total dissipation "
+        f"minus the load's power is unbounded below; contacts {list(failing)} give way",
+        contacts=failing,
+        direction=V * sc.twist_scale,
+    )
 
 
 def _exact_newton(

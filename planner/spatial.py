@@ -33,14 +33,19 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
 from ._validation import positive_scalar
-from .exceptions import InputError, SolverError, UnknownNameError
+from .exceptions import InputError, LoadNotHeldError, SolverError, UnknownNameError
 from .friction import EllipticLimitSurface
 from .io import atomic_write_text, write_csv
 from .kinematics import contact_frame, spatial_grasp_jacobian
 from .quasistatic import InstantSolution, MotionInstant, instant_residuals, solve_instant
 from .surfaces import Ellipsoid
 
-__all__ = ["HemiEllipsoidSetup", "SpatialTrajectory", "simulate_hemi_ellipsoid"]
+__all__ = [
+    "HemiEllipsoidSetup",
+    "SpatialTrajectory",
+    "load_spatial_trajectory",
+    "simulate_hemi_ellipsoid",
+]
 
 MODES = ("converged", "thesis")
 
@@ -58,6 +63,9 @@ class HemiEllipsoidSetup:
         z_stop: End the motion when a contact comes down to this height [m] (the thesis'
             program stops at z <= 1 cm).
         t_end: Time limit [s] (the thesis' Table 4.1 ends at 7.5 s).
+        mass: The object's mass [kg]; its weight acts at the centroid of the solid
+            hemi-ellipsoid, ``3c/8`` above the base (the thesis neglects it: default 0).
+        gravity: Gravitational acceleration along the world's −z [m/s²].
     """
 
     mu: float = 1.0
@@ -66,6 +74,8 @@ class HemiEllipsoidSetup:
     support_radius: float | None = None
     z_stop: float = 0.01
     t_end: float = 7.5
+    mass: float = 0.0
+    gravity: float = 9.81
 
 
 @dataclass(frozen=True)
@@ -120,7 +130,7 @@ class SpatialTrajectory:
         out: dict[str, list[float]] = {}
         p = self.parameters
         for k in range(len(self.t)):
-            inst, _ = _instant(p, self.heights[k], self.azimuths[k])
+            inst, _ = _instant(p, self.heights[k], self.azimuths[k], self.quaternion[k])
             s = np.vstack([self.slips[k], _support_slip(self, k)])
             w = np.vstack([self.wrenches[k], self.support_wrench[k]])
             lam = inst.lam
@@ -201,6 +211,78 @@ class SpatialTrajectory:
         return atomic_write_text(path, json.dumps(doc, allow_nan=False))
 
 
+_SPATIAL_ARRAYS = (
+    "t",
+    "position",
+    "quaternion",
+    "heights",
+    "azimuths",
+    "object_twist",
+    "fingertip_twists",
+    "slips",
+    "wrenches",
+    "support_wrench",
+    "states",
+    "reaction",
+)
+
+
+def load_spatial_trajectory(path: str | Path) -> SpatialTrajectory:
+    """Load a file written by :meth:`SpatialTrajectory.to_json`, validating it.
+
+    Raises:
+        InputError: With what is wrong and where (format, missing field, shape, NaN).
+    """
+    from .trajectory import read_json_document
+
+    doc = read_json_document(path, "planner.spatial-trajectory/1")
+    arrays: dict[str, NDArray[np.float64]] = {}
+    for name in _SPATIAL_ARRAYS:
+        if name not in doc:
+            raise InputError(f"{path}: {name}", "missing", "a field of the trajectory file")
+        try:
+            arr = np.asarray(doc[name], dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(
+                f"{path}: {name}", "non-numeric or ragged", "a numeric array"
+            ) from None
+        if not np.all(np.isfinite(arr)):
+            raise InputError(f"{path}: {name}", "NaN or inf", "finite numbers")
+        arrays[name] = arr
+    N = arrays["t"].shape[0] if arrays["t"].ndim == 1 else 0
+    n = arrays["heights"].shape[1] if arrays["heights"].ndim == 2 else 0
+    expected = {
+        "t": (N,),
+        "position": (N, 3),
+        "quaternion": (N, 4),
+        "heights": (N, n),
+        "azimuths": (N, n),
+        "object_twist": (N, 6),
+        "fingertip_twists": (N, n, 3),
+        "slips": (N, n, 3),
+        "wrenches": (N, n, 3),
+        "support_wrench": (N, 3),
+        "states": (N, n + 1),
+        "reaction": (N, 6),
+    }
+    for name, shape in expected.items():
+        if N < 1 or n < 1 or arrays[name].shape != shape:
+            raise InputError(f"{path}: {name}", f"shape {arrays[name].shape}", f"shape {shape}")
+    parameters = doc.get("parameters")
+    if not isinstance(parameters, dict) or not {"problem", "setup"} <= set(parameters):
+        raise InputError(
+            f"{path}: parameters", type(parameters).__name__, "an object with 'problem' and 'setup'"
+        )
+    states = arrays.pop("states").astype(int)
+    return SpatialTrajectory(
+        **arrays,
+        states=states,
+        parameters=parameters,
+        mode=str(doc.get("mode", "")),
+        termination=str(doc.get("termination", "")),
+    )
+
+
 def simulate_hemi_ellipsoid(
     problem: Any = None,
     setup: HemiEllipsoidSetup | None = None,
@@ -236,16 +318,24 @@ def simulate_hemi_ellipsoid(
     n = problem.n_fingers
     last: list[NDArray[np.float64] | None] = [None]
 
-    def solve(y: NDArray[np.float64]) -> tuple[InstantSolution, MotionInstant]:
-        inst, _ = _instant(params, y[7 : 7 + n], y[7 + n :])
-        sol = solve_instant(inst, initial_twist=last[0])
+    def solve(y: NDArray[np.float64], t: float) -> tuple[InstantSolution, MotionInstant]:
+        inst, _ = _instant(params, y[7 : 7 + n], y[7 + n :], y[3:7])
+        try:
+            sol = solve_instant(inst, initial_twist=last[0])
+        except LoadNotHeldError as exc:
+            raise LoadNotHeldError(
+                "the fingers cannot hold the object quasistatically",
+                where=f"t = {t:.6g} s",
+                contacts=exc.contacts,
+                direction=exc.direction,
+            ) from exc
         last[0] = sol.object_twist
         return sol, inst
 
     body = problem.surface
 
-    def rhs(_t: float, y: NDArray[np.float64]) -> NDArray[np.float64]:
-        sol, _ = solve(y)
+    def rhs(t: float, y: NDArray[np.float64]) -> NDArray[np.float64]:
+        sol, _ = solve(y, t)
         q = y[3:7]
         V = sol.object_twist
         dpos = _rotate(q, V[:3])
@@ -290,7 +380,7 @@ def simulate_hemi_ellipsoid(
                 break
         ts, ys = np.asarray(ts_l), np.asarray(ys_l)
     last[0] = None
-    sols = [solve(y)[0] for y in ys]
+    sols = [solve(y, float(t))[0] for t, y in zip(ts, ys, strict=True)]
     return SpatialTrajectory(
         t=np.asarray(ts, dtype=float),
         position=ys[:, :3].copy(),
@@ -319,9 +409,13 @@ def _body(params: dict[str, Any]) -> Ellipsoid:
 
 
 def _instant(
-    params: dict[str, Any], heights: NDArray[np.float64], azimuths: NDArray[np.float64]
+    params: dict[str, Any],
+    heights: NDArray[np.float64],
+    azimuths: NDArray[np.float64],
+    quaternion: NDArray[np.float64] | None = None,
 ) -> tuple[MotionInstant, NDArray[np.float64]]:
-    """The motion-controlled instant at given contact positions (object frame)."""
+    """The motion-controlled instant at given contact positions (object frame) and
+    orientation (which sets the direction of the weight in the object frame)."""
     p, s = params["problem"], params["setup"]
     body = _body(params)
     n = len(heights)
@@ -349,6 +443,12 @@ def _instant(
         f = -p["fn"] * normals[i]
         external += np.r_[f, np.cross(points[i], f)]
     external[2] += s["support_force"]
+    if s.get("mass", 0.0):
+        q = np.array([1.0, 0.0, 0.0, 0.0]) if quaternion is None else np.asarray(quaternion)
+        q_inverse = q * np.array([1.0, -1.0, -1.0, -1.0]) / float(np.dot(q, q))
+        weight = _rotate(q_inverse, np.array([0.0, 0.0, -s["mass"] * s["gravity"]]))
+        centroid = np.array([0.0, 0.0, 3.0 * p["c"] / 8.0])
+        external += np.r_[weight, np.cross(centroid, weight)]
     inst = MotionInstant(J, u, surfaces, external_wrench=external, prescribed={2: p["vb"]})
     return inst, points
 

@@ -195,17 +195,7 @@ class PlanarTrajectory:
         Raises:
             InputError: With what is wrong and where (format, missing field, shape, NaN).
         """
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except OSError as exc:
-            raise InputError("path", str(path), f"a readable file ({exc.strerror})") from exc
-        try:
-            doc = json.loads(text, parse_constant=_refuse_constant)
-        except (json.JSONDecodeError, ValueError) as exc:
-            raise InputError("path", str(path), f"a JSON trajectory file ({exc})") from exc
-        if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-            got = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
-            raise InputError(f"{path}: format", got, repr(FORMAT))
+        doc = read_json_document(path, FORMAT)
         arrays: dict[str, Any] = {}
         for name in (*_ARRAYS, "mu", "fn", "lam"):
             if name not in doc:
@@ -247,6 +237,28 @@ class PlanarTrajectory:
             mode=str(doc.get("mode", "")),
             termination=str(doc.get("termination", "")),
         )
+
+
+def read_json_document(path: str | Path, fmt: str) -> dict[str, Any]:
+    """Read a JSON result file and check its ``"format"``; NaN/inf literals are refused.
+
+    Raises:
+        InputError: Unreadable file, invalid JSON, or another format (with what was found).
+    """
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise InputError("path", str(path), f"a readable file ({exc.strerror})") from exc
+    except UnicodeDecodeError as exc:
+        raise InputError("path", str(path), "a UTF-8 JSON file") from exc
+    try:
+        doc = json.loads(text, parse_constant=_refuse_constant)
+    except (json.JSONDecodeError, ValueError) as exc:
+        raise InputError("path", str(path), f"a JSON file ({exc})") from exc
+    if not isinstance(doc, dict) or doc.get("format") != fmt:
+        got = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
+        raise InputError(f"{path}: format", got, repr(fmt))
+    return doc
 
 
 def _refuse_constant(name: str) -> float:

@@ -156,8 +156,9 @@ def test_a_load_the_contacts_hold_and_one_they_cannot():
     np.testing.assert_allclose(held.object_twist, 0.0, atol=1e-12)
     assert held.residuals()["equilibrium"] < 1e-10
     for method in METHODS:
-        with pytest.raises(LoadNotHeldError, match="cannot hold"):
+        with pytest.raises(LoadNotHeldError, match="cannot hold") as info:
             solve_instant(card_instant(np.zeros(6), external_wrench=[2.5 * MU, 0, 0]), method)
+        assert info.value.contacts == (0, 1)  # both fingers give way
 
 
 def test_bad_instants_are_refused():

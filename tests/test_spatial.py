@@ -105,3 +105,38 @@ def test_the_lift_needs_a_reaction_and_the_support_resists_turning(converged):
     # The lifter's friction moment opposes the object's spin about z (its contact normal is −z,
     # so the moment about the normal has the sign of ω_z).
     assert np.all(np.sign(converged.support_wrench[:, 2]) == np.sign(converged.object_twist[:, 5]))
+
+
+def test_json_round_trip_and_bad_files(tmp_path, converged):
+    from planner.exceptions import InputError
+    from planner.spatial import load_spatial_trajectory
+
+    path = converged.to_json(tmp_path / "hemi.json")
+    back = load_spatial_trajectory(path)
+    np.testing.assert_array_equal(back.wrenches, converged.wrenches)
+    assert back.max_residual() < 1e-8  # the loaded arrays still check themselves
+    text = path.read_text()
+    for name, bad in {
+        "format": text.replace("planner.spatial-trajectory/1", "planner.spatial-trajectory/9"),
+        "JSON": text[: len(text) // 2],
+        "NaN": text.replace('"t": [0.0', '"t": [NaN', 1),
+        "heights": text.replace('"heights"', '"height"', 1),
+    }.items():
+        broken = tmp_path / f"bad-{name}.json"
+        broken.write_text(bad)
+        with pytest.raises(InputError):
+            load_spatial_trajectory(broken)
+
+
+def test_weight_is_carried_by_the_lift_and_leaves_the_grip_alone(converged):
+    # The weight acts on the axis (centroid 3c/8 above the base) and along the prescribed
+    # vertical motion: the lifter's reaction grows by m g and nothing else changes.
+    heavy = simulate_hemi_ellipsoid(setup=HemiEllipsoidSetup(mass=0.05))
+    # (The adaptive steps may differ in rounding; compare the first and last samples.)
+    for k in (0, -1):
+        assert heavy.t[k] == pytest.approx(converged.t[k], rel=1e-12)
+        lift = heavy.reaction[k, 2] - converged.reaction[k, 2]
+        assert lift == pytest.approx(0.05 * 9.81, rel=1e-9)
+        np.testing.assert_allclose(heavy.wrenches[k], converged.wrenches[k], atol=1e-9)
+        np.testing.assert_allclose(heavy.azimuths[k], converged.azimuths[k], atol=1e-9)
+    assert heavy.max_residual() < 1e-8
