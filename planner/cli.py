@@ -129,6 +129,38 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_argument("--plot", metavar="FILE", help="write a summary figure (.png/.pdf/.svg)")
     sub.set_defaults(run=_run_simulate_hemi, animate=None)
 
+    plan = commands.add_parser("plan", help="plan fingertip motions that reach a goal")
+    which = plan.add_subparsers(title="problems", metavar="PROBLEM", required=True)
+    sub = which.add_parser("card", help="the thesis' card (SI)")
+    sub.add_argument(
+        "--goal",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="theta=-60deg (or rad), contact1=X,Y, contact2=X,Y (card frame, m)",
+    )
+    sub.add_argument("--knots", type=int, default=25, help="number of intervals (default 25)")
+    sub.add_argument(
+        "--objective",
+        choices=["nrb", "slip", "time", "effort"],
+        default="nrb",
+        help="what the plan minimises (default: the weighted NRB norm)",
+    )
+    sub.add_argument("--duration", type=float, help="length of the motion in s")
+    sub.add_argument("--spin", action="store_true", help="let the fingertips spin")
+    sub.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override a card parameter (SI); repeatable",
+    )
+    sub.add_argument("--out", metavar="FILE", required=True, help="the plan file (.json)")
+    sub.set_defaults(run=_run_plan_card, csv=None, json=None)
+    verify = commands.add_parser("verify", help="re-simulate a plan file; exit 0 if it holds")
+    verify.add_argument("file", help="a planner.plan/1 JSON file")
+    verify.set_defaults(run=_run_verify, csv=None)
+
     figure = commands.add_parser("figure", help="regenerate a figure of the thesis by name")
     figure.add_argument("name", nargs="?", help="figure name (see --list)")
     figure.add_argument("--out", metavar="FILE", help="where to write it (.png/.pdf/.svg)")
@@ -284,6 +316,94 @@ def _run_simulate_hemi(args: argparse.Namespace) -> int:
 
         save_figure(plot_hemi_ellipsoid(traj, hemi_ellipsoid_program()), args.plot)
     return 0
+
+
+def parse_goal(pairs: Sequence[str]) -> tuple[float, Any]:
+    """``["theta=-60deg", "contact1=0.004,0.012", ...]`` → (θ [rad], contacts or None)."""
+    theta: float | None = None
+    contacts: dict[int, list[float]] = {}
+    for pair in pairs:
+        name, sep, text = pair.partition("=")
+        name, text = name.strip(), text.strip()
+        if not sep:
+            raise InputError("--goal", pair, "NAME=VALUE")
+        if name == "theta":
+            scale = np.pi / 180 if text.endswith("deg") else 1.0
+            number = text.removesuffix("deg").removesuffix("rad")
+            try:
+                theta = float(number) * scale
+            except ValueError:
+                raise InputError(
+                    "--goal theta", text, "an angle such as -60deg or -1.05rad"
+                ) from None
+        elif name in ("contact1", "contact2"):
+            try:
+                xy = [float(v) for v in text.split(",")]
+            except ValueError:
+                xy = []
+            if len(xy) != 2 or not all(np.isfinite(xy)):
+                raise InputError(f"--goal {name}", text, "X,Y in the card's frame [m]")
+            contacts[int(name[-1]) - 1] = xy
+        else:
+            raise UnknownNameError("--goal", name, ["contact1", "contact2", "theta"])
+    if theta is None or not np.isfinite(theta):
+        raise InputError("--goal", "no theta", "theta=ANGLE (e.g. theta=-60deg)")
+    if contacts and len(contacts) != 2:
+        raise InputError(
+            "--goal",
+            f"contact{next(iter(contacts)) + 1} only",
+            "both contact1 and contact2, or neither",
+        )
+    return theta, None if not contacts else [contacts[0], contacts[1]]
+
+
+def _run_plan_card(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from .problems import card as card_problem
+
+    if not args.out.lower().endswith(".json"):
+        raise InputError("--out", args.out, "a .json file")
+    check_writable(args.out)
+    theta, contacts = parse_goal(args.goal)
+    defaults = {f.name: f.default for f in dataclasses.fields(card_problem.Card)}
+    card = card_problem.make(**parse_overrides(args.set, defaults))
+    from .planning import CardPlanner
+
+    planner = CardPlanner(
+        card,
+        knots=args.knots,
+        objective=args.objective,
+        contact_goal=contacts is not None,
+        allow_spin=args.spin,
+    )
+    plan = planner.plan(theta, contacts, duration=args.duration)
+    plan.save(args.out)
+    check = plan.verify()
+    print(
+        f"Plan for the card: θ = {np.degrees(theta):.3f}° in {plan.t[-1]:.3f} s over "
+        f"{plan.knots} knots; {plan.solver['status']}, {plan.solver['iterations']} "
+        f"iterations, {plan.solver['solve_time_s']:.3f} s"
+    )
+    print(
+        f"  re-simulated: rotation off by {np.degrees(check.rotation_error):.2e}°, contacts "
+        f"by {check.contact_error * 1e3:.2e} mm; wrote {args.out}"
+    )
+    return 0
+
+
+def _run_verify(args: argparse.Namespace) -> int:
+    from .plan import load_plan
+
+    plan = load_plan(args.file)
+    check = plan.verify()
+    verdict = "holds" if check.ok else "FAILS"
+    print(
+        f"{args.file}: {verdict}: final rotation off by {np.degrees(check.rotation_error):.3e}°,"
+        f" contacts off the plan by up to {check.contact_error * 1e3:.3e} mm, largest "
+        f"residual {check.max_residual:.2e}"
+    )
+    return 0 if check.ok else 1
 
 
 def _run_figure(args: argparse.Namespace) -> int:

@@ -7,7 +7,10 @@ known:
 1. **Limit surface + equilibrium fix the wrenches.** Every contact slides, so its wrench is
    on the ellipse, ``w_i = F_i (cos φ_i e_i, λ_i sin φ_i)`` with ``|φ_i| < π/2`` (the force
    points along ``+e_i``), and ``Σ J_iᵀ w_i + w_ext = 0`` fixes the angles ``φ_i``
-   (Gauss–Newton, least squares, accepted only when the residual vanishes).
+   (Gauss–Newton, least squares, accepted only when the residual vanishes). These are 3
+   equations in ``n`` angles: the answer is refused as not unique where their Jacobian
+   ``∂r/∂φ`` has rank < ``n`` at the solution — always for ``n >= 4`` fingers (the card's two
+   fingers along ±X give rank 2: its force-y row vanishes identically, which is fine).
 2. **The flow rule fixes the slips.** ``s_i = κ'_i (cos φ_i e_i, sin φ_i / λ_i)`` with
    ``κ'_i >= 0``; the fingertip does not spin, so the spin slip is ``−ω`` and
    ``κ'_i = −λ_i ω / sin φ_i``.
@@ -32,6 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
+from ._validation import finite_array, positive_scalar
 from .exceptions import InputError, PlannerError
 from .kinematics import contact_weights, planar_grasp_jacobian, rotation_2d
 
@@ -76,25 +80,32 @@ def solve_force_direction(
 
     Args:
         contact_points: ``(n, 2)`` contact points in the object frame [m].
-        directions_body: ``(n, 2)`` unit force directions in the object frame.
+        directions_body: ``(n, 2)`` force directions in the object frame (normalised here).
         force: ``(n,)`` ``μ f_n`` per finger [N].
         lam: ``(n,)`` λ per finger [m], > 0.
-        speed: Speed of the driving finger's tip [m/s].
+        speed: Speed of the driving finger's tip [m/s], > 0.
         external_wrench: ``(3,)`` other loads on the object, object frame [N, N·m].
         driving_finger: Index of the finger whose speed is ``speed``.
         angles_guess: Start for the limit-surface angles (the previous instant's).
 
     Raises:
+        InputError: A bad argument (shape, NaN, a zero direction, ``force``, ``lam`` or
+            ``speed`` not > 0, ``driving_finger`` out of range), or force directions that do
+            not determine the motion (``directions_body``: the equilibrium's Jacobian with
+            respect to the ``n`` angles has rank < ``n``, always so for ``n >= 4``).
         PlannerError: If no sliding equilibrium exists with these force directions.
     """
-    c = np.asarray(contact_points, dtype=float)
-    e = np.asarray(directions_body, dtype=float)
+    c, e, F, L, wext, guess0 = _checked_inputs(
+        contact_points, directions_body, force, lam, external_wrench, angles_guess
+    )
     n = c.shape[0]
-    F = np.asarray(force, dtype=float)
-    L = np.asarray(lam, dtype=float)
-    if np.any(L <= 0):
-        raise InputError("lam", L.tolist(), "λ > 0 for force-direction control (soft fingers)")
-    wext = np.zeros(3) if external_wrench is None else np.asarray(external_wrench, dtype=float)
+    speed = positive_scalar("speed", speed)
+    if (
+        isinstance(driving_finger, bool)
+        or not isinstance(driving_finger, (int, np.integer))
+        or not 0 <= driving_finger < n
+    ):
+        raise InputError("driving_finger", driving_finger, f"an integer finger index 0..{n - 1}")
     J = planar_grasp_jacobian(c, np.zeros(n))
     Jt = J.T.reshape(3, n, 3)  # Jt[:, i, :] = J_iᵀ
     length = float(max(np.linalg.norm(c, axis=1).max(), L.max()))
@@ -119,10 +130,8 @@ def solve_force_direction(
         d = np.einsum("kij,ij->ki", Jt, dw)
         return r * scale, d * scale[:, None]
 
-    phi, res = _gauss_newton(
-        residual, np.zeros(n) if angles_guess is None else np.asarray(angles_guess, dtype=float)
-    )
-    if res > 1e-10 and angles_guess is not None:
+    phi, res = _gauss_newton(residual, np.zeros(n) if guess0 is None else guess0)
+    if res > 1e-10 and guess0 is not None:
         phi, res = _gauss_newton(residual, np.zeros(n))
     if res > 1e-10:
         fit = least_squares(
@@ -139,6 +148,18 @@ def solve_force_direction(
         raise PlannerError(
             f"no sliding equilibrium with the given force directions (residual {res:.3g}): the "
             "contacts cannot all slide with their forces along those directions"
+        )
+    # Uniqueness: the angles are n unknowns fixed by the 3 equilibrium equations. Where the
+    # equations' Jacobian ∂r/∂φ has rank < n at the solution, the solution is not isolated
+    # (n >= 4 fingers: always) and the force directions do not determine the motion.
+    rank = int(np.linalg.matrix_rank(residual(phi)[1]))
+    if rank < n:
+        raise InputError(
+            "directions_body",
+            f"{n} force directions",
+            f"force directions that determine the motion: {n} unknown limit-surface angles but "
+            f"only {rank} independent equilibrium equations at the solution, so the sliding "
+            "equilibrium (and the object's twist) is not unique",
         )
     w = wrenches(phi)
     # Slips per unit object spin (ω = 1): κ'_i = −λ_i / sin φ_i,
@@ -160,8 +181,71 @@ def solve_force_direction(
     V1 = np.array([v[0], v[1], 1.0])
     u1 = (J @ V1).reshape(n, 3) + s1
     tip = float(np.hypot(u1[driving_finger, 0], u1[driving_finger, 1]))
+    if not tip > 1e-12 * float(np.abs(u1[:, :2]).max()):
+        raise PlannerError(
+            f"the driving finger {driving_finger} does not move: its speed cannot set the rate"
+        )
     omega = speed / tip * (1.0 if kap[0] > 0 else -1.0)
     return ForceDirectionInstant(V1 * omega, u1 * omega, s1 * omega, w, phi, res)
+
+
+def _checked_inputs(
+    contact_points: Any,
+    directions_body: Any,
+    force: Any,
+    lam: Any,
+    external_wrench: Any,
+    angles_guess: Any,
+) -> tuple[
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64] | None,
+]:
+    """Validate :func:`solve_force_direction`'s arrays; the directions come back unit."""
+    c = finite_array("contact_points", contact_points, ndim=2, last_dim=2)
+    n = c.shape[0]
+    if n == 0:
+        raise InputError("contact_points", "no contacts", "shape (n, 2) with n >= 1")
+    e = _unit_directions("directions_body", directions_body, n)
+    F = _per_finger("force", force, n)
+    if np.any(F <= 0):
+        raise InputError("force", F.tolist(), "μ f_n > 0 per finger (sliding contacts)")
+    L = _per_finger("lam", lam, n)
+    if np.any(L <= 0):
+        raise InputError("lam", L.tolist(), "λ > 0 for force-direction control (soft fingers)")
+    if external_wrench is None:
+        wext = np.zeros(3)
+    else:
+        wext = finite_array("external_wrench", external_wrench)
+        if wext.shape != (3,):
+            raise InputError("external_wrench", f"array of shape {wext.shape}", "shape (3,)")
+    guess = None
+    if angles_guess is not None:
+        guess = _per_finger("angles_guess", angles_guess, n)
+    return c, e, F, L, wext, guess
+
+
+def _per_finger(name: str, value: Any, n: int) -> NDArray[np.float64]:
+    arr = finite_array(name, value)
+    if arr.shape != (n,):
+        raise InputError(name, f"array of shape {arr.shape}", f"shape ({n},): one per finger")
+    return arr
+
+
+def _unit_directions(name: str, value: Any, n: int) -> NDArray[np.float64]:
+    """``(n, 2)`` directions, checked finite and non-zero, scaled to unit length."""
+    e = finite_array(name, value, ndim=2, last_dim=2)
+    if e.shape != (n, 2):
+        raise InputError(name, f"array of shape {e.shape}", f"shape ({n}, 2): one per finger")
+    big = np.abs(e).max(axis=1, keepdims=True)
+    if np.any(big == 0):
+        zero = np.flatnonzero(big[:, 0] == 0).tolist()
+        raise InputError(name, f"zero-length direction(s) at {zero}", "non-zero directions")
+    e = e / big  # scaled first, so that tiny directions do not underflow in the norm
+    return np.asarray(e / np.linalg.norm(e, axis=1, keepdims=True))
 
 
 def _gauss_newton(residual: Any, phi: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:

@@ -8,8 +8,9 @@ Per contact, with slip ``s = (s_x, s_y, s_ω)`` (finger relative to object), wre
 ``w = (f_x, f_y, m_n)`` (finger on object, contact frame), flow multiplier ``κ >= 0``,
 ``F = μ f_n`` [N] and ``λ`` [m] (see :mod:`planner.friction.elliptic`):
 
-- **limit surface** ``g = λ²F² − λ²|f|² − m² >= 0`` [N²·m²] (no division, so λ = 0, the hard
-  finger, is the same formula);
+- **limit surface** ``g = F² − |f|² − m²/λ² >= 0`` [N²] (λ is a parameter, never a variable,
+  so the division is by a constant; for the hard finger, λ = 0, the margin is ``F² − |f|²``
+  and the moment must vanish, see :func:`hard_finger_moment`);
 - **flow rule** ``s_t − κ f = 0`` and ``λ² s_ω − κ m = 0`` (the slip is normal to the
   surface at ``w``; κ has units [m/(N·s)]);
 - **complementarity** ``κ·g = 0``: a contact either sticks (``κ = 0``, so ``s = 0``) or
@@ -34,6 +35,7 @@ __all__ = [
     "equilibrium_residual",
     "flow_residual",
     "flow_wrench",
+    "hard_finger_moment",
     "limit_margin",
     "slip_from_compatibility",
 ]
@@ -45,16 +47,25 @@ def _t(s: Expr) -> tuple[Expr, Expr, Expr]:
     return s[0], s[1], s[2]
 
 
-def limit_margin(w: Expr, force: Expr, lam: Expr) -> Expr:
-    """``λ²F² − λ²(f_x² + f_y²) − m_n²`` [N²·m²]: >= 0 inside or on the limit surface.
+def limit_margin(w: Expr, force: Expr, lam: float) -> Expr:
+    """``F² − f_x² − f_y² − m_n²/λ²`` [N²]: >= 0 inside or on the limit surface.
+
+    For ``λ = 0`` (hard finger) it is ``F² − f_x² − f_y²``; the moment is then constrained
+    separately to zero (:func:`hard_finger_moment`).
 
     Args:
         w: Contact wrench ``(f_x [N], f_y [N], m_n [N·m])``.
         force: ``F = μ f_n`` [N].
-        lam: ``λ`` [m].
+        lam: ``λ`` [m], a number >= 0.
     """
     fx, fy, mn = _t(w)
-    return lam**2 * (force**2 - fx**2 - fy**2) - mn**2
+    margin = force**2 - fx**2 - fy**2
+    return margin - mn**2 / lam**2 if float(lam) > 0 else margin
+
+
+def hard_finger_moment(w: Expr) -> Expr:
+    """``m_n`` [N·m]: must be zero on a hard finger (λ = 0), which transmits no moment."""
+    return _t(w)[2]
 
 
 def flow_residual(s: Expr, w: Expr, kappa: Expr, lam: Expr) -> Expr:
@@ -64,8 +75,8 @@ def flow_residual(s: Expr, w: Expr, kappa: Expr, lam: Expr) -> Expr:
     return ca.vertcat(sx - kappa * fx, sy - kappa * fy, lam**2 * sw - kappa * mn)
 
 
-def complementarity(kappa: Expr, w: Expr, force: Expr, lam: Expr) -> Expr:
-    """``κ·g`` [N·m³/s]: zero when the contact sticks (κ = 0) or slides on the surface (g = 0)."""
+def complementarity(kappa: Expr, w: Expr, force: Expr, lam: float) -> Expr:
+    """``κ·g`` [N·m/s]: zero when the contact sticks (κ = 0) or slides on the surface (g = 0)."""
     return kappa * limit_margin(w, force, lam)
 
 

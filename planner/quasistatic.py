@@ -187,7 +187,7 @@ def solve_instant(
     tol = positive_scalar("tol", tol)
     scaled = _Scaled.of(instant)
     if not instant.free.any():  # fully prescribed: nothing to solve, only to evaluate
-        return scaled.solution_from_twist(np.zeros(0), method)
+        return scaled.solution_from_twist(np.zeros(0), method, 0.0)
     if method == "min-dissipation":
         start = None
         if initial_twist is not None:
@@ -199,9 +199,22 @@ def solve_instant(
                     f"shape ({instant.jacobian.shape[1]},)",
                 )
             start = (guess / scaled.twist_scale)[instant.free]
-        z = _min_dissipation(scaled, tol, start)
-        return scaled.solution_from_twist(z, method)
-    return _complementarity(scaled, tol)
+        z, eps = _min_dissipation(scaled, tol, start)
+        solution = (
+            _polish(scaled, z, eps, method)
+            if eps > 0
+            else scaled.solution_from_twist(z, method, 0.0)
+        )
+    else:
+        solution = _complementarity(scaled, tol)
+    # A solution checks itself: a status is not proof.
+    worst = solution.residuals()
+    if max(worst.values()) > 1e-6:
+        name = max(worst, key=lambda key: worst[key])
+        raise SolverError(
+            method, "inaccurate", f"the answer violates the {name} condition by {worst[name]:.3g}"
+        )
+    return solution
 
 
 def instant_residuals(
@@ -236,7 +249,8 @@ def instant_residuals(
     compat = (instant.fingertip_twists - instant.jacobian @ V - s.reshape(-1)) / sc.contact_scale
     return {
         "limit_surface": float(np.max(np.maximum(gauge - 1.0, 0.0), initial=0.0)),
-        "flow_rule": float(np.max(np.abs(flow), initial=0.0)),
+        # κ < 0 would be friction doing positive work: a violation of the flow rule too.
+        "flow_rule": float(max(np.max(np.abs(flow), initial=0.0), np.max(-k_hat, initial=0.0))),
         "complementarity": float(np.max(np.abs(1.0 - gauge[sliding]), initial=0.0)),
         "equilibrium": float(np.max(np.abs(eq_hat), initial=0.0)),
         "compatibility": float(np.max(np.abs(compat), initial=0.0)),
@@ -319,14 +333,36 @@ class _Scaled:
     def twist(self, z: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.asarray(self.v0_hat + self.E @ z)
 
-    def solution_from_twist(self, z: NDArray[np.float64], method: str) -> InstantSolution:
-        """Slips, wrenches, multipliers and states from the (normalised) free twist."""
+    def solution_from_twist(
+        self, z: NDArray[np.float64], method: str, eps: float
+    ) -> InstantSolution:
+        """Slips, wrenches, multipliers and states from the (normalised) free twist.
+
+        Sliding contacts transmit the exact flow-rule wrench. Sticking ones transmit the
+        gradient of the smoothed dissipation at the smoothed optimum (``eps`` > 0), which
+        balances the object exactly and lies strictly inside the limit surface.
+        """
         V_hat = self.twist(z)
         s_hat = (self.u_hat - self.J_hat @ V_hat).reshape(-1, 3)
         norm = np.sqrt(s_hat[:, 0] ** 2 + s_hat[:, 1] ** 2 + (self.lam_hat * s_hat[:, 2]) ** 2)
         sliding = norm > _STICK_TOL
-        s_hat[~sliding] = 0.0
-        return self._finish(V_hat, s_hat, None, sliding, method)
+        w_hat = np.zeros_like(s_hat)
+        lam2 = self.lam_hat**2
+        for i in range(s_hat.shape[0]):
+            smooth = np.sqrt(norm[i] ** 2 + (0.0 if sliding[i] else eps**2))
+            if smooth > 0:
+                w_hat[i] = (
+                    self.force_hat[i]
+                    * np.array([s_hat[i, 0], s_hat[i, 1], lam2[i] * s_hat[i, 2]])
+                    / smooth
+                )
+        if (~sliding).any() and eps == 0.0:
+            w_hat = self._wrenches(V_hat, s_hat, sliding)
+        # A sticking contact has no tangential slip; a hard finger's spin slips all the same.
+        stuck = ~sliding
+        s_hat[stuck, :2] = 0.0
+        s_hat[stuck & (self.lam_hat > 0), 2] = 0.0
+        return self._finish(V_hat, s_hat, w_hat, sliding, method)
 
     def _finish(
         self,
@@ -404,20 +440,23 @@ def _objective_fn(n: int, k: int, kf: int) -> ca.Function:
 
 def _min_dissipation(
     sc: _Scaled, tol: float, start: NDArray[np.float64] | None = None
-) -> NDArray[np.float64]:
+) -> tuple[NDArray[np.float64], float]:
     inst = sc.instant
     n, k = inst.n_contacts, inst.jacobian.shape[1]
     E = sc.E
     fn = _objective_fn(n, k, E.shape[1])
     z = np.zeros(E.shape[1]) if start is None else np.asarray(start, dtype=float)
     args = (sc.u_hat, sc.J_hat, E, sc.v0_hat, sc.force_hat, sc.lam_hat, sc.wext_hat)
-    eps_final = min(tol, 1e-9) * 1e-2
+    # The continuation stops at a moderate smoothing: below it, the sticking directions'
+    # stiffness (F/ε) makes the gradient meaningless in floating point. The active-set polish
+    # of the solution then makes the contact conditions exact.
+    eps_final = 1e-8
     if start is not None:
         # Near the previous answer, with every contact sliding, the exact (unsmoothed)
         # objective is smooth: plain Newton converges in a few steps.
         exact = _exact_newton(fn, z, args, sc)
         if exact is not None:
-            return exact
+            return exact, 0.0
     # From a warm start the coarse stages only move the answer away; start finer.
     stages = (
         np.geomspace(1e-1, eps_final, 12) if start is None else np.geomspace(1e-4, eps_final, 6)
@@ -440,7 +479,93 @@ def _min_dissipation(
                 raise _runaway(sc, z)
             if np.abs(t * step).max(initial=0.0) <= 1e-14 * (1.0 + np.abs(z).max(initial=0.0)):
                 break
-    return z
+    return z, float(stages[-1])
+
+
+def _polish(sc: _Scaled, z: NDArray[np.float64], eps: float, method: str) -> InstantSolution:
+    """Make a smoothed optimum exact: sliding contacts on the flow rule, sticking ones still.
+
+    Unknowns: the free twist and the sticking contacts' wrenches (started at the smoothed
+    optimum's, which lie inside their limit surfaces); equations: equilibrium with the exact
+    flow-rule wrenches of the sliding contacts, and zero slip at the sticking ones (tangential
+    only on a hard finger, whose spin is free). Newton with minimum-norm steps keeps the
+    internal forces near the smoothed ones.
+    """
+    n = sc.instant.n_contacts
+    JE = sc.J_hat @ sc.E
+    s = (sc.u_hat - sc.J_hat @ sc.twist(z)).reshape(-1, 3)
+    lam2 = sc.lam_hat**2
+    norm = np.sqrt(s[:, 0] ** 2 + s[:, 1] ** 2 + lam2 * s[:, 2] ** 2)
+    stick = norm < 100.0 * eps
+    if not stick.any():
+        return sc.solution_from_twist(z, method, 0.0)
+    smooth = np.sqrt(norm**2 + eps**2)
+    w_s = (
+        sc.force_hat[:, None]
+        * s
+        * np.column_stack([np.ones(n), np.ones(n), lam2])
+        / smooth[:, None]
+    )[stick]
+    rows = [
+        r
+        for j in np.flatnonzero(stick)
+        for r in (3 * j, 3 * j + 1, 3 * j + 2)
+        if r % 3 < 2 or sc.lam_hat[j] > 0
+    ]
+    # Unknown wrench components: all three on a sticking soft finger; only the force on a
+    # hard one (its moment is zero).
+    wrows = [
+        3 * j + c for j in np.flatnonzero(stick) for c in range(3) if c < 2 or sc.lam_hat[j] > 0
+    ]
+    kf = z.size
+    x = np.concatenate(
+        [
+            z,
+            w_s.reshape(-1)[
+                [
+                    r - 3 * j + 3 * k
+                    for k, j in enumerate(np.flatnonzero(stick))
+                    for r in wrows
+                    if r // 3 == j
+                ]
+            ],
+        ]
+    )
+    for _ in range(30):
+        zz, ws = x[:kf], x[kf:]
+        s = (sc.u_hat - sc.J_hat @ sc.twist(zz)).reshape(-1, 3)
+        w = np.zeros((n, 3))
+        Hs = np.zeros((3 * n, 3 * n))
+        for i in np.flatnonzero(~stick):
+            lam_diag = np.array([1.0, 1.0, lam2[i]])
+            ls = lam_diag * s[i]
+            nrm = float(np.sqrt(s[i] @ ls))
+            w[i] = sc.force_hat[i] * ls / nrm
+            Hs[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = sc.force_hat[i] * (
+                np.diag(lam_diag) / nrm - np.outer(ls, ls) / nrm**3
+            )
+        w.reshape(-1)[wrows] = ws
+        eq = sc.E.T @ (sc.J_hat.T @ w.reshape(-1) + sc.wext_hat)
+        slip = s.reshape(-1)[rows]
+        residual = np.concatenate([eq, slip])
+        if np.abs(residual).max(initial=0.0) < 1e-14:
+            break
+        jac = np.zeros((residual.size, x.size))
+        jac[:kf, :kf] = -(JE.T @ Hs @ JE)  # d eq / dz through the sliding wrenches
+        jac[:kf, kf:] = (sc.J_hat.T @ np.eye(3 * n)[:, wrows])[sc.instant.free] if kf else 0.0
+        jac[kf:, :kf] = -JE[rows]
+        x = x + np.linalg.lstsq(jac, -residual, rcond=None)[0]
+    zz, ws = x[:kf], x[kf:]
+    V_hat = sc.twist(zz)
+    s = (sc.u_hat - sc.J_hat @ V_hat).reshape(-1, 3)
+    w = np.zeros((n, 3))
+    for i in np.flatnonzero(~stick):
+        ls = np.array([1.0, 1.0, lam2[i]]) * s[i]
+        w[i] = sc.force_hat[i] * ls / float(np.sqrt(s[i] @ ls))
+    w.reshape(-1)[wrows] = ws
+    s[stick, :2] = 0.0
+    s[stick & (sc.lam_hat > 0), 2] = 0.0
+    return sc._finish(V_hat, s, w, ~stick, method)
 
 
 def _runaway(sc: _Scaled, z: NDArray[np.float64]) -> LoadNotHeldError:
@@ -466,6 +591,36 @@ def _runaway(sc: _Scaled, z: NDArray[np.float64]) -> LoadNotHeldError:
     )
 
 
+def _objective_numpy(
+    sc: _Scaled, z: NDArray[np.float64], eps: float = 0.0
+) -> tuple[float, NDArray[np.float64], NDArray[np.float64]]:
+    """The minimum-dissipation objective, its gradient and Hessian, in numpy.
+
+    The same function as :func:`_objective_fn` builds from :func:`planner.physics.dissipation`
+    (tests check they agree); evaluated here without CasADi's call overhead, which dominates
+    on problems this small.
+    """
+    JE = sc.J_hat @ sc.E  # (3n, kf)
+    V = sc.twist(z)
+    s = (sc.u_hat - sc.J_hat @ V).reshape(-1, 3)
+    lam2 = sc.lam_hat**2
+    weighted = s * np.column_stack([np.ones_like(lam2), np.ones_like(lam2), lam2])  # Λ s
+    norm = np.sqrt(np.einsum("ij,ij->i", s, weighted) + eps**2)
+    f = float(np.sum(sc.force_hat * norm) - sc.wext_hat @ V)
+    grad_s = sc.force_hat[:, None] * weighted / norm[:, None]  # ∇_s D_i
+    g = -(JE.T @ grad_s.reshape(-1)) - sc.E.T @ sc.wext_hat
+    n = s.shape[0]
+    Hs = np.zeros((3 * n, 3 * n))
+    for i in range(n):
+        lam_diag = np.array([1.0, 1.0, lam2[i]])
+        block = sc.force_hat[i] * (
+            np.diag(lam_diag) / norm[i] - np.outer(weighted[i], weighted[i]) / norm[i] ** 3
+        )
+        Hs[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = block
+    H = JE.T @ Hs @ JE
+    return f, g, H
+
+
 def _exact_newton(
     fn: ca.Function, z: NDArray[np.float64], args: tuple[Any, ...], sc: _Scaled
 ) -> NDArray[np.float64] | None:
@@ -478,18 +633,16 @@ def _exact_newton(
 
     if not sliding(z):
         return None
+    del fn, args  # the numpy evaluation of the same objective is faster here
     for _ in range(30):
-        f, g, H = (np.asarray(a, dtype=float) for a in fn(z, *args, 0.0))
-        g = g.reshape(-1)
+        f0, g, H = _objective_numpy(sc, z)
         if not (np.all(np.isfinite(g)) and np.all(np.isfinite(H))):
             return None
         step = _newton_step(H, g)
-        t, f0 = 1.0, float(f.reshape(-1)[0])
+        t = 1.0
         while t > 1e-6:
             trial = z + t * step
-            if sliding(trial) and float(fn(trial, *args, 0.0)[0]) <= f0 + 1e-4 * t * float(
-                g @ step
-            ):
+            if sliding(trial) and _objective_numpy(sc, trial)[0] <= f0 + 1e-4 * t * float(g @ step):
                 break
             t *= 0.5
         else:
@@ -542,9 +695,11 @@ def _complementarity(sc: _Scaled, tol: float) -> InstantSolution:
     for i in range(n):
         si, wi = s[3 * i : 3 * i + 3], w[3 * i : 3 * i + 3]
         g_eq.append(physics.flow_residual(si, wi, kap[i], sc.lam_hat[i]))
-        margin = physics.limit_margin(wi, sc.force_hat[i], sc.lam_hat[i])
+        margin = physics.limit_margin(wi, sc.force_hat[i], float(sc.lam_hat[i]))
         g_ineq.append(margin)
         g_ineq.append(tau - kap[i] * margin)
+        if sc.lam_hat[i] == 0:
+            g_eq.append(physics.hard_finger_moment(wi))
     eq = physics.equilibrium_residual(ca.DM(sc.J_hat), w, ca.DM(sc.wext_hat))
     g_eq.append(eq[np.flatnonzero(inst.free).tolist()])
     g = ca.vertcat(*g_eq, *g_ineq)
@@ -570,14 +725,21 @@ def _complementarity(sc: _Scaled, tol: float) -> InstantSolution:
     lbg = np.r_[np.zeros(n_eq), np.zeros(2 * n)]
     ubg = np.r_[np.zeros(n_eq), np.full(2 * n, np.inf)]
     x0 = np.zeros(kf + 4 * n)
-    for relax in (1e-2, 1e-4, 1e-6, 1e-8, 1e-10, 1e-12, 1e-14, 1e-16, 1e-18):
+    relaxations = (1e-2, 1e-4, 1e-6, 1e-8, 1e-10, 1e-12, 1e-14, 1e-16)
+    for stage, relax in enumerate(relaxations):
         sol = solver(x0=x0, p=relax, lbx=lbx, ubx=np.inf, lbg=lbg, ubg=ubg)
         stats = solver.stats()
+        if not stats["success"] and stage >= 5:
+            break  # the last relaxations only polish; keep the previous point (checked below)
         if not stats["success"] and "Infeasible" in str(stats["return_status"]):
-            raise LoadNotHeldError(
-                "the contacts cannot hold the external load quasistatically: no equilibrium "
-                f"inside the limit surfaces (IPOPT: {stats['return_status']})",
-                contacts=tuple(range(n)),
+            # A local NLP's "infeasible" is no proof: the convex problem decides (it raises
+            # LoadNotHeldError itself when the load really cannot be held).
+            _min_dissipation(sc, tol)
+            raise SolverError(
+                "ipopt",
+                stats["return_status"],
+                "the complementarity NLP failed on an instant the minimum-"
+                "dissipation problem solves; use method='min-dissipation'",
             )
         if not stats["success"]:
             raise SolverError(
@@ -591,5 +753,8 @@ def _complementarity(sc: _Scaled, tol: float) -> InstantSolution:
     s_hat = (sc.u_hat - sc.J_hat @ V_hat).reshape(-1, 3)
     norm = np.sqrt(s_hat[:, 0] ** 2 + s_hat[:, 1] ** 2 + (sc.lam_hat * s_hat[:, 2]) ** 2)
     sliding = norm > _STICK_TOL
-    s_hat[~sliding] = 0.0
-    return sc._finish(V_hat, s_hat, ws.reshape(-1, 3), sliding, "complementarity")
+    s_hat[~sliding, :2] = 0.0
+    s_hat[~sliding & (sc.lam_hat > 0), 2] = 0.0
+    wrenches = ws.reshape(-1, 3).copy()
+    wrenches[sc.lam_hat == 0, 2] = 0.0  # constrained to zero; drop IPOPT's rounding
+    return sc._finish(V_hat, s_hat, wrenches, sliding, "complementarity")

@@ -17,9 +17,14 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from ._validation import positive_scalar
-from .exceptions import PlannerError, SolverError, UnknownNameError
-from .force_control import ForceDirectionInstant, directions_in_body, solve_force_direction
+from ._validation import finite_array, positive_scalar
+from .exceptions import InputError, LoadNotHeldError, PlannerError, SolverError, UnknownNameError
+from .force_control import (
+    ForceDirectionInstant,
+    _unit_directions,
+    directions_in_body,
+    solve_force_direction,
+)
 from .friction import ContactState
 from .kinematics import rotation_2d
 from .trajectory import PlanarTrajectory
@@ -51,31 +56,40 @@ def simulate_force_direction(
 
     Args:
         contacts_body: ``(n, 2)`` initial contact points in the object frame [m].
-        directions_world: ``(n, 2)`` unit world directions of the fingers' tangential forces.
-        mu, fn, lam: ``(n,)`` friction coefficient [-], normal force [N], λ [m].
+        directions_world: ``(n, 2)`` world directions of the fingers' tangential forces
+            (normalised here; non-zero).
+        mu, fn, lam: ``(n,)`` friction coefficient [-], normal force [N], λ [m], all > 0.
         speed: Fingertip speed of finger 1 [m/s].
-        half_extent: Half the object's size along its own x and y axes [m].
+        half_extent: Half the object's size along its own x and y axes [m]; with
+            ``stop_edge`` the contacts must start inside.
         pose: Initial world pose ``(x [m], y [m], θ [rad])``.
-        mode: ``"converged"`` or ``"thesis"`` (explicit Euler with step ``dt``).
+        mode: ``"converged"`` or ``"thesis"`` (explicit Euler with step ``dt``; the last step
+            is shortened to end on ``t_max``).
         dt: Euler step [s] (thesis mode only).
         t_max: Time limit [s].
         stop_edge: End when a contact reaches the edge (else only alignment or ``t_max``).
-        rtol: Relative tolerance of the adaptive integrator.
+        rtol: Relative tolerance of the adaptive integrator, in (0, 1).
         problem: Name and parameters recorded in the trajectory.
+
+    Raises:
+        InputError: A bad argument (named).
+        PlannerError: No sliding equilibrium at some instant (see
+            :func:`planner.force_control.solve_force_direction`).
     """
     if mode not in MODES:
         raise UnknownNameError("mode", mode, MODES)
     speed = positive_scalar("speed", speed)
     dt = positive_scalar("dt", dt)
     t_max = positive_scalar("t_max", t_max)
-    c0 = np.asarray(contacts_body, dtype=float)
-    e_world = np.asarray(directions_world, dtype=float)
-    e_world = e_world / np.linalg.norm(e_world, axis=1, keepdims=True)
+    rtol = _tolerance(rtol)
+    c0 = _contacts(contacts_body)
     n = c0.shape[0]
-    force = np.asarray(mu, dtype=float) * np.asarray(fn, dtype=float)
-    lam_a = np.asarray(lam, dtype=float)
-    hx, hy = (positive_scalar("half_extent", h) for h in half_extent)
-    r0 = float(np.linalg.norm(c0, axis=1).max())
+    e_world = _unit_directions("directions_world", directions_world, n)
+    mu_a, fn_a, lam_a = (_per_contact(k, v, n) for k, v in (("mu", mu), ("fn", fn), ("lam", lam)))
+    force = mu_a * fn_a
+    y0 = np.concatenate([_pose(pose), c0.reshape(-1)])
+    h = _half_extent(half_extent)
+    r0 = float(max(np.linalg.norm(c0, axis=1).max(), lam_a.max()))
     guess: list[NDArray[np.float64] | None] = [None]
 
     def instant(y: NDArray[np.float64]) -> ForceDirectionInstant:
@@ -92,10 +106,6 @@ def simulate_force_direction(
         dp = rotation_2d(y[2]) @ V[:2]
         return np.concatenate([dp, [V[2]], sol.slips[:, :2].reshape(-1)])
 
-    def edge(_t: float, y: NDArray[np.float64]) -> float:
-        c = y[3:].reshape(n, 2)
-        return float(min(np.min(hx - np.abs(c[:, 0])), np.min(hy - np.abs(c[:, 1]))))
-
     sense: list[float] = []
 
     def aligned(_t: float, y: NDArray[np.float64]) -> float:
@@ -105,14 +115,12 @@ def simulate_force_direction(
             sense.append(1.0 if omega >= 0 else -1.0)
         return sense[0] * omega * r0 / speed - _ALIGNED
 
+    aligned.terminal = True  # type: ignore[attr-defined]
+    aligned.direction = -1  # type: ignore[attr-defined]
     events: list[Callable[[float, NDArray[np.float64]], float]] = [aligned]
     if stop_edge:
-        events.insert(0, edge)
-    for ev in events:
-        ev.terminal = True  # type: ignore[attr-defined]
-        ev.direction = -1  # type: ignore[attr-defined]
+        events.insert(0, _edge_event(c0, h))
 
-    y0 = np.concatenate([np.asarray(pose, dtype=float), c0.reshape(-1)])
     if mode == "converged":
         ts, ys, why = _integrate_adaptive(rhs, y0, t_max, rtol, events, r0)
     else:
@@ -123,8 +131,8 @@ def simulate_force_direction(
         ys,
         instant,
         n,
-        np.asarray(mu, float),
-        np.asarray(fn, float),
+        mu_a,
+        fn_a,
         lam_a,
         problem or {},
         mode,
@@ -167,6 +175,70 @@ def simulate_card(
     )
 
 
+def _contacts(value: Any) -> NDArray[np.float64]:
+    c = finite_array("contacts_body", value, ndim=2, last_dim=2)
+    if c.shape[0] == 0:
+        raise InputError("contacts_body", "no contacts", "shape (n, 2) with n >= 1")
+    return c
+
+
+def _per_contact(name: str, value: Any, n: int, *, allow_zero: bool = False) -> NDArray[np.float64]:
+    arr = finite_array(name, value)
+    if arr.shape != (n,):
+        raise InputError(name, f"array of shape {arr.shape}", f"shape ({n},): one per contact")
+    if np.any(arr < 0) or (not allow_zero and np.any(arr == 0)):
+        raise InputError(name, arr.tolist(), "entries >= 0" if allow_zero else "entries > 0")
+    return arr
+
+
+def _pose(value: Any) -> NDArray[np.float64]:
+    p = finite_array("pose", value)
+    if p.shape != (3,):
+        raise InputError("pose", f"array of shape {p.shape}", "shape (3,): (x [m], y [m], θ [rad])")
+    return p
+
+
+def _tolerance(rtol: Any) -> float:
+    out = positive_scalar("rtol", rtol)
+    if out >= 1.0:
+        raise InputError("rtol", rtol, "a relative tolerance in (0, 1)")
+    return out
+
+
+def _half_extent(value: Any) -> NDArray[np.float64]:
+    h = finite_array("half_extent", value)
+    if h.shape != (2,) or np.any(h <= 0):
+        raise InputError("half_extent", value, "two numbers > 0 (half the size along x, y)")
+    return h
+
+
+def _edge_event(
+    c0: NDArray[np.float64], h: NDArray[np.float64]
+) -> Callable[[float, NDArray[np.float64]], float]:
+    """The terminal event "a contact reaches the edge" of the rectangle ``|x| <= h[0]``,
+    ``|y| <= h[1]`` (object frame), shared by both control schemes.
+
+    Raises:
+        InputError: A contact starts outside the rectangle (``contacts_body``).
+    """
+    outside = np.flatnonzero(np.any(np.abs(c0) > h, axis=1))
+    if outside.size:
+        raise InputError(
+            "contacts_body",
+            f"contact(s) {outside.tolist()} outside the object",
+            f"contacts within |x| <= {h[0]:g}, |y| <= {h[1]:g} (half_extent) at the start",
+        )
+    n, hx, hy = c0.shape[0], float(h[0]), float(h[1])
+
+    def edge(_t: float, y: NDArray[np.float64]) -> float:
+        c = y[3:].reshape(n, 2)
+        return float(min(np.min(hx - np.abs(c[:, 0])), np.min(hy - np.abs(c[:, 1]))))
+
+    edge.terminal = True  # type: ignore[attr-defined]
+    edge.direction = -1  # type: ignore[attr-defined]
+    return edge
+
+
 def _integrate_adaptive(
     rhs: Callable[..., NDArray[np.float64]],
     y0: NDArray[np.float64],
@@ -201,10 +273,13 @@ def _integrate_euler(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], str]:
     ts, ys = [0.0], [y0]
     t, y = 0.0, y0
-    steps = int(np.ceil(t_max / dt))
-    for _ in range(steps):
-        y = y + dt * rhs(t, y)
-        t += dt
+    # Steps of dt, the last one shortened (or stretched by a rounding error) to end on t_max.
+    steps = max(1, int(np.ceil(t_max / dt - 1e-9)))
+    for k in range(steps):
+        last = k == steps - 1
+        h = t_max - t if last else dt
+        y = y + h * rhs(t, y)
+        t = t_max if last else t + dt
         ts.append(t)
         ys.append(y)
         for ev in events:
@@ -272,23 +347,30 @@ def simulate_planar_motion(
         contacts_body: ``(n, 2)`` initial contact points in the object frame [m].
         fingertip_velocity: ``(n, 2)`` world fingertip velocities [m/s], constant, or a
             function of time returning them (e.g. piecewise constant over a plan's intervals).
-        mu, fn, lam: ``(n,)`` friction coefficient [-], normal force [N], λ [m].
+        mu, fn, lam: ``(n,)`` friction coefficient [-] (> 0), normal force [N] (> 0), λ [m]
+            (>= 0). A contact with ``μ·f_n = 0`` transmits nothing and leaves its residuals
+            undefined, so it is refused.
         duration: Length of the motion [s].
         pose: Initial world pose ``(x [m], y [m], θ [rad])``.
         fingertip_spin: ``(n,)`` fingertip spin rates [rad/s] (default 0: no rotation).
         external_wrench_world: ``(3,)`` constant load on the object's origin, world frame
             [N, N, N·m].
         half_extent: Half the object's size along its axes [m]; the motion ends when a
-            contact reaches the edge. ``None``: no edge.
-        mode: ``"converged"`` or ``"thesis"`` (explicit Euler with step ``dt``).
+            contact reaches the edge, and the contacts must start inside. ``None``: no edge.
+        mode: ``"converged"`` or ``"thesis"`` (explicit Euler with step ``dt``; the last step
+            is shortened to end on ``duration``).
         dt: Euler step [s] (thesis mode only).
-        rtol: Relative tolerance of the adaptive integrator.
+        rtol: Relative tolerance of the adaptive integrator, in (0, 1).
         problem: Name and parameters recorded in the trajectory.
 
+    Returns:
+        The trajectory; its ``external_wrench`` is the load in the object frame at each sample.
+
     Raises:
+        InputError: A bad argument (named), including a ``fingertip_velocity`` function that
+            returns the wrong shape or NaN at some time.
         LoadNotHeldError: If at some instant the contacts cannot hold the load (with the time).
     """
-    from .exceptions import InputError, LoadNotHeldError
     from .friction import EllipticLimitSurface
     from .kinematics import planar_grasp_jacobian
     from .quasistatic import MotionInstant, solve_instant
@@ -297,41 +379,66 @@ def simulate_planar_motion(
         raise UnknownNameError("mode", mode, MODES)
     duration = positive_scalar("duration", duration)
     dt = positive_scalar("dt", dt)
-    c0 = np.asarray(contacts_body, dtype=float)
+    rtol = _tolerance(rtol)
+    c0 = _contacts(contacts_body)
     n = c0.shape[0]
-    surfaces = EllipticLimitSurface(
-        np.asarray(mu, float), np.asarray(fn, float), np.asarray(lam, float)
-    )
-    spin = np.zeros(n) if fingertip_spin is None else np.asarray(fingertip_spin, dtype=float)
-    wext = (
-        np.zeros(3)
-        if external_wrench_world is None
-        else np.asarray(external_wrench_world, dtype=float)
-    )
-    if callable(fingertip_velocity):
-        velocity = fingertip_velocity
+    mu_a, fn_a = _per_contact("mu", mu, n), _per_contact("fn", fn, n)
+    lam_a = _per_contact("lam", lam, n, allow_zero=True)
+    surfaces = EllipticLimitSurface(mu_a, fn_a, lam_a)
+    spin = np.zeros(n)
+    if fingertip_spin is not None:
+        spin = finite_array("fingertip_spin", fingertip_spin)
+        if spin.shape != (n,):
+            raise InputError("fingertip_spin", f"array of shape {spin.shape}", f"shape ({n},)")
+    if external_wrench_world is None:
+        wext = np.zeros(3)
     else:
-        constant = np.asarray(fingertip_velocity, dtype=float)
+        wext = finite_array("external_wrench_world", external_wrench_world)
+        if wext.shape != (3,):
+            raise InputError(
+                "external_wrench_world", f"array of shape {wext.shape}", "shape (3,): (f_x, f_y, m)"
+            )
+    y0 = np.concatenate([_pose(pose), c0.reshape(-1)])
+    events: list[Any] = [] if half_extent is None else [_edge_event(c0, _half_extent(half_extent))]
+    if callable(fingertip_velocity):
+        given = fingertip_velocity
+    else:
+        constant = finite_array("fingertip_velocity", fingertip_velocity)
 
-        def velocity(_t: float) -> NDArray[np.float64]:
+        def given(_t: float) -> NDArray[np.float64]:
             return constant
 
-    if np.shape(velocity(0.0)) != (n, 2):
-        raise InputError(
-            "fingertip_velocity",
-            f"shape {np.shape(velocity(0.0))}",
-            f"shape ({n}, 2): one world velocity per fingertip",
-        )
+    def velocity(t: float) -> NDArray[np.float64]:
+        try:
+            u = np.asarray(given(t), dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InputError(
+                "fingertip_velocity", f"non-numeric at t = {t:.6g} s", "real numbers"
+            ) from exc
+        if u.shape != (n, 2):
+            raise InputError(
+                "fingertip_velocity",
+                f"shape {u.shape} at t = {t:.6g} s",
+                f"shape ({n}, 2): one world velocity per fingertip",
+            )
+        if not np.all(np.isfinite(u)):
+            raise InputError("fingertip_velocity", f"NaN or inf at t = {t:.6g} s", "finite entries")
+        return u
+
+    velocity(0.0)
     last: list[NDArray[np.float64] | None] = [None]
+
+    def load_body(theta: float) -> NDArray[np.float64]:
+        """The external load in the object frame at orientation ``theta``."""
+        return np.r_[rotation_2d(theta).T @ wext[:2], wext[2]]
 
     def instant(t: float, y: NDArray[np.float64]) -> Any:
         c = y[3:].reshape(n, 2)
         R = rotation_2d(y[2])
-        u_body = np.asarray(velocity(t), dtype=float) @ R  # world → object frame: Rᵀ u
+        u_body = velocity(t) @ R  # world → object frame: Rᵀ u
         u = np.column_stack([u_body, spin]).reshape(-1)
-        w_body = np.r_[R.T @ wext[:2], wext[2]]
         inst = MotionInstant(
-            planar_grasp_jacobian(c, np.zeros(n)), u, surfaces, external_wrench=w_body
+            planar_grasp_jacobian(c, np.zeros(n)), u, surfaces, external_wrench=load_body(y[2])
         )
         try:
             sol = solve_instant(inst, initial_twist=last[0])
@@ -350,18 +457,6 @@ def simulate_planar_motion(
         V = sol.object_twist
         return np.concatenate([rotation_2d(y[2]) @ V[:2], [V[2]], sol.slips[:, :2].reshape(-1)])
 
-    events: list[Any] = []
-    if half_extent is not None:
-        hx, hy = (positive_scalar("half_extent", h) for h in half_extent)
-
-        def edge(_t: float, y: NDArray[np.float64]) -> float:
-            c = y[3:].reshape(n, 2)
-            return float(min(np.min(hx - np.abs(c[:, 0])), np.min(hy - np.abs(c[:, 1]))))
-
-        edge.terminal = True  # type: ignore[attr-defined]
-        edge.direction = -1  # type: ignore[attr-defined]
-        events.append(edge)
-    y0 = np.concatenate([np.asarray(pose, dtype=float), c0.reshape(-1)])
     length = float(max(np.linalg.norm(c0, axis=1).max(), 1e-3))
     if mode == "converged":
         ts, ys, why = _integrate_adaptive(rhs, y0, duration, rtol, events, length)
@@ -382,10 +477,11 @@ def simulate_planar_motion(
         slips=np.stack([s.slips for s in sols]),
         wrenches=np.stack([s.wrenches for s in sols]),
         states=np.stack([s.states for s in sols]),
-        mu=np.asarray(mu, float),
-        fn=np.asarray(fn, float),
-        lam=np.asarray(lam, float),
+        mu=mu_a,
+        fn=fn_a,
+        lam=lam_a,
         problem=problem or {},
         mode=mode,
         termination=why,
+        external_wrench=np.stack([s.instant.external_wrench for s in sols]),
     )

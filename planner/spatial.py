@@ -58,7 +58,9 @@ class HemiEllipsoidSetup:
         mu: Fingertip friction coefficient [-]. The thesis gives none; 1.0 is the value its
             eq. 3.15 implies once the factor 2 of eq. 3.13 is removed (``μ f_n = 1 N``).
         support_mu: Lifter friction coefficient μ_b [-].
-        support_force: Lifter normal force ``F_b`` [N].
+        support_force: Lifter normal force ``F_b`` [N]; ``None`` (default): whatever the
+            object's vertical equilibrium needs, found at every instant (as the thesis' eq. 3.9
+            sets ``F_b``), so the lifter's friction moment grows with the load it carries.
         support_radius: Lifter disc radius ``R`` [m] (default: the base radius ``a``).
         z_stop: End the motion when a contact comes down to this height [m] (the thesis'
             program stops at z <= 1 cm).
@@ -70,7 +72,7 @@ class HemiEllipsoidSetup:
 
     mu: float = 1.0
     support_mu: float = 0.5
-    support_force: float = 1.0
+    support_force: float | None = None
     support_radius: float | None = None
     z_stop: float = 0.01
     t_end: float = 7.5
@@ -94,6 +96,8 @@ class SpatialTrajectory:
             finger on the object [N, N, N·m].
         support_wrench: ``(N, 3)`` the lifter's friction wrench on the object, in its contact
             frame (normal ``−z``).
+        support_force: ``(N,)`` the lifter's normal force ``F_b`` [N].
+        support_slip: ``(N, 3)`` the lifter's slip relative to the object (0 while it sticks).
         states: ``(N, n + 1)`` contact states (fingers, then the support).
         reaction: ``(N, 6)`` what the prescribed lift needs from outside [N, N·m].
         parameters: The problem and setup simulated.
@@ -110,6 +114,8 @@ class SpatialTrajectory:
     slips: NDArray[np.float64]
     wrenches: NDArray[np.float64]
     support_wrench: NDArray[np.float64]
+    support_force: NDArray[np.float64]
+    support_slip: NDArray[np.float64]
     states: NDArray[np.int_]
     reaction: NDArray[np.float64]
     parameters: dict[str, Any] = field(default_factory=dict)
@@ -130,8 +136,14 @@ class SpatialTrajectory:
         out: dict[str, list[float]] = {}
         p = self.parameters
         for k in range(len(self.t)):
-            inst, _ = _instant(p, self.heights[k], self.azimuths[k], self.quaternion[k])
-            s = np.vstack([self.slips[k], _support_slip(self, k)])
+            inst, _ = _instant(
+                p,
+                self.heights[k],
+                self.azimuths[k],
+                self.quaternion[k],
+                float(self.support_force[k]),
+            )
+            s = np.vstack([self.slips[k], self.support_slip[k]])
             w = np.vstack([self.wrenches[k], self.support_wrench[k]])
             lam = inst.lam
             norm = np.sqrt(s[:, 0] ** 2 + s[:, 1] ** 2 + (lam * s[:, 2]) ** 2)
@@ -193,20 +205,7 @@ class SpatialTrajectory:
             "mode": self.mode,
             "termination": self.termination,
         }
-        for name in (
-            "t",
-            "position",
-            "quaternion",
-            "heights",
-            "azimuths",
-            "object_twist",
-            "fingertip_twists",
-            "slips",
-            "wrenches",
-            "support_wrench",
-            "states",
-            "reaction",
-        ):
+        for name in _SPATIAL_ARRAYS:
             doc[name] = np.asarray(getattr(self, name)).tolist()
         return atomic_write_text(path, json.dumps(doc, allow_nan=False))
 
@@ -222,6 +221,8 @@ _SPATIAL_ARRAYS = (
     "slips",
     "wrenches",
     "support_wrench",
+    "support_force",
+    "support_slip",
     "states",
     "reaction",
 )
@@ -262,6 +263,8 @@ def load_spatial_trajectory(path: str | Path) -> SpatialTrajectory:
         "slips": (N, n, 3),
         "wrenches": (N, n, 3),
         "support_wrench": (N, 3),
+        "support_force": (N,),
+        "support_slip": (N, 3),
         "states": (N, n + 1),
         "reaction": (N, 6),
     }
@@ -310,18 +313,50 @@ def simulate_hemi_ellipsoid(
     problem = hemi_module.make() if problem is None else problem
     setup = HemiEllipsoidSetup() if setup is None else setup
     dt = positive_scalar("dt", dt)
-    for name in ("mu", "support_mu", "support_force", "t_end"):
+    for name in ("mu", "support_mu", "t_end"):
         positive_scalar(name, getattr(setup, name))
+    if setup.support_force is not None:
+        positive_scalar("support_force", setup.support_force)
     if not 0 <= setup.z_stop < problem.z0:
         raise InputError("z_stop", setup.z_stop, f"a height in [0, z0 = {problem.z0:g})")
     params = {"problem": asdict(problem), "setup": asdict(setup)}
     n = problem.n_fingers
     last: list[NDArray[np.float64] | None] = [None]
 
-    def solve(y: NDArray[np.float64], t: float) -> tuple[InstantSolution, MotionInstant]:
-        inst, _ = _instant(params, y[7 : 7 + n], y[7 + n :], y[3:7])
+    fb_last = [1.0 if setup.support_force is None else float(setup.support_force)]
+
+    def solve(y: NDArray[np.float64], t: float) -> tuple[InstantSolution, float]:
+        def attempt(fb: float) -> InstantSolution:
+            inst, _ = _instant(params, y[7 : 7 + n], y[7 + n :], y[3:7], fb)
+            return solve_instant(inst, initial_twist=last[0])
+
         try:
-            sol = solve_instant(inst, initial_twist=last[0])
+            fb = fb_last[0]
+            sol = attempt(fb)
+            if setup.support_force is None:
+                # F_b is what vertical equilibrium needs: a root of the lift's reaction,
+                # found by secant steps from F_b + reaction.
+                prev_fb, prev_r = fb, float(sol.reaction[2])
+                fb = fb + prev_r
+                for _ in range(40):
+                    if fb <= 0:
+                        raise LoadNotHeldError(
+                            "the object lifts off the lifter: the fingers "
+                            "carry more than its whole load"
+                        )
+                    sol = attempt(fb)
+                    r = float(sol.reaction[2])
+                    if abs(r) <= 1e-12 * max(1.0, fb):
+                        break
+                    slope = (r - prev_r) / (fb - prev_fb) if fb != prev_fb else -1.0
+                    prev_fb, prev_r = fb, r
+                    fb = fb - r / slope if slope != 0 else fb + r
+                else:
+                    raise SolverError(
+                        "support force",
+                        "not converged",
+                        f"vertical equilibrium off by {sol.reaction[2]:.3g} N",
+                    )
         except LoadNotHeldError as exc:
             raise LoadNotHeldError(
                 "the fingers cannot hold the object quasistatically",
@@ -330,7 +365,8 @@ def simulate_hemi_ellipsoid(
                 direction=exc.direction,
             ) from exc
         last[0] = sol.object_twist
-        return sol, inst
+        fb_last[0] = fb
+        return sol, fb
 
     body = problem.surface
 
@@ -380,7 +416,8 @@ def simulate_hemi_ellipsoid(
                 break
         ts, ys = np.asarray(ts_l), np.asarray(ys_l)
     last[0] = None
-    sols = [solve(y, float(t))[0] for t, y in zip(ts, ys, strict=True)]
+    solved = [solve(y, float(t)) for t, y in zip(ts, ys, strict=True)]
+    sols = [sol for sol, _ in solved]
     return SpatialTrajectory(
         t=np.asarray(ts, dtype=float),
         position=ys[:, :3].copy(),
@@ -392,6 +429,8 @@ def simulate_hemi_ellipsoid(
         slips=np.stack([s.slips[:n] for s in sols]),
         wrenches=np.stack([s.wrenches[:n] for s in sols]),
         support_wrench=np.stack([s.wrenches[n] for s in sols]),
+        support_force=np.array([fb for _, fb in solved]),
+        support_slip=np.stack([s.slips[n] for s in sols]),
         states=np.stack([s.states for s in sols]),
         reaction=np.stack([s.reaction for s in sols]),
         parameters=params,
@@ -413,6 +452,7 @@ def _instant(
     heights: NDArray[np.float64],
     azimuths: NDArray[np.float64],
     quaternion: NDArray[np.float64] | None = None,
+    support_force: float = 1.0,
 ) -> tuple[MotionInstant, NDArray[np.float64]]:
     """The motion-controlled instant at given contact positions (object frame) and
     orientation (which sets the direction of the weight in the object frame)."""
@@ -434,7 +474,7 @@ def _instant(
     radius = s["support_radius"] if s["support_radius"] is not None else p["a"]
     surfaces = EllipticLimitSurface(
         np.r_[np.full(n, s["mu"]), s["support_mu"]],
-        np.r_[np.full(n, p["fn"]), s["support_force"]],
+        np.r_[np.full(n, p["fn"]), support_force],
         np.r_[np.full(n, p["lam"]), 2.0 * radius / 3.0],
     )
     # Normal forces: each finger pushes along −n_i; the lifter pushes up through the origin.
@@ -442,21 +482,18 @@ def _instant(
     for i in range(n):
         f = -p["fn"] * normals[i]
         external += np.r_[f, np.cross(points[i], f)]
-    external[2] += s["support_force"]
+    external[2] += support_force
     if s.get("mass", 0.0):
         q = np.array([1.0, 0.0, 0.0, 0.0]) if quaternion is None else np.asarray(quaternion)
         q_inverse = q * np.array([1.0, -1.0, -1.0, -1.0]) / float(np.dot(q, q))
         weight = _rotate(q_inverse, np.array([0.0, 0.0, -s["mass"] * s["gravity"]]))
         centroid = np.array([0.0, 0.0, 3.0 * p["c"] / 8.0])
         external += np.r_[weight, np.cross(centroid, weight)]
-    inst = MotionInstant(J, u, surfaces, external_wrench=external, prescribed={2: p["vb"]})
+    # The lift fixes the vertical motion, and the flat base on the lifter the tilt.
+    inst = MotionInstant(
+        J, u, surfaces, external_wrench=external, prescribed={2: p["vb"], 3: 0.0, 4: 0.0}
+    )
     return inst, points
-
-
-def _support_slip(tr: SpatialTrajectory, k: int) -> NDArray[np.float64]:
-    """The lifter's slip relative to the object (the lifter has no tangential motion)."""
-    J = spatial_grasp_jacobian(np.zeros((1, 3)), contact_frame(np.array([[0.0, 0.0, -1.0]])))
-    return np.asarray(-(J @ tr.object_twist[k]))
 
 
 def _surface_rates(

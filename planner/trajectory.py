@@ -20,7 +20,7 @@ from .decomposition import project_batch
 from .exceptions import InputError
 from .friction import EllipticLimitSurface
 from .io import atomic_write_text, write_csv
-from .kinematics import contact_weights, planar_grasp_jacobian
+from .kinematics import contact_weights, planar_grasp_jacobian, rotation_2d
 from .quasistatic import MotionInstant, instant_residuals
 
 __all__ = ["FORMAT", "PlanarTrajectory"]
@@ -36,6 +36,7 @@ _ARRAYS = (
     "slips",
     "wrenches",
     "states",
+    "external_wrench",
 )
 
 
@@ -56,6 +57,9 @@ class PlanarTrajectory:
         problem: Name and parameters of the problem simulated.
         mode: ``"converged"`` (adaptive, error-controlled) or ``"thesis"`` (fixed-step Euler).
         termination: Why the motion ended (an event or the time limit).
+        external_wrench: ``(N, 3)`` the external load on the object at each sample, at its
+            origin in the object frame ``(f_x [N], f_y [N], m [N·m])``: what the equilibrium
+            residual includes. Default (an empty array): no load, stored as zeros.
     """
 
     t: NDArray[np.float64]
@@ -72,6 +76,20 @@ class PlanarTrajectory:
     problem: dict[str, Any] = field(default_factory=dict)
     mode: str = "converged"
     termination: str = ""
+    external_wrench: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
+
+    def __post_init__(self) -> None:
+        N = int(np.shape(self.t)[0]) if np.ndim(self.t) else 0
+        w = np.asarray(self.external_wrench, dtype=float)
+        if w.size == 0:
+            w = np.zeros((N, 3))
+        if w.shape != (N, 3) or not np.all(np.isfinite(w)):
+            raise InputError(
+                "external_wrench",
+                f"array of shape {w.shape}",
+                f"a finite array of shape ({N}, 3): one object-frame load per sample",
+            )
+        object.__setattr__(self, "external_wrench", w)
 
     @property
     def n_contacts(self) -> int:
@@ -85,14 +103,12 @@ class PlanarTrajectory:
 
     def contacts_world(self) -> NDArray[np.float64]:
         """``(N, n, 2)`` contact (fingertip) positions in the world [m]."""
-        c, s = np.cos(self.pose[:, 2]), np.sin(self.pose[:, 2])
-        R = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+        R = rotation_2d(self.pose[:, 2])
         return np.asarray(self.pose[:, None, :2] + np.einsum("kij,knj->kni", R, self.contacts_body))
 
     def fingertip_velocities_world(self) -> NDArray[np.float64]:
         """``(N, n, 2)`` fingertip velocities in the world [m/s]."""
-        c, s = np.cos(self.pose[:, 2]), np.sin(self.pose[:, 2])
-        R = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+        R = rotation_2d(self.pose[:, 2])
         return np.asarray(np.einsum("kij,knj->kni", R, self.fingertip_twists[..., :2]))
 
     def decomposition(self):  # type: ignore[no-untyped-def]
@@ -110,7 +126,12 @@ class PlanarTrajectory:
         force = self.mu * self.fn
         for k in range(len(self.t)):
             J = planar_grasp_jacobian(self.contacts_body[k], np.zeros(self.n_contacts))
-            inst = MotionInstant(J, self.fingertip_twists[k].reshape(-1), surfaces)
+            inst = MotionInstant(
+                J,
+                self.fingertip_twists[k].reshape(-1),
+                surfaces,
+                external_wrench=self.external_wrench[k],
+            )
             s = self.slips[k]
             norm = np.sqrt(s[:, 0] ** 2 + s[:, 1] ** 2 + (self.lam * s[:, 2]) ** 2)
             kappa = np.where(norm > 0, norm / force, 0.0)
@@ -174,7 +195,8 @@ class PlanarTrajectory:
         return write_csv(path, header, rows)
 
     def to_json(self, path: str | Path) -> Path:
-        """Write every array and the metadata as JSON (``"format": "planner.trajectory/1"``)."""
+        """Write every array and the metadata as JSON (``"format": "planner.trajectory/1"``;
+        ``external_wrench`` is optional on reading, files without it carry no load)."""
         doc: dict[str, Any] = {
             "format": FORMAT,
             "problem": self.problem,
@@ -198,6 +220,8 @@ class PlanarTrajectory:
         doc = read_json_document(path, FORMAT)
         arrays: dict[str, Any] = {}
         for name in (*_ARRAYS, "mu", "fn", "lam"):
+            if name == "external_wrench" and name not in doc:
+                continue  # files written before the field existed: no load
             if name not in doc:
                 raise InputError(f"{path}: {name}", "missing", "a field of the trajectory file")
             try:
@@ -223,8 +247,11 @@ class PlanarTrajectory:
             "mu": (n,),
             "fn": (n,),
             "lam": (n,),
+            "external_wrench": (N, 3),
         }
         for name, shape in expected.items():
+            if name not in arrays:
+                continue
             if N < 1 or n < 1 or arrays[name].shape != shape:
                 raise InputError(f"{path}: {name}", f"shape {arrays[name].shape}", f"shape {shape}")
         arrays["states"] = arrays["states"].astype(int)

@@ -205,3 +205,53 @@ def test_figure_by_name(tmp_path, capsys):
     code, _, _ = run(capsys, "figure", "2.5", "--out", str(target))
     assert code == 0
     assert target.read_bytes().startswith(PNG)
+
+
+def test_plan_and_verify_a_card_goal(tmp_path, capsys):
+    target = tmp_path / "plan.json"
+    code, text, err = run(capsys, "plan", "card", "--goal", "theta=-60deg", "--out", str(target))
+    assert (code, err) == (0, "")
+    assert "re-simulated" in text
+    code, text, _ = run(capsys, "verify", str(target))
+    assert code == 0
+    assert "holds" in text
+    # A plan file whose controls were tampered with no longer holds: exit status 1.
+    import json
+
+    doc = json.loads(target.read_text())
+    doc["fingers"][0]["velocity"] = [[0.0, 0.0]] * len(doc["fingers"][0]["velocity"])
+    tampered = tmp_path / "tampered.json"
+    tampered.write_text(json.dumps(doc))
+    code, text, _ = run(capsys, "verify", str(tampered))
+    assert code == 1
+    assert "FAILS" in text
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["plan", "card", "--goal", "theta=abc", "--out", "p.json"], "theta"),
+        (
+            [
+                "plan",
+                "card",
+                "--goal",
+                "contact1=0.1,0.2",
+                "--goal",
+                "theta=-1deg",
+                "--out",
+                "p.json",
+            ],
+            "contact2",
+        ),
+        (["plan", "card", "--goal", "speed=2", "--out", "p.json"], "contact1"),
+        (["plan", "card", "--goal", "theta=-10deg", "--out", "p.txt"], "--out"),
+        (["verify", "missing.json"], "readable"),
+    ],
+)
+def test_plan_errors(argv, message, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, *argv)
+    assert code == 2
+    assert out == ""
+    assert message in err

@@ -196,3 +196,83 @@ def test_mixed_sticking_and_sliding_contacts_agree_across_methods():
         # The sliding finger transmits the flow-rule wrench; the sticking ones stay inside.
         assert surfaces.gauge(sol.wrenches)[2] == pytest.approx(1.0, abs=1e-10)
         assert np.all(surfaces.gauge(sol.wrenches)[:2] < 1.0)
+
+
+def test_numpy_objective_is_the_casadi_one(rng):
+    # The fast evaluation of the minimum-dissipation objective must be the same function as
+    # the one built from planner.physics (value, gradient, Hessian).
+    from planner.quasistatic import _objective_fn, _objective_numpy, _Scaled
+
+    for n in (2, 3):
+        inst = random_instant(rng, n)
+        sc = _Scaled.of(inst)
+        fn = _objective_fn(n, 3, sc.E.shape[1])
+        for _ in range(3):
+            z = rng.normal(size=sc.E.shape[1])
+            eps = 1e-3
+            f, g, H = _objective_numpy(sc, z, eps)
+            fc, gc, Hc = (
+                np.asarray(a, dtype=float)
+                for a in fn(
+                    z,
+                    sc.u_hat,
+                    sc.J_hat,
+                    sc.E,
+                    sc.v0_hat,
+                    sc.force_hat,
+                    sc.lam_hat,
+                    sc.wext_hat,
+                    eps,
+                )
+            )
+            assert f == pytest.approx(float(fc.reshape(-1)[0]), rel=1e-12)
+            np.testing.assert_allclose(g, gc.reshape(-1), rtol=1e-10, atol=1e-12)
+            np.testing.assert_allclose(H, Hc, rtol=1e-9, atol=1e-10)
+
+
+def test_hard_and_soft_fingers_agree_across_methods():
+    # A hard finger (λ = 0) bounds the force but transmits no moment; its spin slips freely.
+    J = planar_grasp_jacobian([[0.0, R], [0.0, -R]], [0.0, 0.0])
+    surfaces = EllipticLimitSurface([MU, MU], [FN, FN], [0.0, LAM])
+    u = np.array([3e-3, 0.0, 0.0, -3e-3, 0.0, 0.0])
+    a = solve_instant(MotionInstant(J, u, surfaces), "min-dissipation")
+    b = solve_instant(MotionInstant(J, u, surfaces), "complementarity")
+    np.testing.assert_allclose(a.object_twist, b.object_twist, atol=1e-9)
+    assert a.wrenches[0, 2] == 0.0
+    assert np.hypot(*a.wrenches[0, :2]) <= MU * FN * (1 + 1e-12)
+
+
+def test_hard_fingers_moving_rigidly_stick_but_slip_in_spin():
+    J = planar_grasp_jacobian([[0.0, R], [0.0, -R]], [0.0, 0.0])
+    surfaces = EllipticLimitSurface([MU, MU], [FN, FN], [0.0, 0.0])
+    V = np.array([1e-3, 0.0, 0.2])
+    u = J @ V - np.array([0, 0, 0.2, 0, 0, 0.2])  # translate with the card, do not spin
+    sol = solve_instant(MotionInstant(J, u, surfaces))
+    np.testing.assert_allclose(sol.object_twist, V, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(sol.slips, [[0, 0, -0.2], [0, 0, -0.2]], atol=1e-12)
+    assert sol.max_residual() < 1e-8
+
+
+def test_sticking_wrenches_stay_inside_their_limit_surfaces():
+    # Two sticking fingers of very different strength hold a push: the strong one must take
+    # most of it (the weak one's limit is 0.038 N), not an equal minimum-norm share.
+    J = planar_grasp_jacobian([[0.0, R], [0.0, -R]], [0.0, 0.0])
+    surfaces = EllipticLimitSurface([MU, MU], [FN, 0.1 * FN], [LAM, LAM])
+    for method in METHODS:
+        sol = solve_instant(
+            MotionInstant(J, np.zeros(6), surfaces, external_wrench=[0.2, 0, 0]), method
+        )
+        assert sol.states.tolist() == [ContactState.STICK] * 2
+        assert np.all(surfaces.gauge(sol.wrenches) <= 1.0 + 1e-9)
+        assert sol.max_residual() < 1e-8
+
+
+def test_residuals_catch_friction_doing_positive_work():
+    from planner.quasistatic import instant_residuals
+
+    u1 = np.array([R + LAM**2 / R, 0.0, 0.0])
+    inst = card_instant(np.r_[u1, -u1])
+    sol = solve_instant(inst)
+    # Reverse the wrenches and the multipliers: every equation still balances, but κ < 0.
+    bad = instant_residuals(inst, sol.object_twist, sol.slips, -sol.wrenches, -sol.kappa)
+    assert bad["flow_rule"] > 0.1

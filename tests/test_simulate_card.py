@@ -114,6 +114,21 @@ def test_thesis_euler_converges_at_first_order(large):
     assert np.all((ratios > 1.6) & (ratios < 2.5))
 
 
+def test_thesis_euler_lands_on_the_time_limit():
+    # dt = 0.3 into t_max = 1.0: steps at 0.3, 0.6, 0.9 and a last one of 0.1 s.
+    tr = simulate_card(mode="thesis", dt=0.3, t_max=1.0)
+    np.testing.assert_allclose(tr.t, [0.0, 0.3, 0.6, 0.9, 1.0], atol=1e-15)
+    assert tr.t[-1] == 1.0
+    assert tr.termination == "time limit"
+    # A single step shorter than dt turns the card by w0·t_max, with MODEL.md §4's initial
+    # rate w0 = v/(r + λ²/r).
+    card = CARD.make()
+    one = simulate_card(mode="thesis", dt=0.3, t_max=0.2)
+    w0 = card.v / (card.y0 + card.lam**2 / card.y0)
+    np.testing.assert_allclose(one.t, [0.0, 0.2])
+    assert -one.rotation[-1] == pytest.approx(w0 * 0.2, rel=1e-12)
+
+
 def test_adaptive_error_is_proportional_to_the_tolerance():
     # Error-controlled integration: the path error against the exact X(Y) scales with rtol
     # (log-log slope near 1 over four decades).

@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
+import json
+
 import numpy as np
 import pytest
 
-from planner.exceptions import LoadNotHeldError
+from planner.exceptions import InputError, LoadNotHeldError
 from planner.friction import ContactState
 from planner.kinematics import rotation_2d
 from planner.simulate import simulate_planar_motion
+from planner.trajectory import PlanarTrajectory
 
 C0 = np.array([[0.0, 0.015], [0.0, -0.015]])
 PARAMS = {"mu": [0.38, 0.38], "fn": [1.0, 1.0], "lam": [0.0065, 0.0065]}
@@ -96,3 +100,146 @@ def test_the_edge_ends_the_motion():
     )
     assert tr.termination == "contact reached the edge"
     assert np.abs(tr.contacts_body[-1, :, 1]).max() == pytest.approx(0.024, abs=1e-12)
+
+
+def test_euler_ends_on_the_duration():
+    # Fingertips translating together at v carry the card rigidly (nothing slips): after the
+    # whole motion it has moved v·duration, whatever the step. dt = 0.3 into 1.0 s: the last
+    # step is 0.1 s long.
+    v = np.array([[0.002, -0.001], [0.002, -0.001]])
+    tr = simulate_planar_motion(
+        contacts_body=C0, fingertip_velocity=v, duration=1.0, mode="thesis", dt=0.3, **PARAMS
+    )
+    np.testing.assert_allclose(tr.t, [0.0, 0.3, 0.6, 0.9, 1.0], atol=1e-15)
+    assert tr.t[-1] == 1.0
+    np.testing.assert_allclose(tr.pose[-1], [0.002, -0.001, 0.0], atol=1e-15)
+    assert tr.termination == "end of the motion"
+    # A step longer than the motion: one step, of the motion's length.
+    one = simulate_planar_motion(
+        contacts_body=C0, fingertip_velocity=v, duration=0.25, mode="thesis", dt=1.0, **PARAMS
+    )
+    np.testing.assert_allclose(one.t, [0.0, 0.25])
+    np.testing.assert_allclose(one.pose[-1], [0.0005, -0.00025, 0.0], atol=1e-15)
+
+
+# A load well inside what the two contacts can hold (each μ fn = 0.38 N): fingertips held
+# still, the card must not move, and the equilibrium with the load must hold at every sample.
+LOAD = np.array([0.1, 0.05, 0.0005])
+
+
+def test_a_held_load_leaves_the_object_still_and_the_residuals_vanish():
+    theta0 = 0.3
+    tr = simulate_planar_motion(
+        contacts_body=C0,
+        fingertip_velocity=np.zeros((2, 2)),
+        duration=2.0,
+        pose=(0.01, -0.02, theta0),
+        external_wrench_world=LOAD,
+        **PARAMS,
+    )
+    np.testing.assert_allclose(tr.pose, np.broadcast_to([0.01, -0.02, theta0], tr.pose.shape))
+    assert np.all(tr.states == ContactState.STICK)
+    # The recorded load is the world load seen from the object's frame: Rᵀ f, and m.
+    c, s = np.cos(theta0), np.sin(theta0)
+    body = [c * LOAD[0] + s * LOAD[1], -s * LOAD[0] + c * LOAD[1], LOAD[2]]
+    np.testing.assert_allclose(tr.external_wrench, np.broadcast_to(body, (len(tr.t), 3)))
+    # The fingers balance it: Σ f = −load, Σ (c × f + m) = −moment (hand-written equilibrium).
+    f, m = tr.wrenches[..., :2], tr.wrenches[..., 2]
+    np.testing.assert_allclose(f.sum(1), np.tile(-np.asarray(body[:2]), (len(tr.t), 1)), atol=1e-12)
+    moments = np.sum(C0[:, 0] * f[..., 1] - C0[:, 1] * f[..., 0] + m, 1)
+    np.testing.assert_allclose(moments, -LOAD[2], atol=1e-14)
+    res = tr.residuals()
+    for name, values in res.items():
+        assert values.max() < 1e-8, name
+    # Without the load the same wrenches are far from equilibrium: the load is what balances.
+    unloaded = dataclasses.replace(tr, external_wrench=np.zeros((len(tr.t), 3)))
+    assert unloaded.residuals()["equilibrium"].max() > 0.1
+
+
+def test_a_loaded_sliding_motion_keeps_every_residual_small(tmp_path):
+    v = np.array([[0.003, 0.0], [-0.003, 0.0]])
+    tr = simulate_planar_motion(
+        contacts_body=C0,
+        fingertip_velocity=v,
+        duration=3.0,
+        external_wrench_world=[0.05, 0.02, 0.0],
+        **PARAMS,
+    )
+    free = simulate_planar_motion(contacts_body=C0, fingertip_velocity=v, duration=3.0, **PARAMS)
+    assert np.abs(tr.pose[-1, :2] - free.pose[-1, :2]).max() > 1e-4  # the load pushes it along
+    assert tr.max_residual() < 1e-8
+    # The load travels through the file, and a file without it (older format) means no load.
+    path = tr.to_json(tmp_path / "loaded.json")
+    back = PlanarTrajectory.from_json(path)
+    np.testing.assert_array_equal(back.external_wrench, tr.external_wrench)
+    assert back.max_residual() < 1e-8
+    doc = json.loads(path.read_text())
+    del doc["external_wrench"]
+    path.write_text(json.dumps(doc))
+    old = PlanarTrajectory.from_json(path)
+    np.testing.assert_array_equal(old.external_wrench, 0.0)
+    assert old.external_wrench.shape == (len(tr.t), 3)
+
+
+def test_a_trajectory_refuses_a_load_of_the_wrong_shape():
+    tr = simulate_planar_motion(
+        contacts_body=C0, fingertip_velocity=np.zeros((2, 2)), duration=0.1, **PARAMS
+    )
+    with pytest.raises(InputError, match="external_wrench"):
+        dataclasses.replace(tr, external_wrench=np.zeros((len(tr.t) + 1, 3)))
+
+
+MOTION = {
+    "contacts_body": C0,
+    "fingertip_velocity": np.array([[0.003, 0.0], [-0.003, 0.0]]),
+    "duration": 1.0,
+    **PARAMS,
+}
+
+
+def _changes_shape(t: float) -> np.ndarray:
+    return np.zeros((2, 2)) if t == 0.0 else np.zeros(4)
+
+
+def _nan_later(t: float) -> np.ndarray:
+    return np.zeros((2, 2)) if t < 0.5 else np.full((2, 2), np.nan)
+
+
+BAD_MOTION = [
+    ("contacts_body", C0.reshape(-1)),
+    ("contacts_body", np.array([[0.0, np.nan], [0.0, -0.015]])),
+    ("contacts_body", np.array([[0.0, 0.03], [0.0, -0.015]])),  # outside half_extent below
+    ("fingertip_velocity", np.zeros((3, 2))),
+    ("fingertip_velocity", np.array([[np.nan, 0.0], [0.0, 0.0]])),
+    ("fingertip_velocity", _changes_shape),
+    ("fingertip_velocity", _nan_later),
+    ("mu", [0.38, 0.0]),
+    ("mu", [0.38]),
+    ("fn", [1.0, 0.0]),
+    ("fn", [1.0, -1.0]),
+    ("lam", [0.0065, -0.001]),
+    ("lam", [0.0065, np.nan]),
+    ("duration", 0.0),
+    ("pose", (np.nan, 0.0, 0.0)),
+    ("pose", (0.0, 0.0)),
+    ("fingertip_spin", [0.0, 0.0, 0.0]),
+    ("fingertip_spin", [0.0, np.inf]),
+    ("external_wrench_world", [0.1, 0.0]),
+    ("external_wrench_world", [0.1, np.nan, 0.0]),
+    ("half_extent", 0.02),
+    ("half_extent", (0.0, 0.024)),
+    ("rtol", 0.0),
+    ("rtol", -1e-10),
+    ("rtol", 2.0),
+    ("dt", 0.0),
+]
+
+
+@pytest.mark.parametrize(("name", "value"), BAD_MOTION)
+def test_bad_motion_inputs_name_the_argument(name, value):
+    kwargs = {**MOTION, "half_extent": (0.018, 0.024), name: value}
+    if name == "fingertip_velocity" and callable(value):
+        kwargs["mode"] = "thesis"  # fixed steps: the bad value is met at a known time
+        kwargs["dt"] = 0.25
+    with pytest.raises(InputError, match=name):
+        simulate_planar_motion(**kwargs)

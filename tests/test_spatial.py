@@ -99,12 +99,45 @@ def test_converged_and_thesis_mode_agree_as_the_step_shrinks(converged):
     assert np.all((ratios > 1.6) & (ratios < 2.5))  # explicit Euler: first order
 
 
-def test_the_lift_needs_a_reaction_and_the_support_resists_turning(converged):
-    # Fingers press inwards and down, friction drags the rising object: the lifter pushes up.
-    assert np.all(converged.reaction[:, 2] != 0.0)
+def test_the_lifter_carries_the_load_and_resists_turning(converged):
+    # F_b is what vertical equilibrium needs: nothing is left for the lift to supply.
+    np.testing.assert_allclose(converged.reaction[:, 2], 0.0, atol=1e-11)
+    assert np.all(converged.support_force > 0)
+    # The flat base keeps the object upright (tilt prescribed zero).
+    np.testing.assert_array_equal(converged.object_twist[:, 3:5], 0.0)
     # The lifter's friction moment opposes the object's spin about z (its contact normal is −z,
     # so the moment about the normal has the sign of ω_z).
     assert np.all(np.sign(converged.support_wrench[:, 2]) == np.sign(converged.object_twist[:, 5]))
+
+
+def test_initial_spin_is_the_one_dimensional_dissipation_minimum():
+    # Independent check of the spatial solver: by symmetry only ω_z is free at t = 0; minimise
+    # the total dissipation over it with geometry written out here, not taken from planner.
+    from scipy.optimize import minimize_scalar
+
+    hemi = HEMI.make()
+    setup = HemiEllipsoidSetup(support_force=2.0)
+    a, c, z0, lam, fn, v, vb = hemi.a, hemi.c, hemi.z0, hemi.lam, hemi.fn, hemi.v, hemi.vb
+    r = a * np.sqrt(1 - (z0 / c) ** 2)
+    point = np.array([0.0, r, z0])  # finger 1 at azimuth 0; the others by symmetry
+    normal = np.array([0.0, r / a**2, z0 / c**2])
+    normal /= np.linalg.norm(normal)
+    l_axis = np.cross([0.0, 0.0, 1.0], normal)
+    l_axis /= np.linalg.norm(l_axis)
+    m_axis = np.cross(normal, l_axis)
+
+    def dissipation(omega: float) -> float:
+        velocity = np.array([0.0, 0.0, vb]) + np.cross([0.0, 0.0, omega], point)
+        slip = np.array([-v - l_axis @ velocity, -(m_axis @ velocity), -(normal[2] * omega)])
+        fingers = 3 * setup.mu * fn * np.sqrt(slip[0] ** 2 + slip[1] ** 2 + (lam * slip[2]) ** 2)
+        support = setup.support_mu * setup.support_force * (2 * a / 3) * abs(omega)
+        return float(fingers + support)
+
+    best = minimize_scalar(
+        dissipation, bounds=(-1.0, 1.0), method="bounded", options={"xatol": 1e-12}
+    )
+    tr = simulate_hemi_ellipsoid(setup=HemiEllipsoidSetup(support_force=2.0, t_end=0.5))
+    assert tr.object_twist[0, 5] == pytest.approx(best.x, abs=1e-8)
 
 
 def test_json_round_trip_and_bad_files(tmp_path, converged):
@@ -128,15 +161,11 @@ def test_json_round_trip_and_bad_files(tmp_path, converged):
             load_spatial_trajectory(broken)
 
 
-def test_weight_is_carried_by_the_lift_and_leaves_the_grip_alone(converged):
-    # The weight acts on the axis (centroid 3c/8 above the base) and along the prescribed
-    # vertical motion: the lifter's reaction grows by m g and nothing else changes.
+def test_weight_presses_the_object_on_the_lifter_and_slows_its_turning(converged):
     heavy = simulate_hemi_ellipsoid(setup=HemiEllipsoidSetup(mass=0.05))
-    # (The adaptive steps may differ in rounding; compare the first and last samples.)
-    for k in (0, -1):
-        assert heavy.t[k] == pytest.approx(converged.t[k], rel=1e-12)
-        lift = heavy.reaction[k, 2] - converged.reaction[k, 2]
-        assert lift == pytest.approx(0.05 * 9.81, rel=1e-9)
-        np.testing.assert_allclose(heavy.wrenches[k], converged.wrenches[k], atol=1e-9)
-        np.testing.assert_allclose(heavy.azimuths[k], converged.azimuths[k], atol=1e-9)
+    # The lifter's normal force carries the extra weight m g (the weight acts on the axis and
+    # changes nothing else at t = 0 but the support's friction moment).
+    assert heavy.support_force[0] > converged.support_force[0] + 0.3
+    assert abs(heavy.object_twist[0, 5]) < abs(converged.object_twist[0, 5])
+    np.testing.assert_allclose(heavy.reaction[:, 2], 0.0, atol=1e-11)
     assert heavy.max_residual() < 1e-8

@@ -1,0 +1,401 @@
+r"""Plan-to-goal for planar objects: the whole sliding motion as one CasADi NLP.
+
+**Transcription.** ``N`` intervals of length ``h = T/N``; on each, the fingertips' world
+velocities (and, optionally, spins) are constant controls. The state — the object's pose and
+the contact points in its frame — is carried from knot to knot by one RK4 step whose four
+stage twists are NLP variables, each tied to its stage state by the quasistatic equilibrium
+of :mod:`planner.physics`:
+
+.. math::  \sum_i J_i^T \nabla D_{ε,i}(u_i - J_i V) + w_{ext} = 0,
+
+the optimality condition of the minimum-dissipation problem with the contacts' dissipation
+smoothed by ``ε`` (a relaxation of the stick/slide complementarity; the returned plan's
+exact residuals are checked on re-simulation). This is "shooting with the physics solved
+inside the integrator": the plan's motion is the physics' own, not a fit to it.
+
+**Units.** The NLP works in mm, s, N and rad (lengths in metres made IPOPT take 2–4× more
+iterations and stop in worse optima); the API is SI.
+
+**Built once, solved many times.** The goal (final rotation, final contact points), the
+initial state and the duration are parameters of the built NLP; a new goal is a re-solve,
+warm-started from any previous plan.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from . import physics
+from ._validation import positive_scalar
+from .exceptions import InputError, SolverError, UnknownNameError
+
+__all__ = ["OBJECTIVES", "PlanNLP", "PlanarPlanProblem", "build_plan_nlp"]
+
+OBJECTIVES = ("effort", "nrb", "slip", "time")
+MM = 1e3
+
+
+@dataclass(frozen=True)
+class PlanarPlanProblem:
+    """A planar object, its fingers and their limits, for planning (SI).
+
+    Attributes:
+        contacts_body: ``(n, 2)`` initial contact points in the object frame [m].
+        mu, fn, lam: ``(n,)`` friction coefficient [-], normal force [N], λ [m].
+        half_extent: Half the object's size along its own x and y axes [m].
+        pose: Initial world pose ``(x [m], y [m], θ [rad])``.
+        margin: Contacts stay this far inside the object's edge [m].
+        max_speed: Largest fingertip speed [m/s].
+        allow_spin: Whether fingertips may spin (then their spin rate is a control).
+        max_spin: Largest fingertip spin rate [rad/s] when allowed.
+        name: Problem name recorded in plans.
+        parameters: Problem parameters recorded in plans.
+    """
+
+    contacts_body: NDArray[np.float64]
+    mu: NDArray[np.float64]
+    fn: NDArray[np.float64]
+    lam: NDArray[np.float64]
+    half_extent: tuple[float, float]
+    pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    margin: float = 0.5e-3
+    max_speed: float = 0.01
+    allow_spin: bool = False
+    max_spin: float = 1.0
+    name: str = "planar"
+    parameters: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_contacts(self) -> int:
+        """Number of fingers."""
+        return int(np.asarray(self.contacts_body).shape[0])
+
+
+@dataclass
+class PlanNLP:
+    """A built plan-to-goal NLP (see :func:`build_plan_nlp`); call :meth:`solve`."""
+
+    problem: PlanarPlanProblem
+    knots: int
+    objective: str
+    solver_name: str
+    _solver: Any
+    _layout: dict[str, tuple[int, tuple[int, ...]]]
+    _constraints: list[tuple[str, int, int]]
+    _lbg: NDArray[np.float64]
+    _ubg: NDArray[np.float64]
+    _lbx: NDArray[np.float64]
+    _ubx: NDArray[np.float64]
+    _n_params: int
+    build_time_s: float
+    contact_goal: bool
+    solves: int = 0
+
+    def unpack(self, x: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
+        """Split a decision vector into named arrays (scaled units)."""
+        out = {}
+        for name, (start, shape) in self._layout.items():
+            size = int(np.prod(shape))
+            out[name] = np.asarray(x[start : start + size]).reshape(shape, order="F")
+        return out
+
+    def pack(self, arrays: dict[str, NDArray[np.float64]]) -> NDArray[np.float64]:
+        """The inverse of :meth:`unpack`."""
+        x = np.zeros(self._lbx.size)
+        for name, (start, shape) in self._layout.items():
+            size = int(np.prod(shape))
+            x[start : start + size] = np.asarray(arrays[name], dtype=float).reshape(-1, order="F")
+        return x
+
+    def solve(
+        self,
+        theta_goal: float,
+        duration: float,
+        *,
+        contacts_goal: NDArray[np.float64] | None = None,
+        initial: dict[str, NDArray[np.float64]] | None = None,
+        multipliers: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+        smoothing: float = 3e-6,
+    ) -> dict[str, Any]:
+        """Solve for a goal; returns the raw solution (scaled arrays, stats).
+
+        Args:
+            theta_goal: Final object rotation θ_N [rad] (world, counter-clockwise).
+            duration: Motion duration [s] (the initial guess for the minimum-time objective).
+            contacts_goal: ``(n, 2)`` final contact points in the object frame [m], required
+                if the NLP was built with contact goals.
+            initial: Initial guess (scaled arrays, as from :meth:`unpack`).
+            multipliers: ``(lam_x, lam_g)`` of a previous solve, for a warm start.
+            smoothing: ``ε`` of the contacts' smoothed dissipation [m/s]: a relaxation of the
+                stick/slide complementarity, driven down by the caller's homotopy.
+        """
+        p = self.problem
+        n = p.n_contacts
+        if self.contact_goal:
+            if contacts_goal is None:
+                raise InputError("contacts_goal", None, f"({n}, 2) final contact points [m]")
+            cg = np.asarray(contacts_goal, dtype=float)
+            if cg.shape != (n, 2) or not np.all(np.isfinite(cg)):
+                raise InputError("contacts_goal", cg.tolist(), f"finite points of shape ({n}, 2)")
+        else:
+            cg = np.zeros((n, 2))
+        params = np.concatenate(
+            [
+                [float(theta_goal), positive_scalar("duration", duration)],
+                np.r_[np.asarray(p.pose[:2]) * MM, p.pose[2]],
+                np.asarray(p.contacts_body, dtype=float).reshape(-1) * MM,
+                cg.reshape(-1) * MM,
+                [positive_scalar("smoothing", smoothing) * MM],
+            ]
+        )
+        x0 = (
+            self.pack(initial)
+            if initial is not None
+            else 0.5 * (np.clip(self._lbx, -1e3, 1e3) + np.clip(self._ubx, -1e3, 1e3))
+        )
+        args: dict[str, Any] = {
+            "x0": x0,
+            "p": params,
+            "lbx": self._lbx,
+            "ubx": self._ubx,
+            "lbg": self._lbg,
+            "ubg": self._ubg,
+        }
+        if multipliers is not None:
+            args["lam_x0"], args["lam_g0"] = multipliers
+        t0 = time.perf_counter()
+        try:
+            sol = self._solver(**args)
+        except RuntimeError as exc:
+            raise SolverError(self.solver_name, "exception", str(exc)) from exc
+        elapsed = time.perf_counter() - t0
+        stats = self._solver.stats()
+        self.solves += 1
+        x = np.asarray(sol["x"], dtype=float).reshape(-1)
+        g = np.asarray(sol["g"], dtype=float).reshape(-1)
+        violation = np.maximum(self._lbg - g, 0.0) + np.maximum(g - self._ubg, 0.0)
+        worst = int(np.argmax(violation)) if violation.size else 0
+        return {
+            "x": x,
+            "arrays": self.unpack(x),
+            "lam_x": np.asarray(sol["lam_x"]).reshape(-1),
+            "lam_g": np.asarray(sol["lam_g"]).reshape(-1),
+            "f": float(sol["f"]),
+            "status": str(stats.get("return_status", stats.get("success"))),
+            "success": bool(stats.get("success", False)),
+            "iterations": int(stats.get("iter_count", -1)),
+            "solve_time_s": elapsed,
+            "worst_violation": float(violation.max(initial=0.0)),
+            "worst_constraint": self._constraint_name(worst),
+        }
+
+    def _constraint_name(self, index: int) -> str:
+        for name, start, stop in self._constraints:
+            if start <= index < stop:
+                return f"{name}[{index - start}]"
+        return f"g[{index}]"
+
+
+def build_plan_nlp(
+    problem: PlanarPlanProblem,
+    knots: int = 25,
+    *,
+    objective: str = "nrb",
+    contact_goal: bool = False,
+    solver: str = "ipopt",
+    solver_options: dict[str, Any] | None = None,
+) -> PlanNLP:
+    """Build the plan-to-goal NLP once (see the module docstring).
+
+    Args:
+        problem: The object, fingers and limits.
+        knots: Number of intervals ``N``.
+        objective: ``"nrb"`` (the weighted NRB norm of the fingertip motion, summed over the
+            motion: the least wasted sliding; default), ``"slip"`` (total slip distance),
+            ``"effort"`` (squared fingertip speeds), ``"time"`` (minimum duration).
+        contact_goal: Whether the final contact points are constrained (a goal parameter).
+        solver: A CasADi NLP solver (``"ipopt"`` by default; ``"sqpmethod"`` etc.).
+        solver_options: Options passed to the solver.
+    """
+    if objective not in OBJECTIVES:
+        raise UnknownNameError("objective", objective, OBJECTIVES)
+    if isinstance(knots, bool) or not isinstance(knots, int) or knots < 2:
+        raise InputError("knots", knots, "an integer >= 2")
+    if solver not in ("ipopt", "sqpmethod", "fatrop", "bonmin", "blocksqp"):
+        raise UnknownNameError("solver", solver, ["ipopt", "sqpmethod", "fatrop", "blocksqp"])
+    t_build = time.perf_counter()
+    p = problem
+    n = p.n_contacts
+    N = knots
+    nx = 3 + 2 * n
+    nu = 2 * n + (n if p.allow_spin else 0)
+    F = np.asarray(p.mu, float) * np.asarray(p.fn, float)  # N
+    lam = np.asarray(p.lam, float) * MM  # mm
+    hx, hy = (h * MM - p.margin * MM for h in p.half_extent)
+    r_char = np.maximum(np.linalg.norm(np.asarray(p.contacts_body), axis=1) * MM, lam)
+
+    X = ca.MX.sym("X", nx, N + 1)
+    U = ca.MX.sym("U", nu, N)
+    V = ca.MX.sym("V", 3, 4 * N)
+    Hh = ca.MX.sym("H", 3, N)
+    T = ca.MX.sym("T")
+    P = ca.MX.sym("P", 2 + 3 + 4 * n + 1)
+    theta_goal, T_param = P[0], P[1]
+    pose0, c0, cg = P[2:5], P[5 : 5 + 2 * n], P[5 + 2 * n : 5 + 4 * n]
+    eps_param = P[5 + 4 * n]  # the dissipation's smoothing [mm/s], a homotopy parameter
+
+    # One physics function, mapped over all stages: state, control, twist → (rate, residual).
+    xs = ca.SX.sym("x", nx)
+    us = ca.SX.sym("u", nu)
+    vs = ca.SX.sym("v", 3)
+    eps = ca.SX.sym("eps")
+    th = xs[2]
+    c, s_ = ca.cos(th), ca.sin(th)
+    resid, slip_cost = ca.SX.zeros(3), 0
+    trans = ca.vertcat(c * vs[0] - s_ * vs[1], s_ * vs[0] + c * vs[1])
+    slips = []
+    for i in range(n):
+        cx, cy = xs[3 + 2 * i], xs[4 + 2 * i]
+        uw = us[2 * i : 2 * i + 2]
+        ub = ca.vertcat(c * uw[0] + s_ * uw[1], -s_ * uw[0] + c * uw[1])  # world → body
+        spin = us[2 * n + i] if p.allow_spin else 0
+        Ji = ca.vertcat(ca.horzcat(1, 0, -cy), ca.horzcat(0, 1, cx), ca.horzcat(0, 0, 1))
+        si = ca.vertcat(ub, spin) - ca.mtimes(Ji, vs)
+        wi = physics.flow_wrench(si, F[i], lam[i], eps)
+        resid = resid + ca.mtimes(Ji.T, wi)
+        slips.append(si)
+        slip_cost = slip_cost + physics.dissipation(si, 1.0, lam[i], eps)  # [mm/s]
+    rate = ca.vertcat(trans, vs[2], *[sl[:2] for sl in slips])
+    physics_fn = ca.Function("physics", [xs, us, vs, eps], [rate, resid, slip_cost])
+
+    # NRB norm of the fingertip twists at a state for a helper twist h: minimised over h it is
+    # the W-weighted distance of the fingertip motion from a rigid one.
+    hs = ca.SX.sym("h", 3)
+    nrb: Any = 0
+    for i in range(n):
+        cx, cy = xs[3 + 2 * i], xs[4 + 2 * i]
+        uw = us[2 * i : 2 * i + 2]
+        ub = ca.vertcat(c * uw[0] + s_ * uw[1], -s_ * uw[0] + c * uw[1])
+        spin = us[2 * n + i] if p.allow_spin else 0
+        Ji = ca.vertcat(ca.horzcat(1, 0, -cy), ca.horzcat(0, 1, cx), ca.horzcat(0, 0, 1))
+        d = ca.vertcat(ub, spin) - ca.mtimes(Ji, hs)
+        nrb = nrb + d[0] ** 2 + d[1] ** 2 + r_char[i] ** 2 * d[2] ** 2
+    nrb_fn = ca.Function("nrb", [xs, us, hs], [0.5 * nrb])
+
+    duration = T if objective == "time" else T_param
+    h = duration / N
+    g: list[tuple[str, Any, Any, Any]] = []
+
+    def add(name: str, expr: Any, lo: Any, hi: Any) -> None:
+        g.append((name, expr, lo, hi))
+
+    add("initial_state", X[:, 0] - ca.vertcat(pose0, c0), 0, 0)
+    cost: Any = 0
+    for k in range(N):
+        xk, uk = X[:, k], U[:, k]
+        k1, e1, s1 = physics_fn(xk, uk, V[:, 4 * k], eps_param)
+        x2 = xk + h / 2 * k1
+        k2, e2, _ = physics_fn(x2, uk, V[:, 4 * k + 1], eps_param)
+        x3 = xk + h / 2 * k2
+        k3, e3, _ = physics_fn(x3, uk, V[:, 4 * k + 2], eps_param)
+        x4 = xk + h * k3
+        k4, e4, _ = physics_fn(x4, uk, V[:, 4 * k + 3], eps_param)
+        add(f"equilibrium[{k}]", ca.vertcat(e1, e2, e3, e4), 0, 0)
+        add(f"continuity[{k}]", X[:, k + 1] - (xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)), 0, 0)
+        for i in range(n):
+            add(
+                f"speed[{k},{i}]",
+                uk[2 * i] ** 2 + uk[2 * i + 1] ** 2,
+                -np.inf,
+                (p.max_speed * MM) ** 2,
+            )
+        if objective == "nrb":
+            cost = cost + h * nrb_fn(xk, uk, Hh[:, k])
+        elif objective == "slip":
+            cost = cost + h * s1
+        elif objective == "effort":
+            cost = cost + h * ca.sumsqr(uk[: 2 * n])
+    if objective == "time":
+        cost = T
+    add("goal_rotation", X[2, N] - theta_goal, 0, 0)
+    if contact_goal:
+        add("goal_contacts", X[3:, N] - cg, 0, 0)
+
+    xvars = [("X", X), ("U", U), ("V", V), ("H", Hh), ("T", T)]
+    layout: dict[str, tuple[int, tuple[int, ...]]] = {}
+    offset = 0
+    for name, var in xvars:
+        layout[name] = (offset, (int(var.shape[0]), int(var.shape[1])))
+        offset += int(var.numel())
+    xcat = ca.vertcat(*[ca.vec(v) for _, v in xvars])
+    lbx = np.full(offset, -np.inf)
+    ubx = np.full(offset, np.inf)
+    # Contacts stay on the object, with the margin (bounds on the state's contact rows).
+    Xs, Xshape = layout["X"]
+    lbX = np.full(Xshape, -np.inf)
+    ubX = np.full(Xshape, np.inf)
+    for i in range(n):
+        lbX[3 + 2 * i, :], ubX[3 + 2 * i, :] = -hx, hx
+        lbX[4 + 2 * i, :], ubX[4 + 2 * i, :] = -hy, hy
+    lbx[Xs : Xs + lbX.size] = lbX.reshape(-1, order="F")
+    ubx[Xs : Xs + ubX.size] = ubX.reshape(-1, order="F")
+    if p.allow_spin:
+        Us, Ushape = layout["U"]
+        lbU = np.full(Ushape, -np.inf)
+        ubU = np.full(Ushape, np.inf)
+        lbU[2 * n :, :], ubU[2 * n :, :] = -p.max_spin, p.max_spin
+        lbx[Us : Us + lbU.size] = lbU.reshape(-1, order="F")
+        ubx[Us : Us + ubU.size] = ubU.reshape(-1, order="F")
+    Ts = layout["T"][0]
+    lbx[Ts], ubx[Ts] = (1e-2, 1e4) if objective == "time" else (0.0, 0.0)
+    if objective != "time":
+        lbx[Ts] = ubx[Ts] = 0.0
+
+    gcat, lbg, ubg, constraints = [], [], [], []
+    row = 0
+    for name, expr, lo, hi in g:
+        size = int(expr.numel())
+        gcat.append(ca.vec(expr))
+        lbg.append(np.broadcast_to(lo, (size,)))
+        ubg.append(np.broadcast_to(hi, (size,)))
+        constraints.append((name, row, row + size))
+        row += size
+    options: dict[str, Any] = {"print_time": 0}
+    if solver == "ipopt":
+        options.update(
+            {
+                "ipopt.print_level": 0,
+                "ipopt.sb": "yes",
+                "ipopt.tol": 1e-8,
+                "ipopt.max_iter": 1000,
+                "ipopt.mu_strategy": "adaptive",
+            }
+        )
+    options.update(solver_options or {})
+    nlp = {"x": xcat, "p": P, "f": cost, "g": ca.vertcat(*gcat)}
+    try:
+        built = ca.nlpsol("plan", solver, nlp, options)
+    except RuntimeError as exc:
+        raise SolverError(solver, "build failed", str(exc)) from exc
+    return PlanNLP(
+        problem=p,
+        knots=N,
+        objective=objective,
+        solver_name=solver,
+        _solver=built,
+        _layout=layout,
+        _constraints=constraints,
+        _lbg=np.concatenate(lbg),
+        _ubg=np.concatenate(ubg),
+        _lbx=lbx,
+        _ubx=ubx,
+        _n_params=int(P.numel()),
+        build_time_s=time.perf_counter() - t_build,
+        contact_goal=contact_goal,
+    )

@@ -1,0 +1,291 @@
+"""Plans: the result of plan-to-goal, its checks, its re-simulation and its file.
+
+A :class:`Plan` holds the knots of a planned planar motion (SI, world frame, θ
+counter-clockwise) and the fingertip controls held over each interval.
+:meth:`Plan.verify` re-simulates those controls with the converged simulator (not the NLP's
+discretisation) and reports how far the motion lands from the plan and the goal.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .exceptions import InputError, PlannerError
+from .io import atomic_write_text
+from .kinematics import rotation_2d
+
+__all__ = ["FORMAT", "Plan", "PlanningError", "Verification", "load_plan"]
+
+FORMAT = "planner.plan/1"
+
+
+class PlanningError(PlannerError):
+    """No plan: the solver failed, the goal is unreachable, or the plan failed verification.
+
+    Attributes:
+        status: The solver's status.
+        worst_violation: The largest constraint violation at the solver's last point.
+        worst_constraint: Which constraint that is.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        status: str = "",
+        worst_violation: float = float("nan"),
+        worst_constraint: str = "",
+    ) -> None:
+        self.status = status
+        self.worst_violation = worst_violation
+        self.worst_constraint = worst_constraint
+        super().__init__(
+            f"{message} (solver status: {status}; worst violation "
+            f"{worst_violation:.3g} in {worst_constraint})"
+        )
+
+
+@dataclass(frozen=True)
+class Verification:
+    """Re-simulation of a plan's controls with the converged simulator.
+
+    Attributes:
+        rotation_error: |re-simulated final θ − goal θ| [rad].
+        contact_error: Largest distance between re-simulated and planned contacts over all
+            knots [m].
+        pose_error: Largest distance between re-simulated and planned object positions [m].
+        max_residual: Largest contact-condition residual of the re-simulation.
+        ok: Within the tolerances (0.1° and 0.2 mm by default).
+    """
+
+    rotation_error: float
+    contact_error: float
+    pose_error: float
+    max_residual: float
+    ok: bool
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A planned planar motion with ``N`` intervals and ``n`` fingers (SI).
+
+    Attributes:
+        t: ``(N+1,)`` knot times [s].
+        pose: ``(N+1, 3)`` object pose ``(x, y, θ)`` [m, m, rad], world frame.
+        contacts_body: ``(N+1, n, 2)`` contact points in the object frame [m].
+        velocity: ``(N, n, 2)`` fingertip world velocities held over each interval [m/s].
+        spin: ``(N, n)`` fingertip spin rates over each interval [rad/s].
+        normal_force: ``(N, n)`` [N].
+        force: ``(N, n, 2)`` tangential force of each finger on the object at the interval's
+            start, world frame [N].
+        moment: ``(N, n)`` moment of each finger on the object about the contact normal [N·m].
+        object_twist: ``(N, 3)`` object twist at each interval's start, object frame.
+        mu, lam: ``(n,)`` friction coefficient [-] and λ [m] per finger.
+        goal: The goal (``theta`` [rad], ``contacts`` in the object frame [m] or ``None``).
+        problem: Name and parameters of the problem.
+        objective: Objective name and value.
+        solver: Name, status, success, iterations, solve_time_s.
+    """
+
+    t: NDArray[np.float64]
+    pose: NDArray[np.float64]
+    contacts_body: NDArray[np.float64]
+    velocity: NDArray[np.float64]
+    spin: NDArray[np.float64]
+    normal_force: NDArray[np.float64]
+    force: NDArray[np.float64]
+    moment: NDArray[np.float64]
+    object_twist: NDArray[np.float64]
+    mu: NDArray[np.float64]
+    lam: NDArray[np.float64]
+    goal: dict[str, Any] = field(default_factory=dict)
+    problem: dict[str, Any] = field(default_factory=dict)
+    objective: dict[str, Any] = field(default_factory=dict)
+    solver: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def knots(self) -> int:
+        """Number of intervals ``N``."""
+        return int(self.velocity.shape[0])
+
+    def contacts_world(self) -> NDArray[np.float64]:
+        """``(N+1, n, 2)`` contact (fingertip) positions in the world [m]."""
+        R = rotation_2d(self.pose[:, 2])
+        return np.asarray(self.pose[:, None, :2] + np.einsum("kij,knj->kni", R, self.contacts_body))
+
+    def verify(
+        self,
+        *,
+        rotation_tol: float = np.radians(0.1),
+        contact_tol: float = 0.2e-3,
+        rtol: float = 1e-10,
+    ) -> Verification:
+        """Re-simulate the plan's controls interval by interval with the converged simulator.
+
+        Args:
+            rotation_tol: Accepted final-rotation error [rad] (default 0.1°).
+            contact_tol: Accepted contact deviation from the plan at any knot [m] (0.2 mm).
+            rtol: The simulator's relative tolerance.
+        """
+        from .simulate import simulate_planar_motion
+
+        pose = self.pose[0].copy()
+        contacts = self.contacts_body[0].copy()
+        fn = self.normal_force[0]
+        worst_c = worst_p = worst_r = 0.0
+        for k in range(self.knots):
+            h = float(self.t[k + 1] - self.t[k])
+            tr = simulate_planar_motion(
+                contacts_body=contacts,
+                fingertip_velocity=self.velocity[k],
+                mu=self.mu,
+                fn=fn,
+                lam=self.lam,
+                duration=h,
+                pose=tuple(pose),
+                fingertip_spin=self.spin[k],
+                rtol=rtol,
+            )
+            pose, contacts = tr.pose[-1], tr.contacts_body[-1]
+            worst_r = max(worst_r, tr.max_residual())
+            worst_c = max(
+                worst_c, float(np.max(np.linalg.norm(contacts - self.contacts_body[k + 1], axis=1)))
+            )
+            worst_p = max(worst_p, float(np.linalg.norm(pose[:2] - self.pose[k + 1, :2])))
+        rot_err = abs(float(pose[2]) - float(self.goal.get("theta", self.pose[-1, 2])))
+        ok = rot_err <= rotation_tol and worst_c <= contact_tol and worst_r < 1e-6
+        return Verification(rot_err, worst_c, worst_p, worst_r, ok)
+
+    # --- the file ------------------------------------------------------------------------------
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``planner.plan/1`` document (see :func:`load_plan`)."""
+        xw = self.contacts_world()
+        fingers = []
+        for i in range(self.velocity.shape[1]):
+            fingers.append(
+                {
+                    "name": f"finger{i + 1}",
+                    "mu": float(self.mu[i]),
+                    "lam": float(self.lam[i]),
+                    "position": xw[:, i].tolist(),
+                    "velocity": self.velocity[:, i].tolist(),
+                    "spin": self.spin[:, i].tolist(),
+                    "normal_force": self.normal_force[:, i].tolist(),
+                    "force": self.force[:, i].tolist(),
+                    "moment": self.moment[:, i].tolist(),
+                    "contact_body": self.contacts_body[:, i].tolist(),
+                }
+            )
+        goal = {
+            "theta": float(self.goal["theta"]),
+            "contacts": None
+            if self.goal.get("contacts") is None
+            else np.asarray(self.goal["contacts"]).tolist(),
+        }
+        return {
+            "format": FORMAT,
+            "problem": self.problem,
+            "t": self.t.tolist(),
+            "object": {"pose": self.pose.tolist(), "twist": self.object_twist.tolist()},
+            "fingers": fingers,
+            "goal": goal,
+            "objective": self.objective,
+            "solver": self.solver,
+        }
+
+    def save(self, path: str | Path) -> Path:
+        """Write the plan file atomically (JSON, ``"format": "planner.plan/1"``)."""
+        return atomic_write_text(path, json.dumps(self.to_dict(), allow_nan=False, indent=1))
+
+
+def load_plan(path: str | Path) -> Plan:
+    """Read and validate a plan file.
+
+    Raises:
+        InputError: Saying what is wrong and where (format version, missing field, shape,
+            NaN, types).
+    """
+    from .trajectory import read_json_document
+
+    doc = read_json_document(path, FORMAT)
+
+    def need(obj: Any, key: str, where: str) -> Any:
+        if not isinstance(obj, dict) or key not in obj:
+            raise InputError(f"{path}: {where}{key}", "missing", "a field of the plan file")
+        return obj[key]
+
+    def array(value: Any, where: str, shape: tuple[int, ...]) -> NDArray[np.float64]:
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(f"{path}: {where}", "non-numeric or ragged", "numbers") from None
+        if arr.shape != shape:
+            raise InputError(f"{path}: {where}", f"shape {arr.shape}", f"shape {shape}")
+        if not np.all(np.isfinite(arr)):
+            raise InputError(f"{path}: {where}", "NaN or inf", "finite numbers")
+        return arr
+
+    t = np.asarray(need(doc, "t", ""), dtype=float) if isinstance(doc.get("t"), list) else None
+    if t is None or t.ndim != 1 or t.size < 2:
+        raise InputError(f"{path}: t", "not a list of at least 2 times", "N+1 knot times [s]")
+    t = array(t, "t", (t.size,))
+    if np.any(np.diff(t) <= 0):
+        raise InputError(f"{path}: t", "not increasing", "strictly increasing times")
+    N = t.size - 1
+    obj = need(doc, "object", "")
+    pose = array(need(obj, "pose", "object."), "object.pose", (N + 1, 3))
+    twist = array(obj.get("twist", np.zeros((N, 3)).tolist()), "object.twist", (N, 3))
+    fingers = need(doc, "fingers", "")
+    if not isinstance(fingers, list) or not fingers:
+        raise InputError(f"{path}: fingers", type(fingers).__name__, "a non-empty list")
+    cols: dict[str, list[Any]] = {
+        k: []
+        for k in ("mu", "lam", "velocity", "spin", "normal_force", "force", "moment", "contact")
+    }
+    for i, f in enumerate(fingers):
+        w = f"fingers[{i}]."
+        cols["mu"].append(float(array(need(f, "mu", w), w + "mu", ())))
+        cols["lam"].append(float(array(need(f, "lam", w), w + "lam", ())))
+        cols["velocity"].append(array(need(f, "velocity", w), w + "velocity", (N, 2)))
+        cols["spin"].append(array(f.get("spin", [0.0] * N), w + "spin", (N,)))
+        cols["normal_force"].append(array(need(f, "normal_force", w), w + "normal_force", (N,)))
+        cols["force"].append(array(need(f, "force", w), w + "force", (N, 2)))
+        cols["moment"].append(array(need(f, "moment", w), w + "moment", (N,)))
+        position = array(need(f, "position", w), w + "position", (N + 1, 2))
+        if "contact_body" in f:
+            cols["contact"].append(array(f["contact_body"], w + "contact_body", (N + 1, 2)))
+        else:  # from the world positions and the pose
+            R = rotation_2d(pose[:, 2])
+            cols["contact"].append(np.einsum("kji,kj->ki", R, position - pose[:, :2]))
+    goal = need(doc, "goal", "")
+    theta = float(array(need(goal, "theta", "goal."), "goal.theta", ()))
+    contacts = goal.get("contacts")
+    return Plan(
+        t=t,
+        pose=pose,
+        contacts_body=np.stack(cols["contact"], 1),
+        velocity=np.stack(cols["velocity"], 1),
+        spin=np.stack(cols["spin"], 1),
+        normal_force=np.stack(cols["normal_force"], 1),
+        force=np.stack(cols["force"], 1),
+        moment=np.stack(cols["moment"], 1),
+        object_twist=twist,
+        mu=np.asarray(cols["mu"]),
+        lam=np.asarray(cols["lam"]),
+        goal={
+            "theta": theta,
+            "contacts": None
+            if contacts is None
+            else array(contacts, "goal.contacts", (len(fingers), 2)),
+        },
+        problem=doc.get("problem", {}) if isinstance(doc.get("problem"), dict) else {},
+        objective=doc.get("objective", {}) if isinstance(doc.get("objective"), dict) else {},
+        solver=doc.get("solver", {}) if isinstance(doc.get("solver"), dict) else {},
+    )
