@@ -242,30 +242,7 @@ class CardPlanner:
         else:
             T = float(tr.t[-1])
         T = max(T, 1e-3)
-        N = self.nlp.knots
-        times = np.linspace(0.0, min(T, float(tr.t[-1])), N + 1)
-
-        def at(values: NDArray[np.float64]) -> NDArray[np.float64]:
-            flat = values.reshape(len(tr.t), -1)
-            return np.stack([np.interp(times, tr.t, flat[:, j]) for j in range(flat.shape[1])], 1)
-
-        pose = at(tr.pose)
-        contacts = at(tr.contacts_body)
-        X = np.column_stack([pose[:, :2] * MM, pose[:, 2], contacts * MM]).T
-        world = at(tr.contacts_world())
-        h = T / N
-        U = (np.diff(world, axis=0) / h * MM).T
-        twist = at(tr.object_twist)[:-1]
-        Vk = np.column_stack([twist[:, :2] * MM, twist[:, 2]]).T
-        n_spin = self.problem.n_contacts if self.problem.allow_spin else 0
-        U = np.vstack([U, np.zeros((n_spin, N))])
-        return {
-            "X": X,
-            "U": U,
-            "V": np.repeat(Vk, 4, axis=1),
-            "H": Vk,
-            "T": np.array([[T if self.nlp.objective == "time" else 0.0]]),
-        }, T
+        return self._knot_guess(tr, T), T
 
     def _straight_guess(
         self, theta: float, contacts: NDArray[np.float64] | None, duration: float | None
@@ -284,7 +261,6 @@ class CardPlanner:
         start = np.asarray(p.contacts_body) @ rotation_2d(p.pose[2]).T + np.asarray(p.pose[:2])
         end = np.asarray(contacts) @ rotation_2d(theta).T + np.asarray(p.pose[:2])
         velocity = (end - start) / T
-        N = self.nlp.knots
         tr = simulate_planar_motion(
             contacts_body=np.asarray(p.contacts_body),
             fingertip_velocity=velocity,
@@ -295,7 +271,16 @@ class CardPlanner:
             pose=p.pose,
             rtol=1e-8,
         )
-        times = np.linspace(0.0, T, N + 1)
+        return self._knot_guess(tr, T), T
+
+    def _knot_guess(self, tr: PlanarTrajectory, T: float) -> dict[str, NDArray[np.float64]]:
+        """A simulated motion sampled at the knots, as the NLP's (scaled) initial guess.
+
+        The controls are the fingertips' world displacements over each interval divided by
+        its length (exact for constant velocities).
+        """
+        N = self.nlp.knots
+        times = np.linspace(0.0, min(T, float(tr.t[-1])), N + 1)
 
         def at(values: NDArray[np.float64]) -> NDArray[np.float64]:
             flat = values.reshape(len(tr.t), -1)
@@ -303,10 +288,10 @@ class CardPlanner:
 
         pose = at(tr.pose)
         X = np.column_stack([pose[:, :2] * MM, pose[:, 2], at(tr.contacts_body) * MM]).T
-        U = np.tile((velocity * MM).reshape(-1, 1), (1, N))
+        U = (np.diff(at(tr.contacts_world()), axis=0) / (T / N) * MM).T
         twist = at(tr.object_twist)[:-1]
         Vk = np.column_stack([twist[:, :2] * MM, twist[:, 2]]).T
-        n_spin = p.n_contacts if p.allow_spin else 0
+        n_spin = self.problem.n_contacts if self.problem.allow_spin else 0
         U = np.vstack([U, np.zeros((n_spin, N))])
         return {
             "X": X,
@@ -314,7 +299,7 @@ class CardPlanner:
             "V": np.repeat(Vk, 4, axis=1),
             "H": Vk,
             "T": np.array([[T if self.nlp.objective == "time" else 0.0]]),
-        }, T
+        }
 
     # --- from the NLP's arrays to a Plan -----------------------------------------------------
 

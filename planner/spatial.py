@@ -234,22 +234,10 @@ def load_spatial_trajectory(path: str | Path) -> SpatialTrajectory:
     Raises:
         InputError: With what is wrong and where (format, missing field, shape, NaN).
     """
-    from .trajectory import read_json_document
+    from .trajectory import check_shapes, read_arrays, read_json_document
 
     doc = read_json_document(path, "planner.spatial-trajectory/1")
-    arrays: dict[str, NDArray[np.float64]] = {}
-    for name in _SPATIAL_ARRAYS:
-        if name not in doc:
-            raise InputError(f"{path}: {name}", "missing", "a field of the trajectory file")
-        try:
-            arr = np.asarray(doc[name], dtype=float)
-        except (TypeError, ValueError):
-            raise InputError(
-                f"{path}: {name}", "non-numeric or ragged", "a numeric array"
-            ) from None
-        if not np.all(np.isfinite(arr)):
-            raise InputError(f"{path}: {name}", "NaN or inf", "finite numbers")
-        arrays[name] = arr
+    arrays = read_arrays(doc, path, _SPATIAL_ARRAYS)
     N = arrays["t"].shape[0] if arrays["t"].ndim == 1 else 0
     n = arrays["heights"].shape[1] if arrays["heights"].ndim == 2 else 0
     expected = {
@@ -268,9 +256,7 @@ def load_spatial_trajectory(path: str | Path) -> SpatialTrajectory:
         "states": (N, n + 1),
         "reaction": (N, 6),
     }
-    for name, shape in expected.items():
-        if N < 1 or n < 1 or arrays[name].shape != shape:
-            raise InputError(f"{path}: {name}", f"shape {arrays[name].shape}", f"shape {shape}")
+    check_shapes(arrays, expected, path, N >= 1 and n >= 1)
     parameters = doc.get("parameters")
     if not isinstance(parameters, dict) or not {"problem", "setup"} <= set(parameters):
         raise InputError(

@@ -218,21 +218,10 @@ class PlanarTrajectory:
             InputError: With what is wrong and where (format, missing field, shape, NaN).
         """
         doc = read_json_document(path, FORMAT)
-        arrays: dict[str, Any] = {}
-        for name in (*_ARRAYS, "mu", "fn", "lam"):
-            if name == "external_wrench" and name not in doc:
-                continue  # files written before the field existed: no load
-            if name not in doc:
-                raise InputError(f"{path}: {name}", "missing", "a field of the trajectory file")
-            try:
-                arr = np.asarray(doc[name], dtype=float)
-            except (TypeError, ValueError):
-                raise InputError(
-                    f"{path}: {name}", "non-numeric or ragged", "a numeric array"
-                ) from None
-            if not np.all(np.isfinite(arr)):
-                raise InputError(f"{path}: {name}", "NaN or inf", "finite numbers")
-            arrays[name] = arr
+        # Files written before external_wrench existed carry no load.
+        arrays: dict[str, Any] = read_arrays(
+            doc, path, (*_ARRAYS, "mu", "fn", "lam"), optional=("external_wrench",)
+        )
         N = arrays["t"].shape[0] if arrays["t"].ndim == 1 else -1
         n = arrays["mu"].shape[0] if arrays["mu"].ndim == 1 else -1
         expected = {
@@ -249,11 +238,7 @@ class PlanarTrajectory:
             "lam": (n,),
             "external_wrench": (N, 3),
         }
-        for name, shape in expected.items():
-            if name not in arrays:
-                continue
-            if N < 1 or n < 1 or arrays[name].shape != shape:
-                raise InputError(f"{path}: {name}", f"shape {arrays[name].shape}", f"shape {shape}")
+        check_shapes(arrays, expected, path, N >= 1 and n >= 1)
         arrays["states"] = arrays["states"].astype(int)
         problem = doc.get("problem", {})
         if not isinstance(problem, dict):
@@ -264,6 +249,44 @@ class PlanarTrajectory:
             mode=str(doc.get("mode", "")),
             termination=str(doc.get("termination", "")),
         )
+
+
+def read_arrays(
+    doc: dict[str, Any], path: str | Path, names: tuple[str, ...], optional: tuple[str, ...] = ()
+) -> dict[str, NDArray[np.float64]]:
+    """The named fields of a result document as finite float arrays.
+
+    Raises:
+        InputError: A required field is missing, ragged, non-numeric or not finite.
+    """
+    arrays: dict[str, NDArray[np.float64]] = {}
+    for name in names:
+        if name not in doc:
+            if name in optional:
+                continue
+            raise InputError(f"{path}: {name}", "missing", "a field of the trajectory file")
+        try:
+            arr = np.asarray(doc[name], dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(
+                f"{path}: {name}", "non-numeric or ragged", "a numeric array"
+            ) from None
+        if not np.all(np.isfinite(arr)):
+            raise InputError(f"{path}: {name}", "NaN or inf", "finite numbers")
+        arrays[name] = arr
+    return arrays
+
+
+def check_shapes(
+    arrays: dict[str, NDArray[np.float64]],
+    expected: dict[str, tuple[int, ...]],
+    path: str | Path,
+    sizes_ok: bool,
+) -> None:
+    """Refuse arrays whose shapes are not the expected ones (those present are checked)."""
+    for name, shape in expected.items():
+        if name in arrays and (not sizes_ok or arrays[name].shape != shape):
+            raise InputError(f"{path}: {name}", f"shape {arrays[name].shape}", f"shape {shape}")
 
 
 def read_json_document(path: str | Path, fmt: str) -> dict[str, Any]:
