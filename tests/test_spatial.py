@@ -169,3 +169,14 @@ def test_weight_presses_the_object_on_the_lifter_and_slows_its_turning(converged
     assert abs(heavy.object_twist[0, 5]) < abs(converged.object_twist[0, 5])
     np.testing.assert_allclose(heavy.reaction[:, 2], 0.0, atol=1e-11)
     assert heavy.max_residual() < 1e-8
+
+
+def test_a_sticking_lifter_is_checked_as_sticking():
+    # With a grippy lifter the object cannot turn: the support sticks, the fingers slide
+    # round it, and the residuals still vanish (a sticking support is not a failing one).
+    from planner.friction import ContactState
+
+    tr = simulate_hemi_ellipsoid(setup=HemiEllipsoidSetup(support_mu=5.0, t_end=1.0))
+    assert np.all(tr.states[:, -1] == ContactState.STICK)
+    np.testing.assert_allclose(tr.object_twist[:, 5], 0.0, atol=1e-12)
+    assert tr.max_residual() < 1e-8
