@@ -331,6 +331,7 @@ def simulate_planar_motion(
     pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
     fingertip_spin: NDArray[np.float64] | None = None,
     external_wrench_world: NDArray[np.float64] | None = None,
+    support: tuple[float, float, float] | None = None,
     half_extent: tuple[float, float] | None = None,
     mode: str = "converged",
     dt: float = 0.01,
@@ -355,6 +356,11 @@ def simulate_planar_motion(
         fingertip_spin: ``(n,)`` fingertip spin rates [rad/s] (default 0: no rotation).
         external_wrench_world: ``(3,)`` constant load on the object's origin, world frame
             [N, N, N·m].
+        support: ``(μ_s [-], F_s [N], R [m])``: the object rests on a table through a
+            uniform-pressure disc of radius ``R`` centred at its origin, pressed with ``F_s``;
+            its friction is one more soft contact, with ``λ = 2R/3`` (the uniform disc's
+            ``m_max = (2/3) μ_s R F_s``, thesis eq. B.4, on the elliptic limit surface).
+            ``None``: a frictionless table (the thesis' card).
         half_extent: Half the object's size along its axes [m]; the motion ends when a
             contact reaches the edge, and the contacts must start inside. ``None``: no edge.
         mode: ``"converged"`` or ``"thesis"`` (explicit Euler with step ``dt``; the last step
@@ -384,7 +390,23 @@ def simulate_planar_motion(
     n = c0.shape[0]
     mu_a, fn_a = _per_contact("mu", mu, n), _per_contact("fn", fn, n)
     lam_a = _per_contact("lam", lam, n, allow_zero=True)
-    surfaces = EllipticLimitSurface(mu_a, fn_a, lam_a)
+    if support is None:
+        support_params: dict[str, float] = {}
+        surfaces = EllipticLimitSurface(mu_a, fn_a, lam_a)
+    else:
+        if len(support) != 3:
+            raise InputError("support", support, "(mu [-], normal force [N], radius [m])")
+        support_params = {
+            "mu": positive_scalar("support[0] (mu)", support[0]),
+            "fn": positive_scalar("support[1] (normal force)", support[1]),
+            "radius": positive_scalar("support[2] (radius)", support[2]),
+        }
+        surfaces = EllipticLimitSurface(
+            np.r_[mu_a, support_params["mu"]],
+            np.r_[fn_a, support_params["fn"]],
+            np.r_[lam_a, 2.0 * support_params["radius"] / 3.0],
+        )
+    extra = 1 if support is not None else 0
     spin = np.zeros(n)
     if fingertip_spin is not None:
         spin = finite_array("fingertip_spin", fingertip_spin)
@@ -437,8 +459,14 @@ def simulate_planar_motion(
         R = rotation_2d(y[2])
         u_body = velocity(t) @ R  # world → object frame: Rᵀ u
         u = np.column_stack([u_body, spin]).reshape(-1)
+        if extra:  # the table under the origin does not move
+            c = np.vstack([c, np.zeros((1, 2))])
+            u = np.r_[u, 0.0, 0.0, 0.0]
         inst = MotionInstant(
-            planar_grasp_jacobian(c, np.zeros(n)), u, surfaces, external_wrench=load_body(y[2])
+            planar_grasp_jacobian(c, np.zeros(n + extra)),
+            u,
+            surfaces,
+            external_wrench=load_body(y[2]),
         )
         try:
             sol = solve_instant(inst, initial_twist=last[0])
@@ -455,7 +483,7 @@ def simulate_planar_motion(
     def rhs(t: float, y: NDArray[np.float64]) -> NDArray[np.float64]:
         sol = instant(t, y)
         V = sol.object_twist
-        return np.concatenate([rotation_2d(y[2]) @ V[:2], [V[2]], sol.slips[:, :2].reshape(-1)])
+        return np.concatenate([rotation_2d(y[2]) @ V[:2], [V[2]], sol.slips[:n, :2].reshape(-1)])
 
     length = float(max(np.linalg.norm(c0, axis=1).max(), 1e-3))
     if mode == "converged":
@@ -473,10 +501,10 @@ def simulate_planar_motion(
         pose=ys[:, :3].copy(),
         contacts_body=ys[:, 3:].reshape(-1, n, 2).copy(),
         object_twist=np.stack([s.object_twist for s in sols]),
-        fingertip_twists=np.stack([s.instant.fingertip_twists.reshape(n, 3) for s in sols]),
-        slips=np.stack([s.slips for s in sols]),
-        wrenches=np.stack([s.wrenches for s in sols]),
-        states=np.stack([s.states for s in sols]),
+        fingertip_twists=np.stack([s.instant.fingertip_twists.reshape(-1, 3)[:n] for s in sols]),
+        slips=np.stack([s.slips[:n] for s in sols]),
+        wrenches=np.stack([s.wrenches[:n] for s in sols]),
+        states=np.stack([s.states[:n] for s in sols]),
         mu=mu_a,
         fn=fn_a,
         lam=lam_a,
@@ -484,4 +512,7 @@ def simulate_planar_motion(
         mode=mode,
         termination=why,
         external_wrench=np.stack([s.instant.external_wrench for s in sols]),
+        support=support_params,
+        support_wrench=np.stack([s.wrenches[n] for s in sols]) if extra else np.zeros((0, 3)),
+        support_slip=np.stack([s.slips[n] for s in sols]) if extra else np.zeros((0, 3)),
     )

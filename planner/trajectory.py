@@ -77,6 +77,9 @@ class PlanarTrajectory:
     mode: str = "converged"
     termination: str = ""
     external_wrench: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
+    support: dict[str, float] = field(default_factory=dict)
+    support_wrench: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
+    support_slip: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
 
     def __post_init__(self) -> None:
         N = int(np.shape(self.t)[0]) if np.ndim(self.t) else 0
@@ -90,6 +93,15 @@ class PlanarTrajectory:
                 f"a finite array of shape ({N}, 3): one object-frame load per sample",
             )
         object.__setattr__(self, "external_wrench", w)
+        if self.support:
+            for name in ("support_wrench", "support_slip"):
+                arr = np.asarray(getattr(self, name), dtype=float)
+                if arr.shape != (N, 3) or not np.all(np.isfinite(arr)):
+                    raise InputError(
+                        name,
+                        f"array of shape {arr.shape}",
+                        f"a finite array of shape ({N}, 3) when there is a support",
+                    )
 
     @property
     def n_contacts(self) -> int:
@@ -122,22 +134,26 @@ class PlanarTrajectory:
         """Per-sample residuals of the contact conditions (see
         :func:`planner.quasistatic.instant_residuals`), re-evaluated from the stored arrays."""
         out: dict[str, list[float]] = {}
-        surfaces = EllipticLimitSurface(self.mu, self.fn, self.lam)
-        force = self.mu * self.fn
+        mu, fn, lam = self.mu, self.fn, self.lam
+        if self.support:  # the table: one more contact, at the origin, that does not move
+            mu = np.r_[mu, self.support["mu"]]
+            fn = np.r_[fn, self.support["fn"]]
+            lam = np.r_[lam, 2.0 * self.support["radius"] / 3.0]
+        surfaces = EllipticLimitSurface(mu, fn, lam)
+        force = mu * fn
         for k in range(len(self.t)):
-            J = planar_grasp_jacobian(self.contacts_body[k], np.zeros(self.n_contacts))
-            inst = MotionInstant(
-                J,
-                self.fingertip_twists[k].reshape(-1),
-                surfaces,
-                external_wrench=self.external_wrench[k],
-            )
-            s = self.slips[k]
-            norm = np.sqrt(s[:, 0] ** 2 + s[:, 1] ** 2 + (self.lam * s[:, 2]) ** 2)
+            points, u = self.contacts_body[k], self.fingertip_twists[k].reshape(-1)
+            s, w = self.slips[k], self.wrenches[k]
+            if self.support:
+                points = np.vstack([points, np.zeros((1, 2))])
+                u = np.r_[u, 0.0, 0.0, 0.0]
+                s = np.vstack([s, self.support_slip[k]])
+                w = np.vstack([w, self.support_wrench[k]])
+            J = planar_grasp_jacobian(points, np.zeros(len(points)))
+            inst = MotionInstant(J, u, surfaces, external_wrench=self.external_wrench[k])
+            norm = np.sqrt(s[:, 0] ** 2 + s[:, 1] ** 2 + (lam * s[:, 2]) ** 2)
             kappa = np.where(norm > 0, norm / force, 0.0)
-            for name, value in instant_residuals(
-                inst, self.object_twist[k], s, self.wrenches[k], kappa
-            ).items():
+            for name, value in instant_residuals(inst, self.object_twist[k], s, w, kappa).items():
                 out.setdefault(name, []).append(value)
         return {name: np.asarray(v) for name, v in out.items()}
 
@@ -208,6 +224,10 @@ class PlanarTrajectory:
         }
         for name in _ARRAYS:
             doc[name] = np.asarray(getattr(self, name)).tolist()
+        if self.support:
+            doc["support"] = dict(self.support)
+            doc["support_wrench"] = self.support_wrench.tolist()
+            doc["support_slip"] = self.support_slip.tolist()
         return atomic_write_text(path, json.dumps(doc, allow_nan=False))
 
     @classmethod
@@ -243,8 +263,18 @@ class PlanarTrajectory:
         problem = doc.get("problem", {})
         if not isinstance(problem, dict):
             raise InputError(f"{path}: problem", type(problem).__name__, "an object")
+        support: dict[str, float] = {}
+        if "support" in doc:
+            raw = doc["support"]
+            if not isinstance(raw, dict) or set(raw) != {"mu", "fn", "radius"}:
+                raise InputError(f"{path}: support", raw, "an object with mu, fn and radius")
+            support = {k: float(read_arrays(raw, f"{path}: support", (k,))[k]) for k in raw}
+            extra = read_arrays(doc, path, ("support_wrench", "support_slip"))
+            check_shapes(extra, {"support_wrench": (N, 3), "support_slip": (N, 3)}, path, True)
+            arrays.update(extra)
         return cls(
             **arrays,
+            support=support,
             problem=problem,
             mode=str(doc.get("mode", "")),
             termination=str(doc.get("termination", "")),

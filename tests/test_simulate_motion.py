@@ -243,3 +243,37 @@ def test_bad_motion_inputs_name_the_argument(name, value):
         kwargs["dt"] = 0.25
     with pytest.raises(InputError, match=name):
         simulate_planar_motion(**kwargs)
+
+
+def test_a_card_on_a_table_with_friction():
+
+    v = np.array([[0.003, 0.0], [-0.003, 0.0]])
+    free = simulate_planar_motion(contacts_body=C0, fingertip_velocity=v, duration=3.0, **PARAMS)
+    # A light table friction (uniform disc, eq. B.4) resists the turning: the card turns less.
+    table = simulate_planar_motion(
+        contacts_body=C0, fingertip_velocity=v, duration=3.0, support=(0.2, 0.5, 0.02), **PARAMS
+    )
+    assert abs(table.rotation[-1]) < abs(free.rotation[-1])
+    assert table.max_residual() < 1e-8
+    # The table's wrench is its flow-rule wrench: a moment against the rotation.
+    assert np.all(np.sign(table.support_wrench[1:, 2]) == -np.sign(table.object_twist[1:, 2]))
+    # A grippy table holds the card: it sticks, the fingers slide over it.
+    held = simulate_planar_motion(
+        contacts_body=C0, fingertip_velocity=v, duration=1.0, support=(2.0, 5.0, 0.02), **PARAMS
+    )
+    np.testing.assert_allclose(held.rotation, 0.0, atol=1e-12)
+    np.testing.assert_array_equal(held.support_slip, 0.0)
+    assert held.max_residual() < 1e-8
+
+
+def test_a_table_survives_the_trajectory_file(tmp_path):
+    from planner.trajectory import PlanarTrajectory
+
+    v = np.array([[0.003, 0.0], [-0.003, 0.0]])
+    tr = simulate_planar_motion(
+        contacts_body=C0, fingertip_velocity=v, duration=1.0, support=(0.2, 0.5, 0.02), **PARAMS
+    )
+    back = PlanarTrajectory.from_json(tr.to_json(tmp_path / "t.json"))
+    assert back.support == tr.support
+    np.testing.assert_array_equal(back.support_wrench, tr.support_wrench)
+    assert back.max_residual() < 1e-8
