@@ -77,56 +77,14 @@ def _parser() -> argparse.ArgumentParser:
     )
     which = simulate.add_subparsers(title="problems", metavar="PROBLEM", required=True)
     sub = which.add_parser("card", help="the thesis' card under force-direction control (SI)")
-    sub.add_argument(
-        "--mode",
-        choices=["converged", "thesis"],
-        default="converged",
-        help="adaptive error-controlled integration, or the thesis' explicit Euler",
-    )
-    sub.add_argument(
-        "--dt",
-        type=float,
-        default=1.0,
-        help="Euler step in s (thesis mode; default 1, the program's)",
-    )
-    sub.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="override a problem parameter (SI); repeatable",
-    )
-    sub.add_argument("--csv", metavar="FILE", help="write the trajectory as CSV")
-    sub.add_argument("--json", metavar="FILE", help="write the trajectory as JSON")
-    sub.add_argument("--plot", metavar="FILE", help="write a summary figure (.png/.pdf/.svg)")
+    _simulation_options(sub, dt=1.0, what="a problem parameter")
     sub.add_argument("--animate", metavar="FILE", help="write an animation (.gif)")
     sub.set_defaults(run=_run_simulate_card)
     sub = which.add_parser(
         "hemi-ellipsoid",
         help="the thesis' hemi-ellipsoid: lifted, turned by three motion-controlled fingers (SI)",
     )
-    sub.add_argument(
-        "--mode",
-        choices=["converged", "thesis"],
-        default="converged",
-        help="adaptive error-controlled integration, or the thesis' explicit Euler",
-    )
-    sub.add_argument(
-        "--dt",
-        type=float,
-        default=0.5,
-        help="Euler step in s (thesis mode; default 0.5, the program's)",
-    )
-    sub.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="override a problem or setup parameter (SI); repeatable",
-    )
-    sub.add_argument("--csv", metavar="FILE", help="write the trajectory as CSV")
-    sub.add_argument("--json", metavar="FILE", help="write the trajectory as JSON")
-    sub.add_argument("--plot", metavar="FILE", help="write a summary figure (.png/.pdf/.svg)")
+    _simulation_options(sub, dt=0.5, what="a problem or setup parameter")
     sub.set_defaults(run=_run_simulate_hemi, animate=None)
 
     plan = commands.add_parser("plan", help="plan fingertip motions that reach a goal")
@@ -167,6 +125,32 @@ def _parser() -> argparse.ArgumentParser:
     figure.add_argument("--list", action="store_true", help="list the figures")
     figure.set_defaults(run=_run_figure, csv=None)
     return parser
+
+
+def _simulation_options(sub: argparse.ArgumentParser, *, dt: float, what: str) -> None:
+    """The options every ``planner simulate PROBLEM`` takes."""
+    sub.add_argument(
+        "--mode",
+        choices=["converged", "thesis"],
+        default="converged",
+        help="adaptive error-controlled integration, or the thesis' explicit Euler",
+    )
+    sub.add_argument(
+        "--dt",
+        type=float,
+        default=dt,
+        help=f"Euler step in s (thesis mode; default {dt:g}, the program's)",
+    )
+    sub.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help=f"override {what} (SI); repeatable",
+    )
+    sub.add_argument("--csv", metavar="FILE", help="write the trajectory as CSV")
+    sub.add_argument("--json", metavar="FILE", help="write the trajectory as JSON")
+    sub.add_argument("--plot", metavar="FILE", help="write a summary figure (.png/.pdf/.svg)")
 
 
 def parse_overrides(pairs: Sequence[str], defaults: Mapping[str, Any]) -> dict[str, float | int]:

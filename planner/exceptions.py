@@ -99,5 +99,12 @@ class LoadNotHeldError(PlannerError):
         self.where = where
         self.contacts = contacts
         self.direction = direction
+        self.message = message
         text = message if not where else f"{message} ({where})"
         super().__init__(text)
+
+    def at(self, t: float) -> LoadNotHeldError:
+        """The same failure, located at the time ``t`` [s] of a motion."""
+        return LoadNotHeldError(
+            self.message, where=f"t = {t:.6g} s", contacts=self.contacts, direction=self.direction
+        )

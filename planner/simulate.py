@@ -471,12 +471,7 @@ def simulate_planar_motion(
         try:
             sol = solve_instant(inst, initial_twist=last[0])
         except LoadNotHeldError as exc:
-            raise LoadNotHeldError(
-                "the contacts cannot hold the load quasistatically",
-                where=f"t = {t:.6g} s",
-                contacts=exc.contacts,
-                direction=exc.direction,
-            ) from exc
+            raise exc.at(t) from exc
         last[0] = sol.object_twist
         return sol
 

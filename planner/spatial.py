@@ -344,12 +344,7 @@ def simulate_hemi_ellipsoid(
                         f"vertical equilibrium off by {sol.reaction[2]:.3g} N",
                     )
         except LoadNotHeldError as exc:
-            raise LoadNotHeldError(
-                "the fingers cannot hold the object quasistatically",
-                where=f"t = {t:.6g} s",
-                contacts=exc.contacts,
-                direction=exc.direction,
-            ) from exc
+            raise exc.at(t) from exc
         last[0] = sol.object_twist
         fb_last[0] = fb
         return sol, fb
