@@ -55,13 +55,7 @@ def _parser() -> argparse.ArgumentParser:
         ("hemi-ellipsoid", _run_hemi_ellipsoid, "the thesis' cm"),
     ):
         sub = which.add_parser(name, help=f"the {name} program ({units})")
-        sub.add_argument(
-            "--set",
-            action="append",
-            default=[],
-            metavar="NAME=VALUE",
-            help=f"override a parameter ({units}); repeatable",
-        )
+        _set_option(sub, f"override a parameter ({units}); repeatable")
         sub.add_argument("--csv", metavar="FILE", help="write the stepped results as CSV")
         if name == "card":
             sub.add_argument(
@@ -106,13 +100,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     sub.add_argument("--duration", type=float, help="length of the motion in s")
     sub.add_argument("--spin", action="store_true", help="let the fingertips spin")
-    sub.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="override a card parameter (SI); repeatable",
-    )
+    _set_option(sub, "override a card parameter (SI); repeatable")
     sub.add_argument("--out", metavar="FILE", required=True, help="the plan file (.json)")
     sub.set_defaults(run=_run_plan_card, csv=None, json=None)
     verify = commands.add_parser("verify", help="re-simulate a plan file; exit 0 if it holds")
@@ -125,6 +113,11 @@ def _parser() -> argparse.ArgumentParser:
     figure.add_argument("--list", action="store_true", help="list the figures")
     figure.set_defaults(run=_run_figure, csv=None)
     return parser
+
+
+def _set_option(sub: argparse.ArgumentParser, help: str) -> None:
+    """``--set NAME=VALUE``, repeatable (parsed by :func:`parse_overrides`)."""
+    sub.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help=help)
 
 
 def _simulation_options(sub: argparse.ArgumentParser, *, dt: float, what: str) -> None:
@@ -141,13 +134,7 @@ def _simulation_options(sub: argparse.ArgumentParser, *, dt: float, what: str) -
         default=dt,
         help=f"Euler step in s (thesis mode; default {dt:g}, the program's)",
     )
-    sub.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help=f"override {what} (SI); repeatable",
-    )
+    _set_option(sub, f"override {what} (SI); repeatable")
     sub.add_argument("--csv", metavar="FILE", help="write the trajectory as CSV")
     sub.add_argument("--json", metavar="FILE", help="write the trajectory as JSON")
     sub.add_argument("--plot", metavar="FILE", help="write a summary figure (.png/.pdf/.svg)")

@@ -50,6 +50,12 @@ def _card_outline(tr: PlanarTrajectory, k: int) -> np.ndarray:
     return np.asarray(corners @ np.array([[c, s], [-s, c]]) + [x, y])
 
 
+def _ellipse(ax: Any, force: float, moment: float, **style: Any) -> None:
+    """Draw the elliptic limit surface with semi-axes ``force`` and ``moment`` on ``ax``."""
+    a = np.linspace(0, 2 * np.pi, 200)
+    ax.plot(force * np.cos(a), moment * np.sin(a), **style)
+
+
 def _axes(ax: Any) -> tuple[Figure, Any]:
     if ax is None:
         fig, ax = plt.subplots(figsize=(6, 5))
@@ -111,13 +117,12 @@ def plot_rb_nrb(tr: PlanarTrajectory, ax: Any = None) -> Figure:
 def plot_limit_surfaces(tr: PlanarTrajectory, ax: Any = None) -> Figure:
     """Each contact's wrench along the motion on its (elliptic) limit surface."""
     fig, ax = _axes(ax)
-    a = np.linspace(0, 2 * np.pi, 200)
     for i in range(tr.n_contacts):
         F = tr.mu[i] * tr.fn[i]
         M = F * tr.lam[i]
         ft = np.hypot(tr.wrenches[:, i, 0], tr.wrenches[:, i, 1])
         line = ax.plot(ft, tr.wrenches[:, i, 2] * MM, "o-", ms=3, label=f"contact {i + 1}")[0]
-        ax.plot(F * np.cos(a), M * np.sin(a) * MM, color=line.get_color(), lw=0.8, alpha=0.6)
+        _ellipse(ax, F, M * MM, color=line.get_color(), lw=0.8, alpha=0.6)
     ax.set_xlabel("|f_t| [N]")
     ax.set_ylabel("m_n [N·mm]")
     ax.set_title("Contact wrenches on their limit surfaces")
@@ -173,10 +178,9 @@ def animate_planar(
     paths = [ax.plot([], [], lw=1.5)[0] for _ in range(tr.n_contacts)]
     tips = [ax.plot([], [], "o", color=p.get_color(), ms=8)[0] for p in paths]
     title = ax.set_title("")
-    a = np.linspace(0, 2 * np.pi, 200)
     F = tr.mu * tr.fn
     for i in range(tr.n_contacts):
-        ls.plot(np.cos(a), np.sin(a), color=paths[i].get_color(), lw=0.8, alpha=0.5)
+        _ellipse(ls, 1.0, 1.0, color=paths[i].get_color(), lw=0.8, alpha=0.5)
     ls.set_aspect("equal")
     ls.set_xlabel("|f_t| / μf_n")
     ls.set_ylabel("m_n / (λμf_n)")
@@ -271,8 +275,7 @@ def plot_hemi_limit_surface(tr: Any, ax: Any = None) -> Figure:
     p = tr.parameters
     F = p["setup"]["mu"] * p["problem"]["fn"]
     lam = p["problem"]["lam"]
-    a = np.linspace(0, 2 * np.pi, 200)
-    ax.plot(F * np.cos(a), F * lam * np.sin(a) * MM, color="0.6", lw=0.8)
+    _ellipse(ax, F, F * lam * MM, color="0.6", lw=0.8)
     ax.plot(np.hypot(f[:, 0], f[:, 1]), f[:, 2] * MM, "o-", ms=3, label="contact 1")
     ax.set_xlabel("|f_t| [N]")
     ax.set_ylabel("m_n [N·mm]")
