@@ -2,46 +2,16 @@
 
 from __future__ import annotations
 
-import datetime as _dt
-import platform
-from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 
+from planner.bench.report import machine, stamp
 from planner.io import atomic_write_text, write_csv
 
+__all__ = ["RESULTS", "machine", "stamp", "write"]
+
 RESULTS = Path(__file__).resolve().parent / "results"
-
-
-def machine() -> str:
-    """One line: CPU, cores, OS, Python, and the versions of the libraries that matter."""
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    import os
-
-    versions = []
-    for name in ("planner", "numpy", "scipy", "casadi", "qpsolvers", "osqp"):
-        try:
-            versions.append(f"{name} {metadata.version(name)}")
-        except metadata.PackageNotFoundError:
-            versions.append(f"{name} (not installed)")
-    return (
-        f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, "
-        f"Python {platform.python_version()}; " + ", ".join(versions)
-    )
-
-
-def stamp() -> str:
-    """Date and machine, for the head of a report."""
-    now = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
-    return f"Generated {now} on {machine()}."
 
 
 def write(

@@ -1,0 +1,178 @@
+"""The per-step RB/NRB QP benchmark on a tiny preset: files, methods, judged correctness,
+and backends that fail or crash being recorded instead of ending the run."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+
+import numpy as np
+import pytest
+
+from planner.bench.qp import (
+    CSV_COLUMNS,
+    SETTINGS,
+    Prepared,
+    QPMethod,
+    default_methods,
+    make_sets,
+    run_qp_benchmark,
+)
+from planner.bench.stats import penalised_times, shifted_geometric_mean
+from planner.exceptions import InputError, UnknownNameError
+
+TINY = dataclasses.replace(
+    SETTINGS["quick"],
+    card_instances=3,
+    planar_per_size=1,
+    spatial_per_size=1,
+    repeats=1,
+    min_block_s=1e-6,
+)
+CLOSED_FORMS = ("planner:project [exact]", "planner:project_batch [exact]")
+TIGHT_OSQP = ("qpsolvers:osqp [tight]", "osqp:workspace [tight]")
+
+
+def _raises_on_call(qpset):
+    def call(i):
+        raise RuntimeError("deliberate failure")
+
+    return Prepared(call, lambda i, ret: ret)
+
+
+def _raises_on_setup(qpset):
+    raise RuntimeError("deliberate set-up failure")
+
+
+def _no_solution(qpset):
+    return Prepared(lambda i: None, lambda i, ret: None)
+
+
+FAKES = [
+    QPMethod("fake:raises", "none", _raises_on_call),
+    QPMethod("fake:setup", "none", _raises_on_setup),
+    QPMethod("fake:nothing", "none", _no_solution),
+    # A probe that kills its interpreter: the method must never run in-process.
+    QPMethod("fake:crash", "none", _raises_on_setup, probe=("crashprobe:crash", ())),
+]
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    probe_dir = tmp_path_factory.mktemp("probe")
+    (probe_dir / "crashprobe.py").write_text("import os\n\ndef crash(data_path):\n    os.abort()\n")
+    out = tmp_path_factory.mktemp("qp")
+    calls = []
+    with pytest.MonkeyPatch.context() as mp:
+        mp.syspath_prepend(str(probe_dir))
+        mp.setenv("PYTHONPATH", str(probe_dir))
+        result = run_qp_benchmark(
+            TINY,
+            out,
+            progress=lambda done, total: calls.append((done, total)),
+            methods=[*default_methods(), *FAKES],
+        )
+    with open(result.csv_path, newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    return result, rows, calls
+
+
+def _label(row):
+    return f"{row['method']} [{row['settings']}]"
+
+
+def test_csv_has_the_long_format_columns_and_every_method(run):
+    result, rows, _ = run
+    with open(result.csv_path, newline="") as handle:
+        assert tuple(next(csv.reader(handle))) == CSV_COLUMNS
+    labels = {_label(r) for r in rows}
+    expected = {m.label for m in [*default_methods(), *FAKES]}
+    assert labels == expected
+    assert len(rows) == len(result.rows)
+    sets = {r["set"] for r in rows}
+    assert sets == {
+        "card",
+        "card-bounded",
+        "planar",
+        "planar-bounded",
+        "spatial",
+        "spatial-bounded",
+    }
+
+
+def test_closed_forms_and_tight_osqp_are_correct_on_every_unbounded_instance(run):
+    _, rows, _ = run
+    for label in (*CLOSED_FORMS, *TIGHT_OSQP):
+        picked = [r for r in rows if _label(r) == label and not r["set"].endswith("-bounded")]
+        assert len(picked) == 3 + 5 + 3, label
+        assert all(r["success"] == "1" and r["correct"] == "1" for r in picked), label
+        assert all(float(r["time_s"]) > 0 for r in picked), label
+
+
+def test_closed_forms_do_not_run_on_bounded_sets(run):
+    _, rows, _ = run
+    assert not [r for r in rows if _label(r) in CLOSED_FORMS and r["set"].endswith("-bounded")]
+
+
+def test_osqp_at_its_default_tolerance_is_not_correct_everywhere(run):
+    _, rows, _ = run
+    picked = [r for r in rows if _label(r) == "qpsolvers:osqp [default]"]
+    assert any(r["success"] == "1" and r["correct"] == "0" for r in picked)
+
+
+@pytest.mark.parametrize("label", [m.label for m in FAKES])
+def test_failing_backends_are_recorded_as_failures(run, label):
+    result, rows, _ = run
+    picked = [r for r in rows if _label(r) == label]
+    assert picked
+    assert all(r["success"] == "0" and r["correct"] == "0" for r in picked)
+    assert result.summary[label]["sgm_correct_s"] == pytest.approx(TINY.time_limit_s)
+
+
+def test_a_crashing_probe_is_named_in_the_report(run):
+    result, _, _ = run
+    assert "SIGABRT" in (result.probes["fake:crash [none]"] or "")
+    text = result.markdown_path.read_text()
+    assert "`fake:crash [none]` subprocess probe: probe crashed the interpreter" in text
+
+
+def test_report_records_machine_versions_and_headline(run):
+    result, _, _ = run
+    text = result.markdown_path.read_text()
+    assert text.startswith("# The per-step RB/NRB QP")
+    for part in ("Generated ", "qpsolvers ", "cores", "## Headline", "## Per set"):
+        assert part in text
+    assert result.headline["osqp_over_batch"] > 1.0
+    assert result.headline["unbounded_default"] == "planner:project_batch [exact]"
+
+
+def test_progress_reaches_its_total(run):
+    _, _, calls = run
+    assert calls[-1][0] == calls[-1][1]
+    assert [d for d, _ in calls] == sorted(d for d, _ in calls)
+
+
+def test_bounded_sets_have_active_bounds():
+    for s in make_sets(TINY):
+        if s.bounded:
+            active = [np.any(np.isclose(np.abs(d.reference), d.ub, rtol=1e-9)) for d in s.instances]
+            assert any(active), s.name
+
+
+def test_bad_presets_raise_the_package_errors(tmp_path):
+    with pytest.raises(UnknownNameError, match="'default', 'quick'"):
+        run_qp_benchmark("fast", tmp_path)
+    with pytest.raises(InputError, match=r"settings\.repeats"):
+        run_qp_benchmark(dataclasses.replace(TINY, repeats=0), tmp_path)
+
+
+def test_shifted_geometric_mean_and_penalty():
+    assert shifted_geometric_mean([1e-5, 1e-5], 1e-5) == pytest.approx(1e-5)
+    # (1 + 1)(3 + 1) = 8 -> sqrt(8) - 1
+    assert shifted_geometric_mean([1.0, 3.0], 1.0) == pytest.approx(np.sqrt(8.0) - 1.0)
+    np.testing.assert_array_equal(
+        penalised_times([1e-6, np.nan, 2e-6, 5.0], [True, True, False, True], 1.0),
+        [1e-6, 1.0, 1.0, 1.0],
+    )
+    with pytest.raises(InputError):
+        shifted_geometric_mean([], 1e-5)
