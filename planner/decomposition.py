@@ -277,26 +277,30 @@ def project_batch(
         raise InputError(
             "jacobian", f"array of shape {J.shape}", f"shape ({batch}, {m}, k) or ({m}, k)"
         )
-    W = _weights_matrix(weights, m, batched=True)
-    if W.ndim == 2:
-        W = np.broadcast_to(W, (batch, m, m))
-    if W.shape != (batch, m, m):
-        raise InputError(
-            "weights", f"array of shape {W.shape}", f"shape ({m},), ({m}, {m}) or batched"
-        )
-    JtW = np.swapaxes(J, 1, 2) @ W
+    w = np.asarray(weights, dtype=float)
+    if w.shape in ((m,), (batch, m)) and np.all(w > 0.0):
+        # A diagonal W (the usual case) scales J's rows: no m × m products per instance.
+        if not np.all(np.isfinite(w)):
+            raise InputError("weights", "NaN or inf", "finite numbers")
+        JtW = np.swapaxes(J, 1, 2) * (w[None, None, :] if w.ndim == 1 else w[:, None, :])
+        W = np.broadcast_to(np.diag(w), (batch, m, m)) if w.ndim == 1 else w[..., None] * np.eye(m)
+    else:
+        W = _weights_matrix(weights, m, batched=True)
+        if W.ndim == 2:
+            W = np.broadcast_to(W, (batch, m, m))
+        if W.shape != (batch, m, m):
+            raise InputError(
+                "weights", f"array of shape {W.shape}", f"shape ({m},), ({m}, {m}) or batched"
+            )
+        JtW = np.swapaxes(J, 1, 2) @ W
     P = JtW @ J
     rhs = np.einsum("bij,bj->bi", JtW, v)
     # Cholesky solves the normal equations of well-posed instances fast; if any instance is
     # (nearly) rank-deficient, the whole batch goes through the SVD-based pseudo-inverse of
     # W^½ J, which gives the unique RB part and the minimum-norm v_h.
-    try:
-        L = np.linalg.cholesky(P)
-        y = np.linalg.solve(L, rhs[..., None])
-        x = np.linalg.solve(np.swapaxes(L, 1, 2), y)[..., 0]
-        well_posed = np.all(np.isfinite(x)) and _min_pivot_ratio(L) > 1e-7
-    except np.linalg.LinAlgError:
-        well_posed = False
+    x, pivots = _cholesky_solve(P, rhs)
+    ratio = pivots.min(axis=-1) / np.maximum(pivots.max(axis=-1), 1e-300)
+    well_posed = bool(np.all(np.isfinite(x)) and np.all(ratio > 1e-7))
     if not well_posed:
         root = np.linalg.cholesky(W)  # W = L Lᵀ per instance
         A = np.swapaxes(root, 1, 2) @ J
@@ -475,10 +479,32 @@ def _null_space(J: NDArray[np.float64], W: NDArray[np.float64]) -> NDArray[np.fl
     return np.asarray(vt[rank:].T)
 
 
-def _min_pivot_ratio(L: NDArray[np.floating[Any]]) -> float:
-    """Smallest ``min(diag L)/max(diag L)`` over a batch of Cholesky factors."""
-    d = np.abs(np.diagonal(L, axis1=-2, axis2=-1))
-    return float(np.min(d.min(axis=-1) / np.maximum(d.max(axis=-1), 1e-300)))
+def _cholesky_solve(
+    P: NDArray[np.float64], rhs: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Solve ``P x = rhs`` for a batch of small SPD matrices ``(B, k, k)`` by Cholesky.
+
+    Written out over the k columns (k <= 6 here): for a batch of tiny matrices numpy's
+    per-matrix LAPACK calls cost more than the arithmetic. Returns ``x`` and the Cholesky
+    pivots ``diag L`` (NaN where ``P`` is not positive definite), which judge conditioning.
+    """
+    k = P.shape[-1]
+    L = np.zeros_like(P)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for j in range(k):
+            d = P[:, j, j] - (L[:, j, :j] ** 2).sum(-1)
+            L[:, j, j] = np.sqrt(np.where(d > 0.0, d, np.nan))
+            if j + 1 < k:
+                off = P[:, j + 1 :, j] - (L[:, j + 1 :, :j] * L[:, j, None, :j]).sum(-1)
+                L[:, j + 1 :, j] = off / L[:, j, j, None]
+        y = np.empty_like(rhs)
+        for j in range(k):  # L y = rhs
+            y[:, j] = (rhs[:, j] - (L[:, j, :j] * y[:, :j]).sum(-1)) / L[:, j, j]
+        x = np.empty_like(rhs)
+        for j in reversed(range(k)):  # Lᵀ x = y
+            done = (L[:, j + 1 :, j] * x[:, j + 1 :]).sum(-1)
+            x[:, j] = (y[:, j] - done) / L[:, j, j]
+    return x, np.abs(np.diagonal(L, axis1=-2, axis2=-1))
 
 
 def _wdot(

@@ -43,6 +43,8 @@ TIGHT_QP_SETTINGS: dict[str, dict[str, Any]] = {
     "proxqp": {"eps_abs": 1e-12, "eps_rel": 0.0},
     "piqp": {"eps_abs": 1e-12, "eps_rel": 1e-12},
     "highs": {"dual_feasibility_tolerance": 1e-12, "primal_feasibility_tolerance": 1e-12},
+    # At its default primal tolerance (1e-6) daqp let bounds be broken by up to 8e-7.
+    "daqp": {"primal_tol": 1e-12},
 }
 
 _SPARSE_BACKENDS = frozenset(qpsolvers.sparse_solvers) - frozenset(qpsolvers.dense_solvers)

@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from ._validation import positive_scalar
+from ._validation import finite_array, positive_scalar
 from .exceptions import InputError, LoadNotHeldError, SolverError, UnknownNameError
 from .friction import EllipticLimitSurface
 from .io import atomic_write_text, write_csv
@@ -41,6 +41,7 @@ from .quasistatic import InstantSolution, MotionInstant, instant_residuals, solv
 from .surfaces import Ellipsoid
 
 __all__ = [
+    "FingertipSchedule",
     "HemiEllipsoidSetup",
     "SpatialTrajectory",
     "load_spatial_trajectory",
@@ -78,6 +79,43 @@ class HemiEllipsoidSetup:
     t_end: float = 7.5
     mass: float = 0.0
     gravity: float = 9.81
+
+
+@dataclass(frozen=True)
+class FingertipSchedule:
+    """Piecewise-constant fingertip motion for :func:`simulate_hemi_ellipsoid` (a plan's).
+
+    On ``[t_k, t_{k+1})`` finger ``i`` moves its tip at ``velocity[k, i] = (u_l, u_m)`` in
+    its contact's frame ``(l, m)`` [m/s] (``l`` horizontal, ``m`` up the meridian; see
+    :func:`planner.kinematics.contact_frame`) and spins at ``spin[k, i]`` [rad/s] about the
+    contact normal.
+
+    Attributes:
+        t: ``(N+1,)`` knot times, strictly increasing from 0 [s].
+        velocity: ``(N, n, 2)`` [m/s].
+        spin: ``(N, n)`` [rad/s] (default zeros: fingertips do not rotate).
+    """
+
+    t: NDArray[np.float64]
+    velocity: NDArray[np.float64]
+    spin: NDArray[np.float64] | None = None
+
+    def __post_init__(self) -> None:
+        t = finite_array("schedule.t", self.t, ndim=1)
+        if t.size < 2 or t[0] != 0.0 or np.any(np.diff(t) <= 0):
+            raise InputError("schedule.t", t.tolist()[:4], "strictly increasing times from 0 [s]")
+        v = finite_array("schedule.velocity", self.velocity, ndim=3)
+        if v.shape[0] != t.size - 1 or v.shape[2] != 2:
+            raise InputError(
+                "schedule.velocity", f"shape {v.shape}", f"shape ({t.size - 1}, n, 2) [m/s]"
+            )
+        spin = np.zeros(v.shape[:2]) if self.spin is None else self.spin
+        w = finite_array("schedule.spin", spin, ndim=2)
+        if w.shape != v.shape[:2]:
+            raise InputError("schedule.spin", f"shape {w.shape}", f"shape {v.shape[:2]} [rad/s]")
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "velocity", v)
+        object.__setattr__(self, "spin", w)
 
 
 @dataclass(frozen=True)
@@ -142,6 +180,8 @@ class SpatialTrajectory:
                 self.azimuths[k],
                 self.quaternion[k],
                 float(self.support_force[k]),
+                self.fingertip_twists[k][:, :2],
+                self.fingertip_twists[k][:, 2],
             )
             s = np.vstack([self.slips[k], self.support_slip[k]])
             w = np.vstack([self.wrenches[k], self.support_wrench[k]])
@@ -279,6 +319,7 @@ def simulate_hemi_ellipsoid(
     mode: str = "converged",
     dt: float = 0.5,
     rtol: float = 1e-9,
+    schedule: FingertipSchedule | None = None,
 ) -> SpatialTrajectory:
     """Simulate the hemi-ellipsoid problem (see the module docstring).
 
@@ -288,6 +329,11 @@ def simulate_hemi_ellipsoid(
         mode: ``"converged"`` (adaptive RK, error-controlled) or ``"thesis"`` (explicit Euler).
         dt: Euler step [s] (thesis mode; the thesis' 0.5 s).
         rtol: Relative tolerance of the adaptive integrator.
+        schedule: Fingertip motion to replay instead of the thesis' (a plan's controls;
+            converged mode only). The motion then runs over the schedule's times, interval by
+            interval (the controls jump at the knots), and stops early only if a contact
+            leaves the object (reaches its base, ``z = 0``); ``z_stop`` and ``t_end`` do not
+            apply.
 
     Raises:
         LoadNotHeldError: If at some instant the fingers cannot hold the object.
@@ -307,13 +353,22 @@ def simulate_hemi_ellipsoid(
         raise InputError("z_stop", setup.z_stop, f"a height in [0, z0 = {problem.z0:g})")
     params = {"problem": asdict(problem), "setup": asdict(setup)}
     n = problem.n_fingers
+    if schedule is not None:
+        if mode != "converged":
+            raise InputError("mode", mode, "'converged' when a schedule is given")
+        if schedule.velocity.shape[1] != n:
+            raise InputError(
+                "schedule.velocity", f"{schedule.velocity.shape[1]} fingers", f"{n} fingers"
+            )
+    thesis_velocity = np.column_stack([np.full(n, -problem.v), np.zeros(n)])
+    controls: list[NDArray[np.float64]] = [thesis_velocity, np.zeros(n)]
     last: list[NDArray[np.float64] | None] = [None]
 
     fb_last = [1.0 if setup.support_force is None else float(setup.support_force)]
 
     def solve(y: NDArray[np.float64], t: float) -> tuple[InstantSolution, float]:
         def attempt(fb: float) -> InstantSolution:
-            inst, _ = _instant(params, y[7 : 7 + n], y[7 + n :], y[3:7], fb)
+            inst, _ = _instant(params, y[7 : 7 + n], y[7 + n :], y[3:7], fb, *controls)
             return solve_instant(inst, initial_twist=last[0])
 
         try:
@@ -361,14 +416,37 @@ def simulate_hemi_ellipsoid(
         dz, dpsi = _surface_rates(body, heights, azimuths, sol.slips[:n])
         return np.concatenate([dpos, dq, dz, dpsi])
 
+    z_stop = setup.z_stop if schedule is None else 0.0
+
     def bottom(_t: float, y: NDArray[np.float64]) -> float:
-        return float(np.min(y[7 : 7 + n]) - setup.z_stop)
+        return float(np.min(y[7 : 7 + n]) - z_stop)
 
     bottom.terminal = True  # type: ignore[attr-defined]
     bottom.direction = -1  # type: ignore[attr-defined]
     azimuth0 = 2 * np.pi * np.arange(n) / n
     y0 = np.concatenate([[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0], np.full(n, problem.z0), azimuth0])
-    if mode == "converged":
+    knot_controls: list[tuple[NDArray[np.float64], NDArray[np.float64]]] = []
+    if schedule is not None:
+        spins = np.zeros(schedule.velocity.shape[:2]) if schedule.spin is None else schedule.spin
+        t_parts, y_parts, y, why = [np.zeros(1)], [y0[None]], y0, "end of schedule"
+        knot_controls.append((schedule.velocity[0], spins[0]))
+        for k in range(schedule.velocity.shape[0]):
+            controls[:] = [schedule.velocity[k], spins[k]]
+            span = (float(schedule.t[k]), float(schedule.t[k + 1]))
+            res = solve_ivp(
+                rhs, span, y, method="DOP853", rtol=rtol, atol=rtol * problem.a, events=[bottom]
+            )
+            if res.status < 0:
+                raise SolverError("scipy.solve_ivp/DOP853", res.status, res.message)
+            t_parts.append(res.t[1:])
+            y_parts.append(res.y.T[1:])
+            knot_controls.extend([(schedule.velocity[k], spins[k])] * (res.t.size - 1))
+            y = res.y[:, -1]
+            if res.status == 1:
+                why = "a contact left the object"
+                break
+        ts, ys = np.concatenate(t_parts), np.concatenate(y_parts)
+    elif mode == "converged":
         res = solve_ivp(
             rhs,
             (0.0, setup.t_end),
@@ -397,7 +475,11 @@ def simulate_hemi_ellipsoid(
                 break
         ts, ys = np.asarray(ts_l), np.asarray(ys_l)
     last[0] = None
-    solved = [solve(y, float(t)) for t, y in zip(ts, ys, strict=True)]
+    solved = []
+    for j, (t, y) in enumerate(zip(ts, ys, strict=True)):
+        if knot_controls:  # each sample with the controls of the interval it ends
+            controls[:] = list(knot_controls[j])
+        solved.append(solve(y, float(t)))
     sols = [sol for sol, _ in solved]
     return SpatialTrajectory(
         t=np.asarray(ts, dtype=float),
@@ -434,9 +516,14 @@ def _instant(
     azimuths: NDArray[np.float64],
     quaternion: NDArray[np.float64] | None = None,
     support_force: float = 1.0,
+    velocity: NDArray[np.float64] | None = None,
+    spin: NDArray[np.float64] | None = None,
 ) -> tuple[MotionInstant, NDArray[np.float64]]:
     """The motion-controlled instant at given contact positions (object frame) and
-    orientation (which sets the direction of the weight in the object frame)."""
+    orientation (which sets the direction of the weight in the object frame).
+
+    ``velocity`` ``(n, 2)`` [m/s] and ``spin`` ``(n,)`` [rad/s] are the fingertips' twists in
+    their contact frames (default: the thesis' motion, ``−v`` along ``l``, no spin)."""
     p, s = params["problem"], params["setup"]
     body = _body(params)
     n = len(heights)
@@ -449,9 +536,14 @@ def _instant(
         np.vstack([points, base_point]), np.concatenate([frames, base_frame])
     )
     u = np.zeros(3 * (n + 1))
-    # Fingertips move along −l at v (so the contacts advance towards +x, as in Table 4.1),
-    # not along m, without spinning; the lifter has no tangential motion.
-    u[0 : 3 * n : 3] = -p["v"]
+    # By default fingertips move along −l at v (so the contacts advance towards +x, as in
+    # Table 4.1), not along m, without spinning; the lifter has no tangential motion.
+    if velocity is None:
+        u[0 : 3 * n : 3] = -p["v"]
+    else:
+        u[0 : 3 * n : 3], u[1 : 3 * n : 3] = velocity[:, 0], velocity[:, 1]
+    if spin is not None:
+        u[2 : 3 * n : 3] = spin
     radius = s["support_radius"] if s["support_radius"] is not None else p["a"]
     surfaces = EllipticLimitSurface(
         np.r_[np.full(n, s["mu"]), s["support_mu"]],

@@ -319,6 +319,35 @@ def check_shapes(
             raise InputError(f"{path}: {name}", f"shape {arrays[name].shape}", f"shape {shape}")
 
 
+def field_readers(where: str) -> tuple[Any, Any]:
+    """``(need, array)``: validating readers of a nested result document's fields.
+
+    ``need(obj, key, prefix)`` returns ``obj[key]`` or refuses a missing field;
+    ``array(value, name, shape)`` returns a finite float array of that shape (``None``: any
+    shape). Errors name ``where`` (the file) and the field's path in the document.
+    """
+
+    def need(obj: Any, key: str, prefix: str) -> Any:
+        if not isinstance(obj, dict) or key not in obj:
+            raise InputError(f"{where}: {prefix}{key}", "missing", "a field of the file")
+        return obj[key]
+
+    def array(value: Any, name: str, shape: tuple[int, ...] | None) -> NDArray[np.float64]:
+        if isinstance(value, (str, bytes, dict)):
+            raise InputError(f"{where}: {name}", type(value).__name__, "numbers")
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise InputError(f"{where}: {name}", "non-numeric or ragged", "numbers") from None
+        if shape is not None and arr.shape != shape:
+            raise InputError(f"{where}: {name}", f"shape {arr.shape}", f"shape {shape}")
+        if not np.all(np.isfinite(arr)):
+            raise InputError(f"{where}: {name}", "NaN or inf", "finite numbers")
+        return arr
+
+    return need, array
+
+
 def read_json_document(path: str | Path, fmt: str) -> dict[str, Any]:
     """Read a JSON result file and check its ``"format"``; NaN/inf literals are refused.
 

@@ -1,0 +1,213 @@
+"""What every plan NLP shares: named decision variables, named constraints, one solve call.
+
+A plan NLP (:mod:`planner.nlp`, :mod:`planner.spatial_nlp`) lays its decision variables out as
+named matrices, its constraints as named blocks, and calls a CasADi ``nlpsol``; a failure
+names the worst-violated block, so an error can say *which* constraint did not hold.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from .exceptions import SolverError, UnknownNameError
+
+__all__ = [
+    "NLP_SOLVERS",
+    "WARM_START_OPTIONS",
+    "Constraints",
+    "Variables",
+    "nlp_solver_options",
+    "run_nlp_solver",
+]
+
+#: CasADi NLP solvers a plan NLP accepts by name.
+NLP_SOLVERS = ("ipopt", "sqpmethod", "fatrop", "blocksqp")
+
+
+#: Options of a solver started at (primal and dual) a neighbouring problem's solution.
+WARM_START_OPTIONS: dict[str, dict[str, Any]] = {
+    "ipopt": {
+        "ipopt.warm_start_init_point": "yes",
+        "ipopt.mu_init": 1e-6,
+        "ipopt.warm_start_bound_push": 1e-9,
+        "ipopt.warm_start_bound_frac": 1e-9,
+        "ipopt.warm_start_slack_bound_push": 1e-9,
+        "ipopt.warm_start_slack_bound_frac": 1e-9,
+        "ipopt.warm_start_mult_bound_push": 1e-9,
+    },
+}
+
+
+def nlp_solver_options(solver: str, extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Quiet, tight default options for ``solver``, updated with ``extra``.
+
+    Raises:
+        UnknownNameError: If ``solver`` is not one of :data:`NLP_SOLVERS`.
+    """
+    if solver not in NLP_SOLVERS:
+        raise UnknownNameError("solver", solver, NLP_SOLVERS)
+    options: dict[str, Any] = {"print_time": 0}
+    if solver == "ipopt":
+        options.update(
+            {
+                "ipopt.print_level": 0,
+                "ipopt.sb": "yes",
+                "ipopt.tol": 1e-8,
+                "ipopt.max_iter": 1000,
+                "ipopt.mu_strategy": "adaptive",
+            }
+        )
+    elif solver in ("sqpmethod", "blocksqp"):
+        options.update({"print_header": False, "print_iteration": False})
+        if solver == "sqpmethod":
+            options.update(
+                {"qpsol": "qrqp", "qpsol_options": {"print_iter": False, "print_header": False}}
+            )
+    elif solver == "fatrop":
+        options.update({"fatrop.print_level": 0, "structure_detection": "auto"})
+    options.update(extra or {})
+    return options
+
+
+@dataclass
+class Variables:
+    """Decision variables as named matrices, with their bounds (scaled units)."""
+
+    layout: dict[str, tuple[int, tuple[int, ...]]] = field(default_factory=dict)
+    symbols: list[Any] = field(default_factory=list)
+    size: int = 0
+    lower: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    upper: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+
+    def add(self, name: str, rows: int, cols: int) -> Any:
+        """A new ``rows × cols`` MX matrix of variables, unbounded."""
+        symbol = ca.MX.sym(name, rows, cols)
+        self.layout[name] = (self.size, (rows, cols))
+        self.symbols.append(symbol)
+        self.size += rows * cols
+        self.lower = np.r_[self.lower, np.full(rows * cols, -np.inf)]
+        self.upper = np.r_[self.upper, np.full(rows * cols, np.inf)]
+        return symbol
+
+    def bound(self, name: str, rows: slice, low: float, high: float) -> None:
+        """Bound rows ``rows`` of matrix ``name`` (all columns) to ``[low, high]``."""
+        start, shape = self.layout[name]
+        mask = np.zeros(shape, dtype=bool)
+        mask[rows, :] = True
+        flat = np.flatnonzero(mask.reshape(-1, order="F")) + start
+        self.lower[flat], self.upper[flat] = low, high
+
+    def vector(self) -> Any:
+        """All variables as one column."""
+        return ca.vertcat(*[ca.vec(s) for s in self.symbols])
+
+    def unpack(self, x: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
+        """Split a decision vector into the named matrices."""
+        out = {}
+        for name, (start, shape) in self.layout.items():
+            size = int(np.prod(shape))
+            out[name] = np.asarray(x[start : start + size]).reshape(shape, order="F")
+        return out
+
+    def pack(self, arrays: dict[str, NDArray[np.float64]]) -> NDArray[np.float64]:
+        """The inverse of :meth:`unpack`."""
+        x = np.zeros(self.size)
+        for name, (start, shape) in self.layout.items():
+            size = int(np.prod(shape))
+            x[start : start + size] = np.asarray(arrays[name], dtype=float).reshape(-1, order="F")
+        return x
+
+    def midpoint(self) -> NDArray[np.float64]:
+        """A default starting point: the middle of the (clipped) bounds."""
+        return 0.5 * (np.clip(self.lower, -1e3, 1e3) + np.clip(self.upper, -1e3, 1e3))
+
+
+@dataclass
+class Constraints:
+    """Constraints as named blocks ``low <= expr <= high``."""
+
+    blocks: list[tuple[str, int, int]] = field(default_factory=list)
+    exprs: list[Any] = field(default_factory=list)
+    lower: list[NDArray[np.float64]] = field(default_factory=list)
+    upper: list[NDArray[np.float64]] = field(default_factory=list)
+    size: int = 0
+
+    def add(self, name: str, expr: Any, low: Any, high: Any) -> None:
+        """Add the block ``low <= expr <= high`` (bounds broadcast)."""
+        n = int(expr.numel())
+        self.exprs.append(ca.vec(expr))
+        self.lower.append(np.broadcast_to(np.asarray(low, dtype=float), (n,)))
+        self.upper.append(np.broadcast_to(np.asarray(high, dtype=float), (n,)))
+        self.blocks.append((name, self.size, self.size + n))
+        self.size += n
+
+    def vector(self) -> Any:
+        """All constraint expressions as one column."""
+        return ca.vertcat(*self.exprs)
+
+    def bounds(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(lbg, ubg)``."""
+        return np.concatenate(self.lower), np.concatenate(self.upper)
+
+    def name(self, index: int) -> str:
+        """The block and row of constraint ``index``, e.g. ``"goal_contacts[1]"``."""
+        for name, start, stop in self.blocks:
+            if start <= index < stop:
+                return f"{name}[{index - start}]"
+        return f"g[{index}]"
+
+
+def run_nlp_solver(
+    solver: Any,
+    name: str,
+    args: dict[str, Any],
+    variables: Variables,
+    constraints: Constraints,
+) -> dict[str, Any]:
+    """Call a built ``nlpsol`` and report its solution, status and worst violation.
+
+    Returns:
+        ``x``, ``arrays`` (unpacked), ``lam_x``, ``lam_g``, ``f``, ``status``, ``success``,
+        ``iterations``, ``solve_time_s``, ``worst_violation``, ``worst_constraint``.
+
+    Raises:
+        SolverError: If the solver raises (a crash, not a failure to converge: that is
+            reported in ``success``/``status``).
+    """
+    lbg, ubg = constraints.bounds()
+    t0 = time.perf_counter()
+    try:
+        sol = solver(**args, lbx=variables.lower, ubx=variables.upper, lbg=lbg, ubg=ubg)
+    except RuntimeError as exc:
+        raise SolverError(name, "exception", str(exc)) from exc
+    elapsed = time.perf_counter() - t0
+    stats = solver.stats()
+    x = np.asarray(sol["x"], dtype=float).reshape(-1)
+    g = np.asarray(sol["g"], dtype=float).reshape(-1)
+    violation = np.maximum(lbg - g, 0.0) + np.maximum(g - ubg, 0.0)
+    bound_violation = np.maximum(variables.lower - x, 0.0) + np.maximum(x - variables.upper, 0.0)
+    worst = int(np.argmax(violation)) if violation.size else 0
+    worst_value = float(violation.max(initial=0.0))
+    worst_name = constraints.name(worst)
+    if bound_violation.max(initial=0.0) > worst_value:
+        worst_value, worst_name = float(bound_violation.max()), "variable bounds"
+    ok = bool(stats.get("success", False)) and np.all(np.isfinite(x))
+    return {
+        "x": x,
+        "arrays": variables.unpack(x),
+        "lam_x": np.asarray(sol["lam_x"]).reshape(-1),
+        "lam_g": np.asarray(sol["lam_g"]).reshape(-1),
+        "f": float(sol["f"]),
+        "status": str(stats.get("return_status", stats.get("success"))),
+        "success": bool(ok),
+        "iterations": int(stats.get("iter_count", -1)),
+        "solve_time_s": elapsed,
+        "worst_violation": worst_value,
+        "worst_constraint": worst_name,
+    }
