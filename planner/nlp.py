@@ -16,9 +16,14 @@ inside the integrator": the plan's motion is the physics' own, not a fit to it.
 **Units.** The NLP works in mm, s, N and rad (lengths in metres made IPOPT take 2–4× more
 iterations and stop in worse optima); the API is SI.
 
-**Built once, solved many times.** The goal (final rotation, final contact points), the
-initial state and the duration are parameters of the built NLP; a new goal is a re-solve,
-warm-started from any previous plan.
+**Built once, solved many times.** The goal (final rotation, final contact points, final
+position), the initial state and the duration are parameters of the built NLP; a new goal is
+a re-solve, warm-started from any previous plan.
+
+**Normal forces.** Fixed by the problem, or (with ``fn_bounds``) one more control per finger
+and interval, held over the interval within the bounds; the limit surface's ``F = μ f_n``
+follows it, with ``λ`` kept fixed (so the largest moment ``m_max = λ μ f_n`` scales with
+``f_n``).
 """
 
 from __future__ import annotations
@@ -54,6 +59,9 @@ class PlanarPlanProblem:
         max_speed: Largest fingertip speed [m/s].
         allow_spin: Whether fingertips may spin (then their spin rate is a control).
         max_spin: Largest fingertip spin rate [rad/s] when allowed.
+        fn_bounds: ``(lo, hi)`` [N], ``0 < lo <= hi``: the normal forces become controls
+            within these bounds, one per finger and interval (``λ`` stays fixed, so
+            ``m_max = λ μ f_n`` scales with the force); ``None`` (default): ``fn`` is fixed.
         name: Problem name recorded in plans.
         parameters: Problem parameters recorded in plans.
     """
@@ -68,13 +76,39 @@ class PlanarPlanProblem:
     max_speed: float = 0.01
     allow_spin: bool = False
     max_spin: float = 1.0
+    fn_bounds: tuple[float, float] | None = None
     name: str = "planar"
     parameters: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.fn_bounds is not None:
+            object.__setattr__(self, "fn_bounds", _fn_bounds(self.fn_bounds))
 
     @property
     def n_contacts(self) -> int:
         """Number of fingers."""
         return int(np.asarray(self.contacts_body).shape[0])
+
+    @property
+    def n_spin(self) -> int:
+        """Number of spin controls per interval (``n`` if fingertips may spin, else 0)."""
+        return self.n_contacts if self.allow_spin else 0
+
+    @property
+    def n_fn(self) -> int:
+        """Number of normal-force controls per interval (``n`` with ``fn_bounds``, else 0)."""
+        return self.n_contacts if self.fn_bounds is not None else 0
+
+
+def _fn_bounds(bounds: Any) -> tuple[float, float]:
+    """``(lo, hi)`` [N] as floats with ``0 < lo <= hi``, both finite, or :class:`InputError`."""
+    try:
+        lo, hi = (float(b) for b in bounds)
+    except (TypeError, ValueError):
+        raise InputError("fn_bounds", bounds, "(lo, hi) normal forces [N]") from None
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 < lo <= hi):
+        raise InputError("fn_bounds", bounds, "finite (lo, hi) [N] with 0 < lo <= hi")
+    return lo, hi
 
 
 @dataclass
@@ -95,7 +129,19 @@ class PlanNLP:
     _n_params: int
     build_time_s: float
     contact_goal: bool
+    translation_goal: bool = False
     solves: int = 0
+
+    def split_controls(self, U: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
+        """The ``(nu, N)`` control array (scaled) as ``velocity`` ``(2n, N)`` [mm/s, world],
+        ``spin`` ``(n_spin, N)`` [rad/s] and ``fn`` ``(n_fn, N)`` [N] (empty rows when those
+        are not controls)."""
+        n, n_spin = self.problem.n_contacts, self.problem.n_spin
+        return {
+            "velocity": U[: 2 * n],
+            "spin": U[2 * n : 2 * n + n_spin],
+            "fn": U[2 * n + n_spin :],
+        }
 
     def unpack(self, x: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
         """Split a decision vector into named arrays (scaled units)."""
@@ -119,6 +165,7 @@ class PlanNLP:
         duration: float,
         *,
         contacts_goal: NDArray[np.float64] | None = None,
+        position_goal: NDArray[np.float64] | None = None,
         initial: dict[str, NDArray[np.float64]] | None = None,
         multipliers: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
         smoothing: float = 3e-6,
@@ -130,6 +177,8 @@ class PlanNLP:
             duration: Motion duration [s] (the initial guess for the minimum-time objective).
             contacts_goal: ``(n, 2)`` final contact points in the object frame [m], required
                 if the NLP was built with contact goals.
+            position_goal: ``(2,)`` final object position ``(x, y)`` [m], world frame,
+                required if the NLP was built with a translation goal.
             initial: Initial guess (scaled arrays, as from :meth:`unpack`).
             multipliers: ``(lam_x, lam_g)`` of a previous solve, for a warm start.
             smoothing: ``ε`` of the contacts' smoothed dissipation [m/s]: a relaxation of the
@@ -137,14 +186,12 @@ class PlanNLP:
         """
         p = self.problem
         n = p.n_contacts
-        if self.contact_goal:
-            if contacts_goal is None:
-                raise InputError("contacts_goal", None, f"({n}, 2) final contact points [m]")
-            cg = np.asarray(contacts_goal, dtype=float)
-            if cg.shape != (n, 2) or not np.all(np.isfinite(cg)):
-                raise InputError("contacts_goal", cg.tolist(), f"finite points of shape ({n}, 2)")
-        else:
-            cg = np.zeros((n, 2))
+        cg = _goal_parameter(
+            "contacts_goal", contacts_goal, self.contact_goal, (n, 2), "final contact points [m]"
+        )
+        pg = _goal_parameter(
+            "position_goal", position_goal, self.translation_goal, (2,), "final (x, y) [m]"
+        )
         params = np.concatenate(
             [
                 [float(theta_goal), positive_scalar("duration", duration)],
@@ -152,6 +199,7 @@ class PlanNLP:
                 np.asarray(p.contacts_body, dtype=float).reshape(-1) * MM,
                 cg.reshape(-1) * MM,
                 [positive_scalar("smoothing", smoothing) * MM],
+                pg * MM,
             ]
         )
         x0 = (
@@ -202,12 +250,30 @@ class PlanNLP:
         return f"g[{index}]"
 
 
+def _goal_parameter(
+    name: str, value: Any, required: bool, shape: tuple[int, ...], what: str
+) -> NDArray[np.float64]:
+    """A goal parameter as a finite array of ``shape`` (zeros when the NLP has no such goal)."""
+    if not required:
+        return np.zeros(shape)
+    if value is None:
+        raise InputError(name, None, f"{shape} {what}")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(name, value, f"finite values of shape {shape}: {what}") from None
+    if arr.shape != shape or not np.all(np.isfinite(arr)):
+        raise InputError(name, arr.tolist(), f"finite values of shape {shape}: {what}")
+    return arr
+
+
 def build_plan_nlp(
     problem: PlanarPlanProblem,
     knots: int = 25,
     *,
     objective: str = "nrb",
     contact_goal: bool = False,
+    translation_goal: bool = False,
     solver: str = "ipopt",
     solver_options: dict[str, Any] | None = None,
 ) -> PlanNLP:
@@ -220,6 +286,8 @@ def build_plan_nlp(
             motion: the least wasted sliding; default), ``"slip"`` (total slip distance),
             ``"effort"`` (squared fingertip speeds), ``"time"`` (minimum duration).
         contact_goal: Whether the final contact points are constrained (a goal parameter).
+        translation_goal: Whether the final object position ``(x, y)`` [m, world] is
+            constrained (a goal parameter; constraint ``goal_translation``).
         solver: A CasADi NLP solver (``"ipopt"`` by default; ``"sqpmethod"`` etc.).
         solver_options: Options passed to the solver.
     """
@@ -234,8 +302,8 @@ def build_plan_nlp(
     n = p.n_contacts
     N = knots
     nx = 3 + 2 * n
-    nu = 2 * n + (n if p.allow_spin else 0)
-    F = np.asarray(p.mu, float) * np.asarray(p.fn, float)  # N
+    nu = 2 * n + p.n_spin + p.n_fn
+    mu = np.asarray(p.mu, float)
     lam = np.asarray(p.lam, float) * MM  # mm
     hx, hy = (h * MM - p.margin * MM for h in p.half_extent)
     r_char = np.maximum(np.linalg.norm(np.asarray(p.contacts_body), axis=1) * MM, lam)
@@ -245,10 +313,11 @@ def build_plan_nlp(
     V = ca.MX.sym("V", 3, 4 * N)
     Hh = ca.MX.sym("H", 3, N)
     T = ca.MX.sym("T")
-    P = ca.MX.sym("P", 2 + 3 + 4 * n + 1)
+    P = ca.MX.sym("P", 2 + 3 + 4 * n + 1 + 2)
     theta_goal, T_param = P[0], P[1]
     pose0, c0, cg = P[2:5], P[5 : 5 + 2 * n], P[5 + 2 * n : 5 + 4 * n]
     eps_param = P[5 + 4 * n]  # the dissipation's smoothing [mm/s], a homotopy parameter
+    position_goal = P[6 + 4 * n : 8 + 4 * n]  # [mm]
 
     # One physics function, mapped over all stages: state, control, twist → (rate, residual).
     xs = ca.SX.sym("x", nx)
@@ -265,9 +334,10 @@ def build_plan_nlp(
         uw = us[2 * i : 2 * i + 2]
         ub = ca.vertcat(c * uw[0] + s_ * uw[1], -s_ * uw[0] + c * uw[1])  # world → body
         spin = us[2 * n + i] if p.allow_spin else 0
+        fn_i = us[2 * n + p.n_spin + i] if p.fn_bounds is not None else float(p.fn[i])
         Ji = ca.vertcat(ca.horzcat(1, 0, -cy), ca.horzcat(0, 1, cx), ca.horzcat(0, 0, 1))
         si = ca.vertcat(ub, spin) - ca.mtimes(Ji, vs)
-        wi = physics.flow_wrench(si, F[i], lam[i], eps)
+        wi = physics.flow_wrench(si, mu[i] * fn_i, lam[i], eps)
         resid = resid + ca.mtimes(Ji.T, wi)
         slips.append(si)
         slip_cost = slip_cost + physics.dissipation(si, 1.0, lam[i], eps)  # [mm/s]
@@ -326,6 +396,8 @@ def build_plan_nlp(
     add("goal_rotation", X[2, N] - theta_goal, 0, 0)
     if contact_goal:
         add("goal_contacts", X[3:, N] - cg, 0, 0)
+    if translation_goal:
+        add("goal_translation", X[:2, N] - position_goal, 0, 0)
 
     xvars = [("X", X), ("U", U), ("V", V), ("H", Hh), ("T", T)]
     layout: dict[str, tuple[int, tuple[int, ...]]] = {}
@@ -345,13 +417,15 @@ def build_plan_nlp(
         lbX[4 + 2 * i, :], ubX[4 + 2 * i, :] = -hy, hy
     lbx[Xs : Xs + lbX.size] = lbX.reshape(-1, order="F")
     ubx[Xs : Xs + ubX.size] = ubX.reshape(-1, order="F")
-    if p.allow_spin:
-        Us, Ushape = layout["U"]
-        lbU = np.full(Ushape, -np.inf)
-        ubU = np.full(Ushape, np.inf)
-        lbU[2 * n :, :], ubU[2 * n :, :] = -p.max_spin, p.max_spin
-        lbx[Us : Us + lbU.size] = lbU.reshape(-1, order="F")
-        ubx[Us : Us + ubU.size] = ubU.reshape(-1, order="F")
+    Us, Ushape = layout["U"]
+    lbU = np.full(Ushape, -np.inf)
+    ubU = np.full(Ushape, np.inf)
+    lbU[2 * n : 2 * n + p.n_spin, :] = -p.max_spin
+    ubU[2 * n : 2 * n + p.n_spin, :] = p.max_spin
+    if p.fn_bounds is not None:
+        lbU[2 * n + p.n_spin :, :], ubU[2 * n + p.n_spin :, :] = p.fn_bounds
+    lbx[Us : Us + lbU.size] = lbU.reshape(-1, order="F")
+    ubx[Us : Us + ubU.size] = ubU.reshape(-1, order="F")
     Ts = layout["T"][0]
     lbx[Ts], ubx[Ts] = (1e-2, 1e4) if objective == "time" else (0.0, 0.0)
     if objective != "time":
@@ -398,4 +472,5 @@ def build_plan_nlp(
         _n_params=int(P.numel()),
         build_time_s=time.perf_counter() - t_build,
         contact_goal=contact_goal,
+        translation_goal=translation_goal,
     )

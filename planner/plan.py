@@ -16,9 +16,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .decomposition import Decomposition, project_batch
 from .exceptions import InputError, PlannerError
 from .io import atomic_write_text
-from .kinematics import rotation_2d
+from .kinematics import contact_weights, planar_grasp_jacobian, rotation_2d
 
 __all__ = ["FORMAT", "Plan", "PlanningError", "Verification", "load_plan"]
 
@@ -59,9 +60,13 @@ class Verification:
         rotation_error: |re-simulated final θ − goal θ| [rad].
         contact_error: Largest distance between re-simulated and planned contacts over all
             knots [m].
-        pose_error: Largest distance between re-simulated and planned object positions [m].
+        pose_error: Largest distance between re-simulated and planned object positions over
+            all knots [m].
         max_residual: Largest contact-condition residual of the re-simulation.
-        ok: Within the tolerances (0.1° and 0.2 mm by default).
+        ok: Within the tolerances (0.1°, 0.2 mm for the contacts and, when the plan has a
+            position goal, 0.2 mm for the final position by default).
+        position_error: |re-simulated final position − goal position| [m] (the planned final
+            position when the plan has no position goal).
     """
 
     rotation_error: float
@@ -69,6 +74,7 @@ class Verification:
     pose_error: float
     max_residual: float
     ok: bool
+    position_error: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -81,13 +87,14 @@ class Plan:
         contacts_body: ``(N+1, n, 2)`` contact points in the object frame [m].
         velocity: ``(N, n, 2)`` fingertip world velocities held over each interval [m/s].
         spin: ``(N, n)`` fingertip spin rates over each interval [rad/s].
-        normal_force: ``(N, n)`` [N].
+        normal_force: ``(N, n)`` normal force of each finger held over each interval [N].
         force: ``(N, n, 2)`` tangential force of each finger on the object at the interval's
             start, world frame [N].
         moment: ``(N, n)`` moment of each finger on the object about the contact normal [N·m].
         object_twist: ``(N, 3)`` object twist at each interval's start, object frame.
         mu, lam: ``(n,)`` friction coefficient [-] and λ [m] per finger.
-        goal: The goal (``theta`` [rad], ``contacts`` in the object frame [m] or ``None``).
+        goal: The goal: ``theta`` [rad], ``contacts`` ``(n, 2)`` in the object frame [m] or
+            ``None``, ``position`` ``(2,)`` of the object's centre in the world [m] or ``None``.
         problem: Name and parameters of the problem.
         objective: Objective name and value.
         solver: Name, status, success, iterations, solve_time_s.
@@ -119,25 +126,44 @@ class Plan:
         R = rotation_2d(self.pose[:, 2])
         return np.asarray(self.pose[:, None, :2] + np.einsum("kij,knj->kni", R, self.contacts_body))
 
+    def fingertip_twists(self) -> NDArray[np.float64]:
+        """``(N, n, 3)`` fingertip twists held over each interval, in the object frame at the
+        interval's start ``(v_x [m/s], v_y [m/s], spin [rad/s])``."""
+        R = rotation_2d(self.pose[:-1, 2])
+        v = np.einsum("kji,knj->kni", R, self.velocity)  # world → object: Rᵀ u
+        return np.concatenate([v, self.spin[..., None]], axis=-1)
+
+    def decomposition(self) -> Decomposition:
+        """RB/NRB split of the fingertip twists at each interval's start (eq. A.3 weights,
+        ``r = |c_i|``, as :meth:`planner.trajectory.PlanarTrajectory.decomposition`)."""
+        c = self.contacts_body[:-1]
+        J = planar_grasp_jacobian(c, np.zeros(c.shape[:2]))
+        W = np.stack([contact_weights(r) for r in np.maximum(np.linalg.norm(c, axis=-1), 1e-12)])
+        return project_batch(J, self.fingertip_twists().reshape(self.knots, -1), W)
+
     def verify(
         self,
         *,
         rotation_tol: float = np.radians(0.1),
         contact_tol: float = 0.2e-3,
+        position_tol: float = 0.2e-3,
         rtol: float = 1e-10,
     ) -> Verification:
         """Re-simulate the plan's controls interval by interval with the converged simulator.
 
+        Each interval is simulated with its own fingertip velocities, spins and normal forces.
+
         Args:
             rotation_tol: Accepted final-rotation error [rad] (default 0.1°).
             contact_tol: Accepted contact deviation from the plan at any knot [m] (0.2 mm).
+            position_tol: Accepted final-position error [m] when the plan has a position goal
+                (0.2 mm).
             rtol: The simulator's relative tolerance.
         """
         from .simulate import simulate_planar_motion
 
         pose = self.pose[0].copy()
         contacts = self.contacts_body[0].copy()
-        fn = self.normal_force[0]
         worst_c = worst_p = worst_r = 0.0
         for k in range(self.knots):
             h = float(self.t[k + 1] - self.t[k])
@@ -145,7 +171,7 @@ class Plan:
                 contacts_body=contacts,
                 fingertip_velocity=self.velocity[k],
                 mu=self.mu,
-                fn=fn,
+                fn=self.normal_force[k],
                 lam=self.lam,
                 duration=h,
                 pose=tuple(pose),
@@ -159,8 +185,16 @@ class Plan:
             )
             worst_p = max(worst_p, float(np.linalg.norm(pose[:2] - self.pose[k + 1, :2])))
         rot_err = abs(float(pose[2]) - float(self.goal.get("theta", self.pose[-1, 2])))
-        ok = rot_err <= rotation_tol and worst_c <= contact_tol and worst_r < 1e-6
-        return Verification(rot_err, worst_c, worst_p, worst_r, ok)
+        goal_position = self.goal.get("position")
+        target = self.pose[-1, :2] if goal_position is None else np.asarray(goal_position)
+        pos_err = float(np.linalg.norm(pose[:2] - target))
+        ok = (
+            rot_err <= rotation_tol
+            and worst_c <= contact_tol
+            and worst_r < 1e-6
+            and (goal_position is None or pos_err <= position_tol)
+        )
+        return Verification(rot_err, worst_c, worst_p, worst_r, ok, pos_err)
 
     # --- the file ------------------------------------------------------------------------------
 
@@ -183,12 +217,10 @@ class Plan:
                     "contact_body": self.contacts_body[:, i].tolist(),
                 }
             )
-        goal = {
-            "theta": float(self.goal["theta"]),
-            "contacts": None
-            if self.goal.get("contacts") is None
-            else np.asarray(self.goal["contacts"]).tolist(),
-        }
+        goal: dict[str, Any] = {"theta": float(self.goal["theta"])}
+        for key in ("contacts", "position"):
+            value = self.goal.get(key)
+            goal[key] = None if value is None else np.asarray(value, dtype=float).tolist()
         return {
             "format": FORMAT,
             "problem": self.problem,
@@ -266,7 +298,7 @@ def load_plan(path: str | Path) -> Plan:
             cols["contact"].append(np.einsum("kji,kj->ki", R, position - pose[:, :2]))
     goal = need(doc, "goal", "")
     theta = float(array(need(goal, "theta", "goal."), "goal.theta", ()))
-    contacts = goal.get("contacts")
+    contacts, position = goal.get("contacts"), goal.get("position")
     return Plan(
         t=t,
         pose=pose,
@@ -284,6 +316,7 @@ def load_plan(path: str | Path) -> Plan:
             "contacts": None
             if contacts is None
             else array(contacts, "goal.contacts", (len(fingers), 2)),
+            "position": None if position is None else array(position, "goal.position", (2,)),
         },
         problem=doc.get("problem", {}) if isinstance(doc.get("problem"), dict) else {},
         objective=doc.get("objective", {}) if isinstance(doc.get("objective"), dict) else {},

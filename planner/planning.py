@@ -2,11 +2,15 @@
 
     planner = CardPlanner(knots=25)
     plan = planner.plan(theta=np.radians(-60))            # rotation only
-    plan = planner.plan(theta=np.radians(-45), contacts=[[0.004, 0.012], [-0.004, -0.012]])
+    planner = CardPlanner(contact_goal=True)
+    plan = planner.plan(np.radians(-45), [[0.004, 0.012], [-0.004, -0.012]])
+    planner = CardPlanner(translation_goal=True)
+    plan = planner.plan(np.radians(-30), position=(0.002, -0.001))  # and move the centre [m]
 
 Every plan returned has passed :meth:`planner.plan.Plan.verify`: its fingertip controls,
 re-simulated by the converged simulator, turn the card to the goal within 0.1° with the
-contacts within 0.2 mm of the plan. Anything else raises :class:`~planner.plan.PlanningError`.
+contacts within 0.2 mm of the plan (and its centre within 0.2 mm of a position goal).
+Anything else raises :class:`~planner.plan.PlanningError`.
 """
 
 from __future__ import annotations
@@ -29,6 +33,15 @@ from .trajectory import PlanarTrajectory
 __all__ = ["CardPlanner"]
 
 
+@dataclasses.dataclass(frozen=True)
+class _Goal:
+    """A checked goal: θ [rad], contacts ``(n, 2)`` [m, card frame], position ``(2,)`` [m]."""
+
+    theta: float
+    contacts: NDArray[np.float64] | None
+    position: NDArray[np.float64] | None
+
+
 class CardPlanner:
     """Plans for the thesis' card (:mod:`planner.problems.card`), built once, solved many times.
 
@@ -38,7 +51,10 @@ class CardPlanner:
         objective: ``"nrb"``, ``"slip"``, ``"effort"`` or ``"time"`` (see
             :func:`planner.nlp.build_plan_nlp`).
         contact_goal: Whether goals fix the final contact points on the card.
+        translation_goal: Whether goals fix the card's final position ``(x, y)`` [m, world].
         allow_spin: Whether the fingertips may spin.
+        fn_bounds: ``(lo, hi)`` [N]: plan the fingers' normal forces too, within these bounds
+            (one per finger and interval; λ stays fixed); ``None``: the card's ``fn``.
         solver: CasADi NLP solver name.
         max_speed: Largest fingertip speed [m/s] (default 3× the card's ``v``).
     """
@@ -50,7 +66,9 @@ class CardPlanner:
         knots: int = 25,
         objective: str = "nrb",
         contact_goal: bool = False,
+        translation_goal: bool = False,
         allow_spin: bool = False,
+        fn_bounds: tuple[float, float] | None = None,
         solver: str = "ipopt",
         max_speed: float | None = None,
     ) -> None:
@@ -66,21 +84,33 @@ class CardPlanner:
             half_extent=(c.width / 2, c.height / 2),
             max_speed=3 * c.v if max_speed is None else max_speed,
             allow_spin=allow_spin,
+            fn_bounds=fn_bounds,
             name="card",
             parameters=dataclasses.asdict(c),
         )
-        self.nlp: PlanNLP = build_plan_nlp(
-            self.problem, knots, objective=objective, contact_goal=contact_goal, solver=solver
-        )
+        self.nlp: PlanNLP = self._build(objective, knots, solver, contact_goal, translation_goal)
         self._last: dict[str, Any] | None = None
         self._effort: PlanNLP | None = None
         self._guesses: dict[int, PlanarTrajectory] = {}
+
+    def _build(
+        self, objective: str, knots: int, solver: str, contact_goal: bool, translation_goal: bool
+    ) -> PlanNLP:
+        return build_plan_nlp(
+            self.problem,
+            knots,
+            objective=objective,
+            contact_goal=contact_goal,
+            translation_goal=translation_goal,
+            solver=solver,
+        )
 
     def plan(
         self,
         theta: float,
         contacts: ArrayLike | None = None,
         *,
+        position: ArrayLike | None = None,
         duration: float | None = None,
         warm: bool = True,
         verify: bool = True,
@@ -91,7 +121,9 @@ class CardPlanner:
             theta: Final rotation of the card [rad], counter-clockwise (the thesis' card turns
                 clockwise: negative).
             contacts: ``(2, 2)`` final contact points in the card's frame [m] (only with
-                ``contact_goal=True``).
+                ``contact_goal=True``, and then required).
+            position: ``(x, y)`` final position of the card's centre [m], world frame (only
+                with ``translation_goal=True``, and then required).
             duration: Length of the motion [s] (default: the time the thesis' motion takes to
                 turn that far; the initial guess for the minimum-time objective).
             warm: Start from the previous plan of this planner, if any (else from the simulator).
@@ -101,61 +133,71 @@ class CardPlanner:
             InputError: Bad goal.
             PlanningError: The solver failed or the plan failed its verification.
         """
-        theta = finite_scalar("theta", theta)
-        if contacts is not None and not self.nlp.contact_goal:
-            raise InputError("contacts", "given", "a planner built with contact_goal=True")
-        goal_contacts = None if contacts is None else finite_array("contacts", contacts)
-        guess, T = (
-            self._guess(theta, duration)
-            if goal_contacts is None
-            else self._straight_guess(theta, goal_contacts, duration)
-        )
+        goal = self._goal(theta, contacts, position)
+        guesses = self._initial_guesses(goal, duration)
+        guess, T = guesses[0]()
         if warm and self._last is not None:
-            initial, multipliers = self._last["arrays"], (self._last["lam_x"], self._last["lam_g"])
             # The new goal's own duration (the thesis' time to turn that far): reusing the
             # previous plan's would make the solver waste motion over too long a time.
+            initial, multipliers = self._last["arrays"], (self._last["lam_x"], self._last["lam_g"])
         else:
             initial, multipliers = guess, None
-        raw = self._solve(theta, T, goal_contacts, initial, multipliers)
-        if not raw["success"]:  # retry from the other kind of guess, cold
-            for make in (self._guess, lambda th, d: self._straight_guess(th, goal_contacts, d)):
-                if goal_contacts is None and make is not self._guess:
-                    continue
-                initial, T = make(theta, duration)
-                raw = self._solve(theta, T, goal_contacts, initial, None)
-                if raw["success"]:
-                    break
+        raw = self._solve(goal, T, initial, multipliers)
+        # Retry cold from every guess not yet tried cold.
+        for make in guesses if multipliers is not None else guesses[1:]:
+            if raw["success"]:
+                break
+            initial, T = make()
+            raw = self._solve(goal, T, initial, None)
         if not raw["success"] and self.nlp.objective != "effort":
             # Last resort: the least-effort motion to the same goal (a better-conditioned
             # problem) as the start for this objective.
-            raw = self._via_effort(theta, T, goal_contacts, duration)
+            raw, T = self._via_effort(goal, guesses[0])
         if not raw["success"]:
-            raise PlanningError(
-                "the planner found no motion to the goal",
-                status=raw["status"],
-                worst_violation=raw["worst_violation"],
-                worst_constraint=raw["worst_constraint"],
-            )
+            raise PlanningError("the planner found no motion to the goal", **_diagnosis(raw))
         T_used = float(raw["arrays"]["T"][0, 0]) if self.nlp.objective == "time" else T
-        plan = self._plan(raw, theta, goal_contacts, T_used)
+        plan = self._plan(raw, goal, T_used)
         if verify:
             check = plan.verify()
             if not check.ok and multipliers is not None:
                 # A warm start can land in a solution the NLP's discretisation misrepresents;
                 # the re-simulation caught it. Plan again from the simulator's guess.
                 self._last = None
-                return self.plan(theta, contacts, duration=duration, warm=False, verify=True)
+                return self.plan(theta, contacts, position=position, duration=duration, warm=False)
             if not check.ok:
                 raise PlanningError(
                     f"the plan failed its verification: final rotation off by "
                     f"{np.degrees(check.rotation_error):.3g}°, contacts off by "
-                    f"{check.contact_error * 1e3:.3g} mm",
-                    status=raw["status"],
-                    worst_violation=raw["worst_violation"],
-                    worst_constraint=raw["worst_constraint"],
+                    f"{check.contact_error * 1e3:.3g} mm, final position off by "
+                    f"{check.position_error * 1e3:.3g} mm",
+                    **_diagnosis(raw),
                 )
         self._last = {**raw, "duration": T_used}
         return plan
+
+    def _goal(self, theta: float, contacts: ArrayLike | None, position: ArrayLike | None) -> _Goal:
+        """Check a goal against what this planner's NLP was built for."""
+        theta = finite_scalar("theta", theta)
+        goal_contacts = _goal_array(
+            "contacts", contacts, self.nlp.contact_goal, (2, 2), "contact_goal=True"
+        )
+        goal_position = _goal_array(
+            "position", position, self.nlp.translation_goal, (2,), "translation_goal=True"
+        )
+        return _Goal(theta, goal_contacts, goal_position)
+
+    def _initial_guesses(self, goal: _Goal, duration: float | None) -> list[Any]:
+        """Makers of initial guesses ``() -> (arrays, T)``, the first the one to try first."""
+
+        def thesis() -> tuple[dict[str, NDArray[np.float64]], float]:
+            return self._guess(goal.theta, duration)
+
+        def straight() -> tuple[dict[str, NDArray[np.float64]], float]:
+            return self._straight_guess(goal.theta, goal.contacts, duration, goal.position)
+
+        if goal.contacts is None and goal.position is None:
+            return [thesis]
+        return [straight, thesis]
 
     #: Smoothing homotopy [m/s]: the contacts' dissipation is first smoothed wide (the NLP sees
     #: gentle stick-slip transitions), then sharpened to the value the plan is made with.
@@ -163,57 +205,79 @@ class CardPlanner:
 
     def _solve(
         self,
-        theta: float,
+        goal: _Goal,
         T: float,
-        contacts: NDArray[np.float64] | None,
         initial: dict[str, NDArray[np.float64]],
         multipliers: Any,
     ) -> dict[str, Any]:
+        """Solve along the smoothing homotopy (:attr:`SMOOTHING`), from ``initial``.
+
+        A stage that fails after a successful one is tried again through a halfway stage
+        (the geometric mean of the two smoothings) from the successful one's solution: steps
+        of 10 lose some contact goals (e.g. −45° or −75° with the contacts moved) between
+        stages, smaller steps everywhere slow down sticking motions (spinning fingertips)
+        several times over.
+        """
         # A warm start (multipliers given) is already near a sharp solution: finish there.
-        stages = self.SMOOTHING[-1:] if multipliers is not None else self.SMOOTHING
+        pending = list(self.SMOOTHING[-1:] if multipliers is not None else self.SMOOTHING)
         raw: dict[str, Any] = {}
+        solved: tuple[float, dict[str, Any]] | None = None  # the last successful stage
+        retried: set[float] = set()  # each stage is retried through a halfway one once
         total, iterations = 0.0, 0
-        for eps in stages:
-            raw = self.nlp.solve(
-                theta,
-                T,
-                contacts_goal=contacts,
-                initial=initial,
-                multipliers=multipliers,
-                smoothing=eps,
-            )
+        while pending:
+            eps = pending.pop(0)
+            raw = self._stage(goal, T, eps, initial, multipliers)
             total += raw["solve_time_s"]
             iterations += max(raw["iterations"], 0)
+            if not raw["success"] and solved is not None and eps not in retried:
+                retried.add(eps)
+                pending[:0] = [float(np.sqrt(solved[0] * eps)), eps]
+                raw = solved[1]
+            elif raw["success"]:
+                solved = (eps, raw)
             # An intermediate stage only guides: go on from wherever it stopped.
             initial, multipliers = raw["arrays"], (raw["lam_x"], raw["lam_g"])
-        raw["solve_time_s"], raw["iterations"] = total, iterations
+        raw = dict(raw, solve_time_s=total, iterations=iterations)
         return raw
 
-    def _via_effort(
-        self, theta: float, T: float, contacts: NDArray[np.float64] | None, duration: float | None
+    def _stage(
+        self,
+        goal: _Goal,
+        T: float,
+        eps: float,
+        initial: dict[str, NDArray[np.float64]],
+        multipliers: Any,
     ) -> dict[str, Any]:
+        """One solve of the NLP for ``goal`` with the dissipation smoothed by ``eps`` [m/s]."""
+        return self.nlp.solve(
+            goal.theta,
+            T,
+            contacts_goal=goal.contacts,
+            position_goal=goal.position,
+            initial=initial,
+            multipliers=multipliers,
+            smoothing=eps,
+        )
+
+    def _via_effort(self, goal: _Goal, guess: Any) -> tuple[dict[str, Any], float]:
+        """Solve the least-effort problem from ``guess()``, then this objective from there."""
         if self._effort is None:
-            self._effort = build_plan_nlp(
-                self.problem,
+            self._effort = self._build(
+                "effort",
                 self.nlp.knots,
-                objective="effort",
-                contact_goal=self.nlp.contact_goal,
-                solver=self.nlp.solver_name,
+                self.nlp.solver_name,
+                self.nlp.contact_goal,
+                self.nlp.translation_goal,
             )
         main, self.nlp = self.nlp, self._effort
         try:
-            initial, T = (
-                self._guess(theta, duration)
-                if contacts is None
-                else self._straight_guess(theta, contacts, duration)
-            )
-            first = self._solve(theta, T, contacts, initial, None)
+            initial, T = guess()
+            first = self._solve(goal, T, initial, None)
         finally:
             self.nlp = main
         if not first["success"]:
-            return first
-        arrays = dict(first["arrays"])
-        return self._solve(theta, T, contacts, arrays, None)
+            return first, T
+        return self._solve(goal, T, dict(first["arrays"]), None), T
 
     # --- the initial guess: the thesis' own motion, sampled at the knots ---------------------
 
@@ -245,21 +309,28 @@ class CardPlanner:
         return self._knot_guess(tr, T), T
 
     def _straight_guess(
-        self, theta: float, contacts: NDArray[np.float64] | None, duration: float | None
+        self,
+        theta: float,
+        contacts: NDArray[np.float64] | None,
+        duration: float | None,
+        position: NDArray[np.float64] | None = None,
     ) -> tuple[dict[str, NDArray[np.float64]], float]:
-        """A physical guess for contact goals: fingertips heading straight for the goal.
+        """A physical guess for contact and position goals: fingertips heading straight there.
 
         Each fingertip moves at constant world velocity from its start to where the goal
-        contact would be with the card turned to θ; the simulator gives the motion that
-        results (consistent physics, if not the goal).
+        contact (the initial contact without a contact goal) would be with the card turned to
+        θ and its centre at the goal position (the initial one without a position goal); the
+        simulator gives the motion that results (consistent physics, if not the goal).
         """
         from .simulate import simulate_planar_motion
 
         p = self.problem
         _, T_thesis = self._guess(theta, None)
         T = finite_scalar("duration", duration) if duration is not None else max(T_thesis, 2.0)
+        target = np.asarray(p.contacts_body if contacts is None else contacts)
+        centre = np.asarray(p.pose[:2] if position is None else position)
         start = np.asarray(p.contacts_body) @ rotation_2d(p.pose[2]).T + np.asarray(p.pose[:2])
-        end = np.asarray(contacts) @ rotation_2d(theta).T + np.asarray(p.pose[:2])
+        end = target @ rotation_2d(theta).T + centre
         velocity = (end - start) / T
         tr = simulate_planar_motion(
             contacts_body=np.asarray(p.contacts_body),
@@ -291,8 +362,10 @@ class CardPlanner:
         U = (np.diff(at(tr.contacts_world()), axis=0) / (T / N) * MM).T
         twist = at(tr.object_twist)[:-1]
         Vk = np.column_stack([twist[:, :2] * MM, twist[:, 2]]).T
-        n_spin = self.problem.n_contacts if self.problem.allow_spin else 0
-        U = np.vstack([U, np.zeros((n_spin, N))])
+        p = self.problem
+        lo, hi = p.fn_bounds if p.fn_bounds is not None else (0.0, np.inf)
+        fn = np.clip(np.asarray(p.fn, float), lo, hi)  # the problem's force, within the bounds
+        U = np.vstack([U, np.zeros((p.n_spin, N)), np.tile(fn[:, None], N)[: p.n_fn]])
         return {
             "X": X,
             "U": U,
@@ -303,21 +376,21 @@ class CardPlanner:
 
     # --- from the NLP's arrays to a Plan -----------------------------------------------------
 
-    def _plan(
-        self, raw: dict[str, Any], theta: float, contacts: NDArray[np.float64] | None, T: float
-    ) -> Plan:
+    def _plan(self, raw: dict[str, Any], goal: _Goal, T: float) -> Plan:
         a = raw["arrays"]
         p = self.problem
         n, N = p.n_contacts, self.nlp.knots
-        X, U, V = a["X"], a["U"], a["V"]
+        X, V = a["X"], a["V"]
+        controls = self.nlp.split_controls(a["U"])
+        U = controls["velocity"]
         pose = np.column_stack([X[0] / MM, X[1] / MM, X[2]])
         cb = (X[3:].T / MM).reshape(N + 1, n, 2)
-        velocity = (U[: 2 * n].T / MM).reshape(N, n, 2)
-        spin = U[2 * n :].T if p.allow_spin else np.zeros((N, n))
+        velocity = (U.T / MM).reshape(N, n, 2)
+        spin = controls["spin"].T if p.allow_spin else np.zeros((N, n))
+        fn = controls["fn"].T if p.fn_bounds is not None else np.tile(p.fn, (N, 1))
         V1 = V[:, ::4].T  # stage-1 twists: at each interval's start
         force = np.zeros((N, n, 2))
         moment = np.zeros((N, n))
-        F = p.mu * p.fn
         for k in range(N):
             R = rotation_2d(pose[k, 2])
             for i in range(n):
@@ -327,7 +400,8 @@ class CardPlanner:
                     [V1[k, 0] - V1[k, 2] * cy, V1[k, 1] + V1[k, 2] * cx, V1[k, 2]]
                 )
                 eps = self.SMOOTHING[-1] * MM
-                w = np.asarray(physics.flow_wrench(s, F[i], p.lam[i] * MM, eps)).reshape(-1)
+                F = p.mu[i] * fn[k, i]
+                w = np.asarray(physics.flow_wrench(s, F, p.lam[i] * MM, eps)).reshape(-1)
                 force[k, i] = R @ w[:2]
                 moment[k, i] = w[2] / MM
         return Plan(
@@ -336,13 +410,13 @@ class CardPlanner:
             contacts_body=cb,
             velocity=velocity,
             spin=spin,
-            normal_force=np.tile(p.fn, (N, 1)),
+            normal_force=fn,
             force=force,
             moment=moment,
             object_twist=np.column_stack([V1[:, :2] / MM, V1[:, 2]]),
             mu=p.mu.copy(),
             lam=p.lam.copy(),
-            goal={"theta": theta, "contacts": contacts},
+            goal={"theta": goal.theta, "contacts": goal.contacts, "position": goal.position},
             problem={"name": p.name, "parameters": p.parameters},
             objective={"name": self.nlp.objective, "value": raw["f"]},
             solver={
@@ -355,3 +429,28 @@ class CardPlanner:
                 "build_time_s": self.nlp.build_time_s,
             },
         )
+
+
+def _goal_array(
+    name: str, value: ArrayLike | None, built_for: bool, shape: tuple[int, ...], option: str
+) -> NDArray[np.float64] | None:
+    """A goal array of ``shape``: refused unless the planner was built for it, then required."""
+    if value is None:
+        if built_for:
+            raise InputError(name, None, f"a goal of shape {shape} (the planner has {option})")
+        return None
+    if not built_for:
+        raise InputError(name, "given", f"a planner built with {option}")
+    arr = finite_array(name, value)
+    if arr.shape != shape:
+        raise InputError(name, f"array of shape {arr.shape}", f"shape {shape}")
+    return arr
+
+
+def _diagnosis(raw: dict[str, Any]) -> dict[str, Any]:
+    """The solver's status and worst constraint, for a :class:`PlanningError`."""
+    return {
+        "status": raw["status"],
+        "worst_violation": raw["worst_violation"],
+        "worst_constraint": raw["worst_constraint"],
+    }

@@ -159,3 +159,84 @@ def test_plan_file_round_trip_and_validation(tmp_path, rotation_planner):
         bad.write_text(text)
         with pytest.raises(InputError):
             load_plan(bad)
+
+
+@pytest.mark.parametrize(
+    ("degrees", "goal"),
+    [
+        (-10.0, [[0.002, 0.014], [-0.002, -0.014]]),  # a small turn, the contacts moved in
+        (-30.0, [[0.003, 0.015], [-0.003, -0.015]]),
+        (-75.0, [[0.006, 0.018], [-0.006, -0.018]]),  # a large turn, the contacts moved out
+    ],
+)
+def test_goal_matrix_of_rotations_and_contacts(contact_planner, degrees, goal):
+    plan = contact_planner.plan(np.radians(degrees), goal, warm=False)
+    np.testing.assert_allclose(plan.contacts_body[-1], goal, atol=1e-9)
+    assert plan.pose[-1, 2] == pytest.approx(np.radians(degrees), abs=1e-8)
+    assert plan.verify().ok
+
+
+@pytest.fixture(scope="module")
+def translation_plan():
+    planner = CardPlanner(knots=25, translation_goal=True)
+    return planner, planner.plan(np.radians(-30.0), position=(0.002, -0.001))
+
+
+def test_a_translation_goal_is_reached_and_verified(translation_plan, tmp_path):
+    _, plan = translation_plan
+    np.testing.assert_allclose(plan.pose[-1, :2], [0.002, -0.001], atol=1e-9)
+    assert plan.pose[-1, 2] == pytest.approx(np.radians(-30.0), abs=1e-8)
+    check = plan.verify()
+    assert check.ok
+    assert check.position_error < 0.2e-3
+    back = load_plan(plan.save(tmp_path / "plan.json"))
+    np.testing.assert_allclose(back.goal["position"], [0.002, -0.001])
+
+
+def test_verify_holds_a_plan_to_its_position_goal(translation_plan):
+    import dataclasses
+
+    _, plan = translation_plan
+    # The same motion judged against a goal 1 mm away does not hold.
+    moved = dataclasses.replace(plan, goal={**plan.goal, "position": np.array([0.003, -0.001])})
+    check = moved.verify()
+    assert not check.ok
+    assert check.position_error == pytest.approx(1e-3, abs=1e-6)
+
+
+def test_bad_position_goals_are_refused(rotation_planner, translation_plan):
+    planner, _ = translation_plan
+    with pytest.raises(InputError, match="position"):
+        rotation_planner.plan(-0.5, position=(0.001, 0.0))  # not built for it
+    with pytest.raises(InputError, match="position"):
+        planner.plan(-0.5)  # missing
+    for bad in ((float("nan"), 0.0), (0.001, 0.0, 0.0)):
+        with pytest.raises(InputError, match="position"):
+            planner.plan(-0.5, position=bad)
+
+
+def test_planned_normal_forces_within_bounds():
+    card_fn = 1.0  # the thesis' card
+    lo, hi = 0.5 * card_fn, 2.0 * card_fn
+    planner = CardPlanner(knots=25, objective="slip", fn_bounds=(lo, hi))
+    plan = planner.plan(np.radians(-45.0))
+    assert plan.verify().ok
+    assert plan.pose[-1, 2] == pytest.approx(np.radians(-45.0), abs=1e-8)
+    assert np.all(plan.normal_force >= lo - 1e-9)
+    assert np.all(plan.normal_force <= hi + 1e-9)
+    # Each wrench lies on or in the limit surface of its planned force, F = μ f_n.
+    F = plan.mu * plan.normal_force
+    load = np.sum(plan.force**2, -1) + (plan.moment / plan.lam) ** 2
+    assert np.all(load <= F**2 * (1 + 1e-6))
+    # verify() re-simulates with the planned forces: finger 1 pressed half as hard changes
+    # the motion, so the same fingertip velocities no longer hold.
+    import dataclasses
+
+    weaker = plan.normal_force * np.array([0.5, 1.0])
+    assert not dataclasses.replace(plan, normal_force=weaker).verify().ok
+
+
+@pytest.mark.parametrize("bounds", [(0.0, 1.0), (-1.0, 1.0), (2.0, 1.0), (float("nan"), 1.0)])
+def test_bad_normal_force_bounds_are_refused(bounds):
+    with pytest.raises(InputError, match="fn_bounds"):
+        CardPlanner(fn_bounds=bounds)
