@@ -1,5 +1,6 @@
 """Figures of a planar trajectory: the thesis' Fig. 2.5, 4.1 and 4.2 regenerated, the
-contacts' wrenches on their limit surfaces, and an animation of the motion.
+contacts' wrenches on their limit surfaces, and an animation of the motion; the same for a
+plan (:func:`plot_plan`, :func:`animate_plan`).
 
 Every function draws on a given matplotlib ``Axes`` (or makes a figure) and returns the
 figure; :func:`save_figure` writes it atomically. Nothing is shown on screen.
@@ -16,13 +17,16 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.animation import FuncAnimation, PillowWriter
 from matplotlib.figure import Figure
+from numpy.typing import NDArray
 
 from .exceptions import InputError
 from .io import atomic_write_bytes
+from .plan import Plan
 from .trajectory import PlanarTrajectory
 
 __all__ = [
     "FIGURES",
+    "animate_plan",
     "animate_planar",
     "make_figure",
     "plot_fingertip_paths",
@@ -32,6 +36,7 @@ __all__ = [
     "plot_hemi_rates",
     "plot_hemi_sliding_angle",
     "plot_limit_surfaces",
+    "plot_plan",
     "plot_rate",
     "plot_rb_nrb",
     "plot_summary",
@@ -41,7 +46,7 @@ __all__ = [
 MM = 1e3  # figures in mm
 
 
-def _card_outline(tr: PlanarTrajectory, k: int) -> np.ndarray:
+def _card_outline(tr: PlanarTrajectory | Plan, k: int) -> np.ndarray:
     params = tr.problem.get("parameters", {})
     hx, hy = params.get("width", 0.036) / 2, params.get("height", 0.048) / 2
     corners = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy], [hx, hy]])
@@ -63,20 +68,24 @@ def _axes(ax: Any) -> tuple[Figure, Any]:
     return ax.figure, ax
 
 
-def plot_fingertip_paths(tr: PlanarTrajectory, ax: Any = None, n_outlines: int = 5) -> Figure:
-    """Fig. 2.5: fingertip paths in the world with the object's outline at a few instants."""
+def plot_fingertip_paths(
+    tr: PlanarTrajectory | Plan, ax: Any = None, n_outlines: int = 5
+) -> Figure:
+    """Fig. 2.5: fingertip paths in the world [mm] with the object's outline at a few instants
+    (of a trajectory, or at a few knots of a plan)."""
     fig, ax = _axes(ax)
     xw = tr.contacts_world() * MM
     for k in np.linspace(0, len(tr.t) - 1, n_outlines).astype(int):
         outline = _card_outline(tr, k) * MM
         ax.plot(outline[:, 0], outline[:, 1], color="0.6", lw=0.8)
-    for i in range(tr.n_contacts):
+    for i in range(xw.shape[1]):
         ax.plot(xw[:, i, 0], xw[:, i, 1], lw=2, label=f"fingertip {i + 1}")
         ax.plot(*xw[0, i], "o", color="k", ms=4)
     ax.set_aspect("equal")
     ax.set_xlabel("X [mm]")
     ax.set_ylabel("Y [mm]")
-    ax.set_title(f"Fingertip trajectories ({np.degrees(abs(tr.rotation[-1])):.2f}° turned)")
+    turned = np.degrees(abs(tr.pose[-1, 2] - tr.pose[0, 2]))
+    ax.set_title(f"Fingertip trajectories ({turned:.2f}° turned)")
     ax.legend(loc="best", fontsize=8)
     return fig
 
@@ -95,40 +104,78 @@ def plot_rate(tr: PlanarTrajectory, ax: Any = None) -> Figure:
 def plot_rb_nrb(tr: PlanarTrajectory, ax: Any = None) -> Figure:
     """Fig. 4.2: weighted norms of finger 1's RB and NRB velocity components, and the index."""
     fig, ax = _axes(ax)
-    d = tr.decomposition()
-    n = tr.n_contacts
-    W = d.weights
-    rb = d.rigid.reshape(len(tr.t), n, 3)
-    nrb = d.nonrigid.reshape(len(tr.t), n, 3)
-    w1 = np.diagonal(W, axis1=1, axis2=2)[:, :3]
-    ax.plot(tr.t, np.sqrt(np.sum(w1 * rb[:, 0] ** 2, 1)) * MM, lw=2, label="RB, finger 1")
-    ax.plot(tr.t, np.sqrt(np.sum(w1 * nrb[:, 0] ** 2, 1)) * MM, lw=2, label="NRB, finger 1")
+    _rb_nrb_panel(ax, tr.t, tr.decomposition())
+    return fig
+
+
+def _rb_nrb_panel(ax: Any, t: NDArray[np.float64], d: Any) -> None:
+    """Finger 1's RB and NRB weighted norms [mm/s] and the RB fraction (twin axis) against
+    ``t`` [s], from the :class:`~planner.decomposition.Decomposition` ``d`` at those times."""
+    n = d.rigid.shape[-1] // 3
+    rb = d.rigid.reshape(len(t), n, 3)
+    nrb = d.nonrigid.reshape(len(t), n, 3)
+    w1 = np.diagonal(d.weights, axis1=1, axis2=2)[:, :3]
+    ax.plot(t, np.sqrt(np.sum(w1 * rb[:, 0] ** 2, 1)) * MM, lw=2, label="RB, finger 1")
+    ax.plot(t, np.sqrt(np.sum(w1 * nrb[:, 0] ** 2, 1)) * MM, lw=2, label="NRB, finger 1")
     ax.set_xlabel("τ [s]")
     ax.set_ylabel("weighted norm [mm/s]")
     twin = ax.twinx()
-    twin.plot(tr.t, d.rb_fraction(), "k--", lw=1, label="RB fraction")
+    twin.plot(t, d.rb_fraction(), "k--", lw=1, label="RB fraction")
     twin.set_ylabel("RB fraction |v_rb|²/|v|² [-]")
     twin.set_ylim(0, 1)
     ax.legend(loc="center right", fontsize=8)
     ax.set_title("RB and NRB components of the fingertip velocity")
-    return fig
 
 
 def plot_limit_surfaces(tr: PlanarTrajectory, ax: Any = None) -> Figure:
     """Each contact's wrench along the motion on its (elliptic) limit surface."""
     fig, ax = _axes(ax)
-    for i in range(tr.n_contacts):
-        F = tr.mu[i] * tr.fn[i]
-        M = F * tr.lam[i]
-        ft = np.hypot(tr.wrenches[:, i, 0], tr.wrenches[:, i, 1])
-        line = ax.plot(ft, tr.wrenches[:, i, 2] * MM, "o-", ms=3, label=f"contact {i + 1}")[0]
-        _ellipse(ax, F, M * MM, color=line.get_color(), lw=0.8, alpha=0.6)
-    ax.set_xlabel("|f_t| [N]")
-    ax.set_ylabel("m_n [N·mm]")
+    w = tr.wrenches
+    force = np.broadcast_to(tr.mu * tr.fn, w.shape[:2])
+    _limit_surface_panel(ax, np.hypot(w[..., 0], w[..., 1]), w[..., 2], force, tr.lam)
+    return fig
+
+
+def _normalised_wrench(
+    ft: NDArray[np.float64], mn: NDArray[np.float64], force: NDArray[np.float64], lam: Any
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(|f_t|/F, m_n/(λF))`` [-]: a wrench on its limit surface lies on the unit circle.
+
+    Args:
+        ft, mn: Tangential force [N] and moment [N·m], ``(..., n)``.
+        force: ``F = μ f_n`` [N], broadcastable to ``ft``.
+        lam: ``(n,)`` λ [m] (a hard finger, λ = 0, transmits no moment: 0 there).
+    """
+    scale = force * np.asarray(lam, dtype=float)
+    m = np.divide(mn, scale, out=np.zeros(np.shape(mn)), where=scale > 0)
+    return ft / force, m
+
+
+def _limit_surface_panel(
+    ax: Any,
+    ft: NDArray[np.float64],
+    mn: NDArray[np.float64],
+    force: NDArray[np.float64],
+    lam: NDArray[np.float64],
+) -> None:
+    """Contact ``i``'s wrenches ``(ft[:, i]`` [N], ``mn[:, i]`` [N·m]) on its limit surface.
+
+    With ``F = μ f_n`` [N] (``force``, one per sample and contact) constant along the motion,
+    in N and N·mm on the ellipse of semi-axes ``(F, λF)``; with planned normal forces that
+    change, normalised (:func:`_normalised_wrench`) on the unit circle.
+    """
+    constant = bool(np.allclose(force, force[:1]))
+    x, y = (ft, mn * MM) if constant else _normalised_wrench(ft, mn, force, lam)
+    for i in range(ft.shape[1]):
+        line = ax.plot(x[:, i], y[:, i], "o-", ms=3, label=f"contact {i + 1}")[0]
+        F = force[0, i] if constant else 1.0
+        M = F * lam[i] * MM if constant else 1.0
+        _ellipse(ax, F, M, color=line.get_color(), lw=0.8, alpha=0.6)
+    ax.set_xlabel("|f_t| [N]" if constant else "|f_t| / μf_n [-]")
+    ax.set_ylabel("m_n [N·mm]" if constant else "m_n / (λμf_n) [-]")
     ax.set_title("Contact wrenches on their limit surfaces")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    return fig
 
 
 def plot_summary(tr: PlanarTrajectory) -> Figure:
@@ -153,6 +200,19 @@ def save_figure(fig: Figure, path: str | Path, **kwargs: Any) -> Path:
     return atomic_write_bytes(path, buffer.getvalue())
 
 
+def plot_plan(plan: Plan) -> Figure:
+    """A plan in three panels: the card at a few knots with the fingertip paths in the world,
+    each finger's wrench on its limit surface over the intervals, and the RB/NRB split of the
+    fingertip motion (finger 1's norms and the RB fraction) at each interval's start."""
+    fig, axes = plt.subplots(1, 3, figsize=(16, 5))
+    plot_fingertip_paths(plan, axes[0])
+    force = plan.mu * plan.normal_force
+    _limit_surface_panel(axes[1], np.linalg.norm(plan.force, axis=-1), plan.moment, force, plan.lam)
+    _rb_nrb_panel(axes[2], plan.t[:-1], plan.decomposition())
+    fig.tight_layout()
+    return fig
+
+
 def animate_planar(
     tr: PlanarTrajectory, path: str | Path, *, frames: int = 60, fps: int = 15
 ) -> Path:
@@ -161,9 +221,35 @@ def animate_planar(
     Left: the object and fingertips (paths so far); right: the current wrench of each
     contact on its limit surface.
     """
+    w = tr.wrenches
+    surface = _normalised_wrench(np.hypot(w[..., 0], w[..., 1]), w[..., 2], tr.mu * tr.fn, tr.lam)
+    return _animate(tr, np.stack(surface, -1), path, frames=frames, fps=fps)
+
+
+def animate_plan(plan: Plan, path: str | Path, *, frames: int = 60, fps: int = 15) -> Path:
+    """GIF of a plan, as :func:`animate_planar`: the card at the knots, and each finger's
+    wrench on its limit surface over the interval that starts there (the last knot shows the
+    last interval's)."""
+    ft = np.linalg.norm(plan.force, axis=-1)
+    surface = _normalised_wrench(ft, plan.moment, plan.mu * plan.normal_force, plan.lam)
+    held = np.stack(surface, -1)
+    return _animate(plan, np.concatenate([held, held[-1:]]), path, frames=frames, fps=fps)
+
+
+def _animate(
+    tr: PlanarTrajectory | Plan,
+    surface: NDArray[np.float64],
+    path: str | Path,
+    *,
+    frames: int,
+    fps: int,
+) -> Path:
+    """Write the GIF of ``tr``'s samples; ``surface`` ``(K, n, 2)`` is each contact's wrench
+    on its limit surface at each sample, normalised (:func:`_normalised_wrench`)."""
     if Path(path).suffix.lower() != ".gif":
         raise InputError("path", str(path), "a .gif file")
     xw = tr.contacts_world() * MM
+    n = xw.shape[1]
     idx = np.unique(np.linspace(0, len(tr.t) - 1, frames).astype(int))
     fig, (ax, ls) = plt.subplots(1, 2, figsize=(9, 4.2))
     lim = float(
@@ -175,28 +261,26 @@ def animate_planar(
     ax.set_xlabel("X [mm]")
     ax.set_ylabel("Y [mm]")
     (outline,) = ax.plot([], [], "k-", lw=1.5)
-    paths = [ax.plot([], [], lw=1.5)[0] for _ in range(tr.n_contacts)]
+    paths = [ax.plot([], [], lw=1.5)[0] for _ in range(n)]
     tips = [ax.plot([], [], "o", color=p.get_color(), ms=8)[0] for p in paths]
     title = ax.set_title("")
-    F = tr.mu * tr.fn
-    for i in range(tr.n_contacts):
+    for i in range(n):
         _ellipse(ls, 1.0, 1.0, color=paths[i].get_color(), lw=0.8, alpha=0.5)
     ls.set_aspect("equal")
     ls.set_xlabel("|f_t| / μf_n")
     ls.set_ylabel("m_n / (λμf_n)")
     ls.set_title("Limit-surface state")
     marks = [ls.plot([], [], "o", color=p.get_color(), ms=8)[0] for p in paths]
+    turned = np.degrees(np.abs(tr.pose[:, 2] - tr.pose[0, 2]))
 
     def draw(k: int) -> list[Any]:
         o = _card_outline(tr, k) * MM
         outline.set_data(o[:, 0], o[:, 1])
-        for i in range(tr.n_contacts):
+        for i in range(n):
             paths[i].set_data(xw[: k + 1, i, 0], xw[: k + 1, i, 1])
             tips[i].set_data([xw[k, i, 0]], [xw[k, i, 1]])
-            ft = np.hypot(*tr.wrenches[k, i, :2]) / F[i]
-            mn = tr.wrenches[k, i, 2] / (F[i] * tr.lam[i]) if tr.lam[i] > 0 else 0.0
-            marks[i].set_data([ft], [mn])
-        title.set_text(f"t = {tr.t[k]:.2f} s, turned {np.degrees(abs(tr.rotation[k])):.1f}°")
+            marks[i].set_data([surface[k, i, 0]], [surface[k, i, 1]])
+        title.set_text(f"t = {tr.t[k]:.2f} s, turned {turned[k]:.1f}°")
         return [outline, *paths, *tips, *marks, title]
 
     anim = FuncAnimation(fig, draw, frames=idx, blit=False)
