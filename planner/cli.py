@@ -89,7 +89,8 @@ def _parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="NAME=VALUE",
-        help="theta=-60deg (or rad), contact1=X,Y, contact2=X,Y (card frame, m)",
+        help="theta=-60deg (or rad), contact1=X,Y, contact2=X,Y (card frame, m), "
+        "x=0.002 and y=-0.001 (the card's final centre, world frame, m or mm: x=2mm)",
     )
     sub.add_argument("--knots", type=int, default=25, help="number of intervals (default 25)")
     sub.add_argument(
@@ -102,6 +103,8 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_argument("--spin", action="store_true", help="let the fingertips spin")
     _set_option(sub, "override a card parameter (SI); repeatable")
     sub.add_argument("--out", metavar="FILE", required=True, help="the plan file (.json)")
+    sub.add_argument("--plot", metavar="FILE", help="write a figure of the plan (.png/.pdf/.svg)")
+    sub.add_argument("--animate", metavar="FILE", help="write an animation of the plan (.gif)")
     sub.set_defaults(run=_run_plan_card, csv=None, json=None)
     verify = commands.add_parser("verify", help="re-simulate a plan file; exit 0 if it holds")
     verify.add_argument("file", help="a planner.plan/1 JSON file")
@@ -169,11 +172,11 @@ def parse_overrides(pairs: Sequence[str], defaults: Mapping[str, Any]) -> dict[s
     return out
 
 
-def check_writable(path: str) -> None:
-    """Refuse an output path whose folder does not exist, before any work is done."""
+def check_writable(path: str, option: str = "--csv") -> None:
+    """Refuse an output path (of ``option``) whose folder does not exist, before any work."""
     folder = Path(path).parent
     if not folder.is_dir():
-        raise InputError("--csv", path, "a file in an existing folder")
+        raise InputError(option, path, "a file in an existing folder")
 
 
 def _run_card(args: argparse.Namespace) -> int:
@@ -234,15 +237,19 @@ def _run_simulate_card(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_outputs(args: argparse.Namespace) -> None:
+def _check_outputs(
+    args: argparse.Namespace, out: tuple[str, ...] = (".png", ".pdf", ".svg")
+) -> None:
+    """Refuse, before any work, output files in missing folders or of the wrong kind
+    (``out``: the suffixes ``--out`` takes)."""
     for target, option, suffixes in (
         (getattr(args, "json", None), "--json", (".json",)),
         (getattr(args, "plot", None), "--plot", (".png", ".pdf", ".svg")),
         (getattr(args, "animate", None), "--animate", (".gif",)),
-        (getattr(args, "out", None), "--out", (".png", ".pdf", ".svg")),
+        (getattr(args, "out", None), "--out", out),
     ):
         if target:
-            check_writable(target)
+            check_writable(target, option)
             if Path(target).suffix.lower() not in suffixes:
                 raise InputError(option, target, "a file ending in " + " or ".join(suffixes))
 
@@ -289,24 +296,27 @@ def _run_simulate_hemi(args: argparse.Namespace) -> int:
     return 0
 
 
-def parse_goal(pairs: Sequence[str]) -> tuple[float, Any]:
-    """``["theta=-60deg", "contact1=0.004,0.012", ...]`` → (θ [rad], contacts or None)."""
+def parse_goal(pairs: Sequence[str]) -> tuple[float, Any, Any]:
+    """``["theta=-60deg", "contact1=0.004,0.012", "x=2mm", ...]`` → (θ [rad], contacts or
+    None, position or None).
+
+    ``x`` and ``y`` are the card centre's final position in the world [m] (``mm`` suffix:
+    millimetres); given one, the other stays where it starts (0).
+    """
     theta: float | None = None
     contacts: dict[int, list[float]] = {}
+    position: dict[int, float] = {}
     for pair in pairs:
         name, sep, text = pair.partition("=")
         name, text = name.strip(), text.strip()
         if not sep:
             raise InputError("--goal", pair, "NAME=VALUE")
         if name == "theta":
-            scale = np.pi / 180 if text.endswith("deg") else 1.0
-            number = text.removesuffix("deg").removesuffix("rad")
-            try:
-                theta = float(number) * scale
-            except ValueError:
-                raise InputError(
-                    "--goal theta", text, "an angle such as -60deg or -1.05rad"
-                ) from None
+            theta = _number(name, text, {"deg": np.pi / 180, "rad": 1.0}, "an angle: -60deg")
+        elif name in ("x", "y"):
+            position["xy".index(name)] = _number(
+                name, text, {"mm": 1e-3, "m": 1.0}, "a position in m, or in mm: 2mm"
+            )
         elif name in ("contact1", "contact2"):
             try:
                 xy = [float(v) for v in text.split(",")]
@@ -316,8 +326,8 @@ def parse_goal(pairs: Sequence[str]) -> tuple[float, Any]:
                 raise InputError(f"--goal {name}", text, "X,Y in the card's frame [m]")
             contacts[int(name[-1]) - 1] = xy
         else:
-            raise UnknownNameError("--goal", name, ["contact1", "contact2", "theta"])
-    if theta is None or not np.isfinite(theta):
+            raise UnknownNameError("--goal", name, ["contact1", "contact2", "theta", "x", "y"])
+    if theta is None:
         raise InputError("--goal", "no theta", "theta=ANGLE (e.g. theta=-60deg)")
     if contacts and len(contacts) != 2:
         raise InputError(
@@ -325,7 +335,24 @@ def parse_goal(pairs: Sequence[str]) -> tuple[float, Any]:
             f"contact{next(iter(contacts)) + 1} only",
             "both contact1 and contact2, or neither",
         )
-    return theta, None if not contacts else [contacts[0], contacts[1]]
+    return (
+        theta,
+        None if not contacts else [contacts[0], contacts[1]],
+        None if not position else [position.get(0, 0.0), position.get(1, 0.0)],
+    )
+
+
+def _number(name: str, text: str, units: Mapping[str, float], allowed: str) -> float:
+    """``"2mm"`` → 0.002 with ``units={"mm": 1e-3, "m": 1}`` (the first unit that ends the
+    text; none: the base unit); a finite number or :class:`InputError` naming ``--goal NAME``."""
+    unit = next((u for u in units if text.endswith(u)), "")
+    try:
+        value = float(text.removesuffix(unit)) * units.get(unit, 1.0)
+    except ValueError:
+        raise InputError(f"--goal {name}", text, allowed) from None
+    if not np.isfinite(value):
+        raise InputError(f"--goal {name}", text, allowed)
+    return value
 
 
 def _run_plan_card(args: argparse.Namespace) -> int:
@@ -333,10 +360,8 @@ def _run_plan_card(args: argparse.Namespace) -> int:
 
     from .problems import card as card_problem
 
-    if not args.out.lower().endswith(".json"):
-        raise InputError("--out", args.out, "a .json file")
-    check_writable(args.out)
-    theta, contacts = parse_goal(args.goal)
+    _check_outputs(args, out=(".json",))
+    theta, contacts, position = parse_goal(args.goal)
     defaults = {f.name: f.default for f in dataclasses.fields(card_problem.Card)}
     card = card_problem.make(**parse_overrides(args.set, defaults))
     from .planning import CardPlanner
@@ -346,9 +371,10 @@ def _run_plan_card(args: argparse.Namespace) -> int:
         knots=args.knots,
         objective=args.objective,
         contact_goal=contacts is not None,
+        translation_goal=position is not None,
         allow_spin=args.spin,
     )
-    plan = planner.plan(theta, contacts, duration=args.duration)
+    plan = planner.plan(theta, contacts, position=position, duration=args.duration)
     plan.save(args.out)
     check = plan.verify()
     print(
@@ -358,9 +384,26 @@ def _run_plan_card(args: argparse.Namespace) -> int:
     )
     print(
         f"  re-simulated: rotation off by {np.degrees(check.rotation_error):.2e}°, contacts "
-        f"by {check.contact_error * 1e3:.2e} mm; wrote {args.out}"
+        f"by {check.contact_error * 1e3:.2e} mm, final position by "
+        f"{check.position_error * 1e3:.2e} mm; wrote {args.out}"
     )
+    _plan_pictures(plan, args)
     return 0
+
+
+def _plan_pictures(plan: Any, args: argparse.Namespace) -> None:
+    """Write ``--plot`` and ``--animate`` of a plan, if asked for."""
+    if not (args.plot or args.animate):
+        return
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only: never open a window
+    from .plotting import animate_plan, plot_plan, save_figure
+
+    if args.plot:
+        save_figure(plot_plan(plan), args.plot)
+    if args.animate:
+        animate_plan(plan, args.animate)
 
 
 def _run_verify(args: argparse.Namespace) -> int:

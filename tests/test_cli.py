@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from planner.cli import main
@@ -246,6 +247,13 @@ def test_plan_and_verify_a_card_goal(tmp_path, capsys):
         ),
         (["plan", "card", "--goal", "speed=2", "--out", "p.json"], "contact1"),
         (["plan", "card", "--goal", "theta=-10deg", "--out", "p.txt"], "--out"),
+        (["plan", "card", "--goal", "theta=-10deg", "--goal", "x=abc", "--out", "p.json"], "x"),
+        (["plan", "card", "--goal", "theta=0", "--goal", "y=nanmm", "--out", "p.json"], "y"),
+        (["plan", "card", "--goal", "theta=0", "--plot", "p.jpg", "--out", "p.json"], "--plot"),
+        (
+            ["plan", "card", "--goal", "theta=0", "--animate", "no/p.gif", "--out", "p.json"],
+            "--animate",
+        ),
         (["verify", "missing.json"], "readable"),
     ],
 )
@@ -255,3 +263,32 @@ def test_plan_errors(argv, message, capsys, tmp_path, monkeypatch):
     assert code == 2
     assert out == ""
     assert message in err
+
+
+def test_plan_a_card_translation_with_pictures(tmp_path, capsys):
+    out = {k: tmp_path / f"plan.{k}" for k in ("json", "png", "gif")}
+    code, text, err = run(
+        capsys,
+        *("plan", "card", "--goal", "theta=-30deg", "--goal", "x=2mm", "--goal", "y=-0.001"),
+        *("--knots", "10", "--out", str(out["json"])),
+        *("--plot", str(out["png"]), "--animate", str(out["gif"])),
+    )
+    assert (code, err) == (0, "")
+    assert "final position" in text
+    import json
+
+    goal = json.loads(out["json"].read_text())["goal"]
+    assert goal["position"] == pytest.approx([0.002, -0.001])
+    assert out["png"].read_bytes().startswith(PNG)
+    assert out["gif"].read_bytes().startswith(b"GIF8")
+
+
+def test_goal_positions_in_metres_or_millimetres():
+    from planner.cli import parse_goal
+
+    theta, contacts, position = parse_goal(["theta=-90deg", "x=2mm", "y=-0.001"])
+    assert theta == pytest.approx(-np.pi / 2)
+    assert contacts is None
+    assert position == pytest.approx([0.002, -0.001])
+    assert parse_goal(["theta=0", "y=0.5mm"])[2] == pytest.approx([0.0, 0.0005])
+    assert parse_goal(["theta=0"])[2] is None
