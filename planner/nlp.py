@@ -62,6 +62,8 @@ class PlanarPlanProblem:
         fn_bounds: ``(lo, hi)`` [N], ``0 < lo <= hi``: the normal forces become controls
             within these bounds, one per finger and interval (``λ`` stays fixed, so
             ``m_max = λ μ f_n`` scales with the force); ``None`` (default): ``fn`` is fixed.
+            Without an external load only the forces' ratios change the motion (equilibrium
+            is homogeneous in ``F``), so their common scale is the solver's choice.
         name: Problem name recorded in plans.
         parameters: Problem parameters recorded in plans.
     """
