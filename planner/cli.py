@@ -106,6 +106,29 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_argument("--plot", metavar="FILE", help="write a figure of the plan (.png/.pdf/.svg)")
     sub.add_argument("--animate", metavar="FILE", help="write an animation of the plan (.gif)")
     sub.set_defaults(run=_run_plan_card, csv=None, json=None)
+    sub = which.add_parser("hemi-ellipsoid", help="the thesis' hemi-ellipsoid on its lifter (SI)")
+    sub.add_argument(
+        "--goal",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="yaw=-30deg (or rad: the object's final turn about the vertical, counter-clockwise "
+        "seen from above), heights=0.02 or heights=0.03,0.02,0.025 (the contacts' final "
+        "heights on the surface, m, or cm: heights=2cm)",
+    )
+    sub.add_argument("--knots", type=int, default=25, help="number of intervals (default 25)")
+    sub.add_argument(
+        "--objective",
+        choices=["effort", "nrb", "slip", "time"],
+        default="effort",
+        help="what the plan minimises (default: effort; see HemiEllipsoidPlanner)",
+    )
+    sub.add_argument("--duration", type=float, help="length of the motion in s")
+    sub.add_argument("--spin", action="store_true", help="let the fingertips spin")
+    _set_option(sub, "override a problem or setup parameter (SI); repeatable")
+    sub.add_argument("--out", metavar="FILE", required=True, help="the plan file (.json)")
+    sub.add_argument("--plot", metavar="FILE", help="write a figure of the plan (.png/.pdf/.svg)")
+    sub.set_defaults(run=_run_plan_hemi, csv=None, json=None, animate=None)
     verify = commands.add_parser("verify", help="re-simulate a plan file; exit 0 if it holds")
     verify.add_argument("file", help="a planner.plan/1 JSON file")
     verify.set_defaults(run=_run_verify, csv=None)
@@ -254,19 +277,27 @@ def _check_outputs(
                 raise InputError(option, target, "a file ending in " + " or ".join(suffixes))
 
 
-def _run_simulate_hemi(args: argparse.Namespace) -> int:
+def _hemi_problem_and_setup(pairs: Sequence[str]) -> tuple[Any, Any]:
+    """The hemi-ellipsoid problem and setup with ``--set`` overrides (SI)."""
     import dataclasses
 
     from .problems import hemi_ellipsoid as hemi_problem
-    from .spatial import HemiEllipsoidSetup, simulate_hemi_ellipsoid
+    from .spatial import HemiEllipsoidSetup
 
-    _check_outputs(args)
     problem_names = {f.name: f.default for f in dataclasses.fields(hemi_problem.HemiEllipsoid)}
     setup_names = {f.name: f.default for f in dataclasses.fields(HemiEllipsoidSetup)}
     setup_names["support_radius"] = problem_names["a"]
-    overrides = parse_overrides(args.set, {**problem_names, **setup_names})
+    overrides = parse_overrides(pairs, {**problem_names, **setup_names})
     problem = hemi_problem.make(**{k: v for k, v in overrides.items() if k in problem_names})
     setup = HemiEllipsoidSetup(**{k: v for k, v in overrides.items() if k in setup_names})
+    return problem, setup
+
+
+def _run_simulate_hemi(args: argparse.Namespace) -> int:
+    from .spatial import simulate_hemi_ellipsoid
+
+    _check_outputs(args)
+    problem, setup = _hemi_problem_and_setup(args.set)
     if not np.isfinite(args.dt) or args.dt <= 0:
         raise InputError("--dt", args.dt, "a step > 0 in s")
     traj = simulate_hemi_ellipsoid(problem, setup, mode=args.mode, dt=args.dt)
@@ -391,6 +422,60 @@ def _run_plan_card(args: argparse.Namespace) -> int:
     return 0
 
 
+def parse_hemi_goal(pairs: Sequence[str]) -> tuple[float, list[float]]:
+    """``["yaw=-30deg", "heights=2cm"]`` → (yaw [rad], heights [m], one or one per finger)."""
+    yaw: float | None = None
+    heights: list[float] | None = None
+    for pair in pairs:
+        name, sep, text = pair.partition("=")
+        name, text = name.strip(), text.strip()
+        if not sep:
+            raise InputError("--goal", pair, "NAME=VALUE")
+        if name == "yaw":
+            yaw = _number(name, text, {"deg": np.pi / 180, "rad": 1.0}, "an angle: -30deg")
+        elif name == "heights":
+            allowed = "heights in m (or cm: 2cm), one or one per finger: 0.03,0.02,0.025"
+            heights = [_number(name, v, {"cm": 1e-2, "m": 1.0}, allowed) for v in text.split(",")]
+        else:
+            raise UnknownNameError("--goal", name, ["heights", "yaw"])
+    if yaw is None:
+        raise InputError("--goal", "no yaw", "yaw=ANGLE (e.g. yaw=-30deg)")
+    if heights is None:
+        raise InputError("--goal", "no heights", "heights=Z (e.g. heights=0.02)")
+    return yaw, heights
+
+
+def _run_plan_hemi(args: argparse.Namespace) -> int:
+    _check_outputs(args, out=(".json",))
+    yaw, heights = parse_hemi_goal(args.goal)
+    problem, setup = _hemi_problem_and_setup(args.set)
+    from .spatial_planning import HemiEllipsoidPlanner
+
+    planner = HemiEllipsoidPlanner(
+        problem, setup, knots=args.knots, objective=args.objective, allow_spin=args.spin
+    )
+    plan = planner.plan(yaw, heights, duration=args.duration)
+    plan.save(args.out)
+    check = plan.verify()
+    print(
+        f"Plan for the hemi-ellipsoid: yaw = {np.degrees(yaw):.3f}° in {plan.t[-1]:.3f} s "
+        f"over {plan.knots} knots; {plan.solver['status']}, {plan.solver['iterations']} "
+        f"iterations, {plan.solver['solve_time_s']:.3f} s"
+    )
+    print(
+        f"  replayed: yaw off by {np.degrees(check.yaw_error):.2e}°, contacts by "
+        f"{check.contact_error * 1e3:.2e} mm; wrote {args.out}"
+    )
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")  # files only: never open a window
+        from .plotting import plot_spatial_plan, save_figure
+
+        save_figure(plot_spatial_plan(plan), args.plot)
+    return 0
+
+
 def _plan_pictures(plan: Any, args: argparse.Namespace) -> None:
     """Write ``--plot`` and ``--animate`` of a plan, if asked for."""
     if not (args.plot or args.animate):
@@ -408,8 +493,18 @@ def _plan_pictures(plan: Any, args: argparse.Namespace) -> None:
 
 def _run_verify(args: argparse.Namespace) -> int:
     from .plan import load_plan
+    from .spatial_plan import SpatialPlan
 
     plan = load_plan(args.file)
+    if isinstance(plan, SpatialPlan):
+        spatial = plan.verify()
+        print(
+            f"{args.file}: {'holds' if spatial.ok else 'FAILS'}: final yaw off by "
+            f"{np.degrees(spatial.yaw_error):.3e}°, contacts off the plan by up to "
+            f"{spatial.contact_error * 1e3:.3e} mm, largest residual {spatial.max_residual:.2e}"
+            f" ({spatial.termination})"
+        )
+        return 0 if spatial.ok else 1
     check = plan.verify()
     verdict = "holds" if check.ok else "FAILS"
     print(

@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,6 +20,9 @@ from .decomposition import Decomposition, project_batch
 from .exceptions import InputError, PlannerError
 from .io import atomic_write_text
 from .kinematics import contact_weights, planar_grasp_jacobian, rotation_2d
+
+if TYPE_CHECKING:
+    from .spatial_plan import SpatialPlan
 
 __all__ = ["FORMAT", "Plan", "PlanningError", "Verification", "load_plan"]
 
@@ -237,32 +240,22 @@ class Plan:
         return atomic_write_text(path, json.dumps(self.to_dict(), allow_nan=False, indent=1))
 
 
-def load_plan(path: str | Path) -> Plan:
-    """Read and validate a plan file.
+def load_plan(path: str | Path) -> Plan | SpatialPlan:
+    """Read and validate a plan file: a planar :class:`Plan`, or a
+    :class:`~planner.spatial_plan.SpatialPlan` when the problem is the hemi-ellipsoid.
 
     Raises:
         InputError: Saying what is wrong and where (format version, missing field, shape,
             NaN, types).
     """
-    from .trajectory import read_json_document
+    from .spatial_plan import spatial_plan_from_dict
+    from .trajectory import field_readers, read_json_document
 
     doc = read_json_document(path, FORMAT)
-
-    def need(obj: Any, key: str, where: str) -> Any:
-        if not isinstance(obj, dict) or key not in obj:
-            raise InputError(f"{path}: {where}{key}", "missing", "a field of the plan file")
-        return obj[key]
-
-    def array(value: Any, where: str, shape: tuple[int, ...]) -> NDArray[np.float64]:
-        try:
-            arr = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
-            raise InputError(f"{path}: {where}", "non-numeric or ragged", "numbers") from None
-        if arr.shape != shape:
-            raise InputError(f"{path}: {where}", f"shape {arr.shape}", f"shape {shape}")
-        if not np.all(np.isfinite(arr)):
-            raise InputError(f"{path}: {where}", "NaN or inf", "finite numbers")
-        return arr
+    problem = doc.get("problem")
+    if isinstance(problem, dict) and problem.get("name") == "hemi-ellipsoid":
+        return spatial_plan_from_dict(doc, str(path))
+    need, array = field_readers(str(path))
 
     t = np.asarray(need(doc, "t", ""), dtype=float) if isinstance(doc.get("t"), list) else None
     if t is None or t.ndim != 1 or t.size < 2:

@@ -394,6 +394,60 @@ FIGURES = {
 """Figures :func:`make_figure` regenerates, by name."""
 
 
+def plot_spatial_plan(plan: Any) -> Figure:
+    """A hemi-ellipsoid plan (:class:`planner.spatial_plan.SpatialPlan`): the object and the
+    fingertip paths seen from above, the contact heights, the wrenches on their limit
+    surfaces, and the object's turn with the lifter's load."""
+    problem, setup = plan.problem_and_setup()
+    fig, axes = plt.subplots(2, 2, figsize=(10, 8))
+    top, heights, surface, turn = axes.ravel()
+    xw = plan.contacts_world() * MM
+    angle = np.linspace(0.0, 2 * np.pi, 121)
+    for k in np.unique(np.linspace(0, plan.knots, 5).astype(int)):
+        c, s = np.cos(plan.pose[k, 2]), np.sin(plan.pose[k, 2])
+        # The equator's outline; azimuth 0 of finger 1 marks the object's turn.
+        ex, ey = problem.a * np.sin(angle) * MM, problem.b * np.cos(angle) * MM
+        top.plot(
+            c * ex - s * ey + plan.pose[k, 0] * MM,
+            s * ex + c * ey + plan.pose[k, 1] * MM,
+            color="0.6",
+            lw=0.8,
+        )
+    for i in range(xw.shape[1]):
+        (line,) = top.plot(xw[:, i, 0], xw[:, i, 1], lw=1.5, label=f"finger {i + 1}")
+        color = line.get_color()
+        heights.plot(plan.t, plan.heights[:, i] * 100, color=color, lw=1.5, label=f"finger {i + 1}")
+        F = setup.mu * plan.normal_force[:, i]
+        ft = np.hypot(plan.force[:, i, 0], plan.force[:, i, 1]) / F
+        surface.plot(ft, plan.moment[:, i] / (problem.lam * F), "o", color=color, ms=4)
+    top.set_aspect("equal")
+    top.set_xlabel("X [mm]")
+    top.set_ylabel("Y [mm]")
+    top.set_title("From above: the equator and the fingertip paths")
+    top.legend(fontsize=8)
+    goal = np.asarray(plan.goal["heights"]) * 100
+    heights.plot(np.full(goal.size, plan.t[-1]), goal, "kx", label="goal")
+    heights.set_xlabel("t [s]")
+    heights.set_ylabel("contact height z [cm]")
+    heights.set_title("Contacts on the surface")
+    heights.legend(fontsize=8)
+    _ellipse(surface, 1.0, 1.0, color="k", lw=1.0)
+    surface.set_aspect("equal")
+    surface.set_xlabel("|f_t| / μf_n")
+    surface.set_ylabel("m_n / (λμf_n)")
+    surface.set_title("Finger wrenches on their limit surfaces")
+    turn.plot(plan.t, np.degrees(plan.pose[:, 2]), "k-", lw=1.5)
+    turn.axhline(np.degrees(plan.goal["yaw"]), color="k", ls=":", lw=1.0)
+    turn.set_xlabel("t [s]")
+    turn.set_ylabel("object turn about z [°]")
+    load = turn.twinx()
+    load.step(plan.t[:-1], plan.support_force, where="post", color="tab:red", lw=1.0)
+    load.set_ylabel("lifter force F_b [N]", color="tab:red")
+    turn.set_title("Turn (goal dotted) and the lifter's load")
+    fig.tight_layout()
+    return fig
+
+
 def make_figure(name: str) -> Figure:
     """Regenerate a named figure (:data:`FIGURES`) from the built-in problems."""
     from .exceptions import UnknownNameError

@@ -107,7 +107,9 @@ class SpatialPlan:
         """Number of intervals ``N``."""
         return int(self.velocity.shape[0])
 
-    def _problem_and_setup(self) -> tuple[Any, Any]:
+    def problem_and_setup(self) -> tuple[Any, Any]:
+        """The :class:`~planner.problems.hemi_ellipsoid.HemiEllipsoid` and
+        :class:`~planner.spatial.HemiEllipsoidSetup` the plan was made for."""
         from .problems import hemi_ellipsoid
         from .spatial import HemiEllipsoidSetup
 
@@ -116,7 +118,7 @@ class SpatialPlan:
 
     def contact_points(self) -> NDArray[np.float64]:
         """``(N+1, n, 3)`` contact points in the object frame [m]."""
-        problem, _ = self._problem_and_setup()
+        problem, _ = self.problem_and_setup()
         return np.asarray(problem.surface.point_at(self.heights, self.azimuths))
 
     def contacts_world(self) -> NDArray[np.float64]:
@@ -143,7 +145,7 @@ class SpatialPlan:
         """
         from .spatial import FingertipSchedule, simulate_hemi_ellipsoid
 
-        problem, setup = self._problem_and_setup()
+        problem, setup = self.problem_and_setup()
         schedule = FingertipSchedule(self.t, self.velocity, self.spin)
         try:
             tr = simulate_hemi_ellipsoid(problem, setup, rtol=rtol, schedule=schedule)
@@ -179,7 +181,7 @@ class SpatialPlan:
         """The ``planner.plan/1`` document for a spatial plan (see the module docstring)."""
         xw = self.contacts_world()
         fingers = []
-        problem, setup = self._problem_and_setup()
+        problem, setup = self.problem_and_setup()
         for i in range(self.velocity.shape[1]):
             fingers.append(
                 {

@@ -49,7 +49,7 @@ class HemiEllipsoidPlanner:
     """
 
     #: Smoothing homotopy [m/s] (as :attr:`planner.planning.CardPlanner.SMOOTHING`).
-    SMOOTHING = (3e-4, 1e-4, 3e-5, 1e-5, 3e-6)
+    SMOOTHING = (1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6)
 
     def __init__(
         self,

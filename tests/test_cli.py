@@ -292,3 +292,59 @@ def test_goal_positions_in_metres_or_millimetres():
     assert position == pytest.approx([0.002, -0.001])
     assert parse_goal(["theta=0", "y=0.5mm"])[2] == pytest.approx([0.0, 0.0005])
     assert parse_goal(["theta=0"])[2] is None
+
+
+def test_plan_and_verify_a_hemi_ellipsoid_goal(tmp_path, capsys):
+    out = {k: tmp_path / f"hemi.{k}" for k in ("json", "png")}
+    code, text, err = run(
+        capsys,
+        *("plan", "hemi-ellipsoid", "--goal", "yaw=-20deg", "--goal", "heights=2.5cm"),
+        *("--knots", "10", "--out", str(out["json"]), "--plot", str(out["png"])),
+    )
+    assert (code, err) == (0, "")
+    assert "replayed" in text
+    assert out["png"].read_bytes().startswith(PNG)
+    import json
+
+    doc = json.loads(out["json"].read_text())
+    assert doc["goal"]["heights"] == pytest.approx([0.025] * 3)
+    assert doc["goal"]["yaw"] == pytest.approx(np.radians(-20.0))
+    code, text, _ = run(capsys, "verify", str(out["json"]))
+    assert code == 0
+    assert "holds" in text
+    # Slower fingertips than planned do not reach the goal: the replay says so.
+    for finger in doc["fingers"]:
+        finger["velocity"] = (0.5 * np.asarray(finger["velocity"])).tolist()
+    tampered = tmp_path / "tampered.json"
+    tampered.write_text(json.dumps(doc))
+    code, text, _ = run(capsys, "verify", str(tampered))
+    assert code == 1
+    assert "FAILS" in text
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--goal", "yaw=-20deg"], "heights"),
+        (["--goal", "heights=0.02"], "yaw"),
+        (["--goal", "yaw=-20deg", "--goal", "heights=0.02,abc"], "heights"),
+        (["--goal", "yaw=-20deg", "--goal", "heights=0.049"], "heights_goal"),
+        (["--goal", "tilt=3deg", "--goal", "heights=0.02"], "yaw"),
+        (["--goal", "yaw=-2deg", "--goal", "heights=0.02", "--set", "mu=-1"], "mu"),
+    ],
+)
+def test_hemi_plan_errors(argv, message, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, "plan", "hemi-ellipsoid", *argv, "--out", "p.json")
+    assert code == 2
+    assert out == ""
+    assert message in err
+    assert not (tmp_path / "p.json").exists()
+
+
+def test_hemi_goal_heights_in_metres_or_centimetres():
+    from planner.cli import parse_hemi_goal
+
+    yaw, heights = parse_hemi_goal(["yaw=-0.5rad", "heights=3cm,0.02,2.5cm"])
+    assert yaw == pytest.approx(-0.5)
+    assert heights == pytest.approx([0.03, 0.02, 0.025])
