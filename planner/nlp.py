@@ -39,6 +39,7 @@ from numpy.typing import NDArray
 from . import physics
 from ._validation import positive_scalar
 from .exceptions import InputError, SolverError, UnknownNameError
+from .transcription import Constraints, Variables, nlp_solver_options, run_nlp_solver
 
 __all__ = ["OBJECTIVES", "PlanNLP", "PlanarPlanProblem", "build_plan_nlp"]
 
@@ -122,13 +123,8 @@ class PlanNLP:
     objective: str
     solver_name: str
     _solver: Any
-    _layout: dict[str, tuple[int, tuple[int, ...]]]
-    _constraints: list[tuple[str, int, int]]
-    _lbg: NDArray[np.float64]
-    _ubg: NDArray[np.float64]
-    _lbx: NDArray[np.float64]
-    _ubx: NDArray[np.float64]
-    _n_params: int
+    variables: Variables
+    constraints: Constraints
     build_time_s: float
     contact_goal: bool
     translation_goal: bool = False
@@ -147,19 +143,11 @@ class PlanNLP:
 
     def unpack(self, x: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
         """Split a decision vector into named arrays (scaled units)."""
-        out = {}
-        for name, (start, shape) in self._layout.items():
-            size = int(np.prod(shape))
-            out[name] = np.asarray(x[start : start + size]).reshape(shape, order="F")
-        return out
+        return self.variables.unpack(x)
 
     def pack(self, arrays: dict[str, NDArray[np.float64]]) -> NDArray[np.float64]:
         """The inverse of :meth:`unpack`."""
-        x = np.zeros(self._lbx.size)
-        for name, (start, shape) in self._layout.items():
-            size = int(np.prod(shape))
-            x[start : start + size] = np.asarray(arrays[name], dtype=float).reshape(-1, order="F")
-        return x
+        return self.variables.pack(arrays)
 
     def solve(
         self,
@@ -204,52 +192,13 @@ class PlanNLP:
                 pg * MM,
             ]
         )
-        x0 = (
-            self.pack(initial)
-            if initial is not None
-            else 0.5 * (np.clip(self._lbx, -1e3, 1e3) + np.clip(self._ubx, -1e3, 1e3))
-        )
-        args: dict[str, Any] = {
-            "x0": x0,
-            "p": params,
-            "lbx": self._lbx,
-            "ubx": self._ubx,
-            "lbg": self._lbg,
-            "ubg": self._ubg,
-        }
+        x0 = self.pack(initial) if initial is not None else self.variables.midpoint()
+        args: dict[str, Any] = {"x0": x0, "p": params}
         if multipliers is not None:
             args["lam_x0"], args["lam_g0"] = multipliers
-        t0 = time.perf_counter()
-        try:
-            sol = self._solver(**args)
-        except RuntimeError as exc:
-            raise SolverError(self.solver_name, "exception", str(exc)) from exc
-        elapsed = time.perf_counter() - t0
-        stats = self._solver.stats()
+        raw = run_nlp_solver(self._solver, self.solver_name, args, self.variables, self.constraints)
         self.solves += 1
-        x = np.asarray(sol["x"], dtype=float).reshape(-1)
-        g = np.asarray(sol["g"], dtype=float).reshape(-1)
-        violation = np.maximum(self._lbg - g, 0.0) + np.maximum(g - self._ubg, 0.0)
-        worst = int(np.argmax(violation)) if violation.size else 0
-        return {
-            "x": x,
-            "arrays": self.unpack(x),
-            "lam_x": np.asarray(sol["lam_x"]).reshape(-1),
-            "lam_g": np.asarray(sol["lam_g"]).reshape(-1),
-            "f": float(sol["f"]),
-            "status": str(stats.get("return_status", stats.get("success"))),
-            "success": bool(stats.get("success", False)),
-            "iterations": int(stats.get("iter_count", -1)),
-            "solve_time_s": elapsed,
-            "worst_violation": float(violation.max(initial=0.0)),
-            "worst_constraint": self._constraint_name(worst),
-        }
-
-    def _constraint_name(self, index: int) -> str:
-        for name, start, stop in self._constraints:
-            if start <= index < stop:
-                return f"{name}[{index - start}]"
-        return f"g[{index}]"
+        return raw
 
 
 def _goal_parameter(
@@ -297,8 +246,7 @@ def build_plan_nlp(
         raise UnknownNameError("objective", objective, OBJECTIVES)
     if isinstance(knots, bool) or not isinstance(knots, int) or knots < 2:
         raise InputError("knots", knots, "an integer >= 2")
-    if solver not in ("ipopt", "sqpmethod", "fatrop", "bonmin", "blocksqp"):
-        raise UnknownNameError("solver", solver, ["ipopt", "sqpmethod", "fatrop", "blocksqp"])
+    nlp_solver_options(solver)  # refuses an unknown solver before any work
     t_build = time.perf_counter()
     p = problem
     n = p.n_contacts
@@ -310,11 +258,9 @@ def build_plan_nlp(
     hx, hy = (h * MM - p.margin * MM for h in p.half_extent)
     r_char = np.maximum(np.linalg.norm(np.asarray(p.contacts_body), axis=1) * MM, lam)
 
-    X = ca.MX.sym("X", nx, N + 1)
-    U = ca.MX.sym("U", nu, N)
-    V = ca.MX.sym("V", 3, 4 * N)
-    Hh = ca.MX.sym("H", 3, N)
-    T = ca.MX.sym("T")
+    var = Variables()
+    X, U = var.add("X", nx, N + 1), var.add("U", nu, N)
+    V, Hh, T = var.add("V", 3, 4 * N), var.add("H", 3, N), var.add("T", 1, 1)
     P = ca.MX.sym("P", 2 + 3 + 4 * n + 1 + 2)
     theta_goal, T_param = P[0], P[1]
     pose0, c0, cg = P[2:5], P[5 : 5 + 2 * n], P[5 + 2 * n : 5 + 4 * n]
@@ -362,11 +308,8 @@ def build_plan_nlp(
 
     duration = T if objective == "time" else T_param
     h = duration / N
-    g: list[tuple[str, Any, Any, Any]] = []
-
-    def add(name: str, expr: Any, lo: Any, hi: Any) -> None:
-        g.append((name, expr, lo, hi))
-
+    con = Constraints()
+    add = con.add
     add("initial_state", X[:, 0] - ca.vertcat(pose0, c0), 0, 0)
     cost: Any = 0
     for k in range(N):
@@ -401,62 +344,16 @@ def build_plan_nlp(
     if translation_goal:
         add("goal_translation", X[:2, N] - position_goal, 0, 0)
 
-    xvars = [("X", X), ("U", U), ("V", V), ("H", Hh), ("T", T)]
-    layout: dict[str, tuple[int, tuple[int, ...]]] = {}
-    offset = 0
-    for name, var in xvars:
-        layout[name] = (offset, (int(var.shape[0]), int(var.shape[1])))
-        offset += int(var.numel())
-    xcat = ca.vertcat(*[ca.vec(v) for _, v in xvars])
-    lbx = np.full(offset, -np.inf)
-    ubx = np.full(offset, np.inf)
     # Contacts stay on the object, with the margin (bounds on the state's contact rows).
-    Xs, Xshape = layout["X"]
-    lbX = np.full(Xshape, -np.inf)
-    ubX = np.full(Xshape, np.inf)
-    for i in range(n):
-        lbX[3 + 2 * i, :], ubX[3 + 2 * i, :] = -hx, hx
-        lbX[4 + 2 * i, :], ubX[4 + 2 * i, :] = -hy, hy
-    lbx[Xs : Xs + lbX.size] = lbX.reshape(-1, order="F")
-    ubx[Xs : Xs + ubX.size] = ubX.reshape(-1, order="F")
-    Us, Ushape = layout["U"]
-    lbU = np.full(Ushape, -np.inf)
-    ubU = np.full(Ushape, np.inf)
-    lbU[2 * n : 2 * n + p.n_spin, :] = -p.max_spin
-    ubU[2 * n : 2 * n + p.n_spin, :] = p.max_spin
+    var.bound("X", slice(3, nx, 2), -hx, hx)
+    var.bound("X", slice(4, nx, 2), -hy, hy)
+    var.bound("U", slice(2 * n, 2 * n + p.n_spin), -p.max_spin, p.max_spin)
     if p.fn_bounds is not None:
-        lbU[2 * n + p.n_spin :, :], ubU[2 * n + p.n_spin :, :] = p.fn_bounds
-    lbx[Us : Us + lbU.size] = lbU.reshape(-1, order="F")
-    ubx[Us : Us + ubU.size] = ubU.reshape(-1, order="F")
-    Ts = layout["T"][0]
-    lbx[Ts], ubx[Ts] = (1e-2, 1e4) if objective == "time" else (0.0, 0.0)
-    if objective != "time":
-        lbx[Ts] = ubx[Ts] = 0.0
-
-    gcat, lbg, ubg, constraints = [], [], [], []
-    row = 0
-    for name, expr, lo, hi in g:
-        size = int(expr.numel())
-        gcat.append(ca.vec(expr))
-        lbg.append(np.broadcast_to(lo, (size,)))
-        ubg.append(np.broadcast_to(hi, (size,)))
-        constraints.append((name, row, row + size))
-        row += size
-    options: dict[str, Any] = {"print_time": 0}
-    if solver == "ipopt":
-        options.update(
-            {
-                "ipopt.print_level": 0,
-                "ipopt.sb": "yes",
-                "ipopt.tol": 1e-8,
-                "ipopt.max_iter": 1000,
-                "ipopt.mu_strategy": "adaptive",
-            }
-        )
-    options.update(solver_options or {})
-    nlp = {"x": xcat, "p": P, "f": cost, "g": ca.vertcat(*gcat)}
+        var.bound("U", slice(2 * n + p.n_spin, nu), *p.fn_bounds)
+    var.bound("T", slice(0, 1), *((1e-2, 1e4) if objective == "time" else (0.0, 0.0)))
+    nlp = {"x": var.vector(), "p": P, "f": cost, "g": con.vector()}
     try:
-        built = ca.nlpsol("plan", solver, nlp, options)
+        built = ca.nlpsol("plan", solver, nlp, nlp_solver_options(solver, solver_options))
     except RuntimeError as exc:
         raise SolverError(solver, "build failed", str(exc)) from exc
     return PlanNLP(
@@ -465,13 +362,8 @@ def build_plan_nlp(
         objective=objective,
         solver_name=solver,
         _solver=built,
-        _layout=layout,
-        _constraints=constraints,
-        _lbg=np.concatenate(lbg),
-        _ubg=np.concatenate(ubg),
-        _lbx=lbx,
-        _ubx=ubx,
-        _n_params=int(P.numel()),
+        variables=var,
+        constraints=con,
         build_time_s=time.perf_counter() - t_build,
         contact_goal=contact_goal,
         translation_goal=translation_goal,
