@@ -484,27 +484,31 @@ def _cholesky_solve(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Solve ``P x = rhs`` for a batch of small SPD matrices ``(B, k, k)`` by Cholesky.
 
-    Written out over the k columns (k <= 6 here): for a batch of tiny matrices numpy's
-    per-matrix LAPACK calls cost more than the arithmetic. Returns ``x`` and the Cholesky
-    pivots ``diag L`` (NaN where ``P`` is not positive definite), which judge conditioning.
+    Written out entry by entry over ``(B,)`` vectors (k <= 6 here): for a batch of tiny
+    matrices numpy's per-matrix LAPACK calls, or reductions over axes of length k, cost more
+    than the arithmetic. Returns ``x`` and the pivots ``diag L`` (NaN where ``P`` is not
+    positive definite), which judge the conditioning.
     """
     k = P.shape[-1]
-    L = np.zeros_like(P)
+    A = np.ascontiguousarray(np.moveaxis(P, 0, -1))  # (k, k, B): each entry a (B,) vector
+    b = np.ascontiguousarray(rhs.T)
+    L: list[list[Any]] = [[None] * k for _ in range(k)]
     with np.errstate(invalid="ignore", divide="ignore"):
         for j in range(k):
-            d = P[:, j, j] - (L[:, j, :j] ** 2).sum(-1)
-            L[:, j, j] = np.sqrt(np.where(d > 0.0, d, np.nan))
-            if j + 1 < k:
-                off = P[:, j + 1 :, j] - (L[:, j + 1 :, :j] * L[:, j, None, :j]).sum(-1)
-                L[:, j + 1 :, j] = off / L[:, j, j, None]
-        y = np.empty_like(rhs)
+            d = A[j, j] - sum((L[j][i] ** 2 for i in range(j)), np.zeros_like(b[0]))
+            L[j][j] = np.sqrt(np.where(d > 0.0, d, np.nan))
+            for r in range(j + 1, k):
+                acc = A[r, j] - sum((L[r][i] * L[j][i] for i in range(j)), np.zeros_like(b[0]))
+                L[r][j] = acc / L[j][j]
+        y: list[Any] = [None] * k
         for j in range(k):  # L y = rhs
-            y[:, j] = (rhs[:, j] - (L[:, j, :j] * y[:, :j]).sum(-1)) / L[:, j, j]
-        x = np.empty_like(rhs)
+            y[j] = (b[j] - sum((L[j][i] * y[i] for i in range(j)), np.zeros_like(b[0]))) / L[j][j]
+        x: list[Any] = [None] * k
         for j in reversed(range(k)):  # Lᵀ x = y
-            done = (L[:, j + 1 :, j] * x[:, j + 1 :]).sum(-1)
-            x[:, j] = (y[:, j] - done) / L[:, j, j]
-    return x, np.abs(np.diagonal(L, axis1=-2, axis2=-1))
+            done = sum((L[i][j] * x[i] for i in range(j + 1, k)), np.zeros_like(b[0]))
+            x[j] = (y[j] - done) / L[j][j]
+    pivots = np.abs(np.stack([L[j][j] for j in range(k)], -1))
+    return np.stack(x, -1), pivots
 
 
 def _wdot(
