@@ -128,7 +128,8 @@ def _parser() -> argparse.ArgumentParser:
     _set_option(sub, "override a problem or setup parameter (SI); repeatable")
     sub.add_argument("--out", metavar="FILE", required=True, help="the plan file (.json)")
     sub.add_argument("--plot", metavar="FILE", help="write a figure of the plan (.png/.pdf/.svg)")
-    sub.set_defaults(run=_run_plan_hemi, csv=None, json=None, animate=None)
+    sub.add_argument("--animate", metavar="FILE", help="write an animation of the plan (.gif)")
+    sub.set_defaults(run=_run_plan_hemi, csv=None, json=None)
     verify = commands.add_parser("verify", help="re-simulate a plan file; exit 0 if it holds")
     verify.add_argument("file", help="a planner.plan/1 JSON file")
     verify.set_defaults(run=_run_verify, csv=None)
@@ -466,13 +467,16 @@ def _run_plan_hemi(args: argparse.Namespace) -> int:
         f"  replayed: yaw off by {np.degrees(check.yaw_error):.2e}°, contacts by "
         f"{check.contact_error * 1e3:.2e} mm; wrote {args.out}"
     )
-    if args.plot:
+    if args.plot or args.animate:
         import matplotlib
 
         matplotlib.use("Agg")  # files only: never open a window
-        from .plotting import plot_spatial_plan, save_figure
+        from .plotting import animate_spatial_plan, plot_spatial_plan, save_figure
 
-        save_figure(plot_spatial_plan(plan), args.plot)
+        if args.plot:
+            save_figure(plot_spatial_plan(plan), args.plot)
+        if args.animate:
+            animate_spatial_plan(plan, args.animate)
     return 0
 
 

@@ -283,12 +283,66 @@ def _animate(
         title.set_text(f"t = {tr.t[k]:.2f} s, turned {turned[k]:.1f}°")
         return [outline, *paths, *tips, *marks, title]
 
-    anim = FuncAnimation(fig, draw, frames=idx, blit=False)
+    return _write_gif(fig, draw, idx, path, fps)
+
+
+def _write_gif(fig: Figure, draw: Any, frames: Any, path: str | Path, fps: int) -> Path:
+    """Render ``draw`` over ``frames`` to a GIF in scratch space, then write it atomically."""
+    anim = FuncAnimation(fig, draw, frames=frames, blit=False)
     with tempfile.TemporaryDirectory() as tmp:
         scratch = Path(tmp) / "animation.gif"
         anim.save(str(scratch), writer=PillowWriter(fps=fps))
         plt.close(fig)
         return atomic_write_bytes(path, scratch.read_bytes())
+
+
+def animate_spatial_plan(plan: Any, path: str | Path, *, frames: int = 40, fps: int = 10) -> Path:
+    """A GIF of a hemi-ellipsoid plan: the object turning under the fingertips, seen from
+    above, and the contacts' heights on the surface.
+
+    Raises:
+        InputError: If ``path`` is not a ``.gif`` file.
+    """
+    if Path(path).suffix.lower() != ".gif":
+        raise InputError("path", str(path), "a .gif file")
+    problem, _ = plan.problem_and_setup()
+    xw = plan.contacts_world() * MM
+    n = xw.shape[1]
+    idx = np.unique(np.linspace(0, plan.knots, frames).astype(int))
+    fig, (top, side) = plt.subplots(1, 2, figsize=(9, 4.2))
+    lim = 1.2 * max(problem.a, problem.b) * MM
+    top.set_xlim(-lim, lim)
+    top.set_ylim(-lim, lim)
+    top.set_aspect("equal")
+    top.set_xlabel("X [mm]")
+    top.set_ylabel("Y [mm]")
+    (outline,) = top.plot([], [], "k-", lw=1.5)
+    (marker,) = top.plot([], [], "k--", lw=0.8)  # the object's own +y axis: its turn
+    paths = [top.plot([], [], lw=1.5)[0] for _ in range(n)]
+    tips = [top.plot([], [], "o", color=p.get_color(), ms=8)[0] for p in paths]
+    for i in range(n):
+        side.plot(plan.t, plan.heights[:, i] * 100, color=paths[i].get_color(), lw=1.5)
+    cursor = side.axvline(0.0, color="k", lw=0.8)
+    side.set_xlabel("t [s]")
+    side.set_ylabel("contact height z [cm]")
+    side.set_title("Contacts on the surface")
+    title = top.set_title("")
+    angle = np.linspace(0.0, 2 * np.pi, 121)
+    ex, ey = problem.a * np.sin(angle) * MM, problem.b * np.cos(angle) * MM
+
+    def draw(k: int) -> list[Any]:
+        c, s = np.cos(plan.pose[k, 2]), np.sin(plan.pose[k, 2])
+        x0, y0 = plan.pose[k, :2] * MM
+        outline.set_data(c * ex - s * ey + x0, s * ex + c * ey + y0)
+        marker.set_data([x0, x0 - s * problem.b * MM], [y0, y0 + c * problem.b * MM])
+        for i in range(n):
+            paths[i].set_data(xw[: k + 1, i, 0], xw[: k + 1, i, 1])
+            tips[i].set_data([xw[k, i, 0]], [xw[k, i, 1]])
+        cursor.set_xdata([plan.t[k], plan.t[k]])
+        title.set_text(f"t = {plan.t[k]:.2f} s, turned {np.degrees(plan.pose[k, 2]):.1f}°")
+        return [outline, marker, *paths, *tips, cursor, title]
+
+    return _write_gif(fig, draw, idx, path, fps)
 
 
 def plot_hemi_path(tr: Any, thesis: Any = None, ax: Any = None) -> Figure:

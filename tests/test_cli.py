@@ -295,15 +295,17 @@ def test_goal_positions_in_metres_or_millimetres():
 
 
 def test_plan_and_verify_a_hemi_ellipsoid_goal(tmp_path, capsys):
-    out = {k: tmp_path / f"hemi.{k}" for k in ("json", "png")}
+    out = {k: tmp_path / f"hemi.{k}" for k in ("json", "png", "gif")}
     code, text, err = run(
         capsys,
         *("plan", "hemi-ellipsoid", "--goal", "yaw=-20deg", "--goal", "heights=2.5cm"),
         *("--knots", "10", "--out", str(out["json"]), "--plot", str(out["png"])),
+        *("--animate", str(out["gif"])),
     )
     assert (code, err) == (0, "")
     assert "replayed" in text
     assert out["png"].read_bytes().startswith(PNG)
+    assert out["gif"].read_bytes().startswith(b"GIF8")
     import json
 
     doc = json.loads(out["json"].read_text())
@@ -331,6 +333,7 @@ def test_plan_and_verify_a_hemi_ellipsoid_goal(tmp_path, capsys):
         (["--goal", "yaw=-20deg", "--goal", "heights=0.049"], "heights_goal"),
         (["--goal", "tilt=3deg", "--goal", "heights=0.02"], "yaw"),
         (["--goal", "yaw=-2deg", "--goal", "heights=0.02", "--set", "mu=-1"], "mu"),
+        (["--goal", "yaw=-2deg", "--goal", "heights=0.02", "--animate", "a.png"], "--animate"),
     ],
 )
 def test_hemi_plan_errors(argv, message, capsys, tmp_path, monkeypatch):
