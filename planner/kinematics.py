@@ -137,7 +137,10 @@ def contact_frame(normal: ArrayLike, reference: ArrayLike = (0.0, 0.0, 1.0)) -> 
         raise InputError("normal", "a zero vector", "nonzero normals")
     if np.linalg.norm(ref) == 0.0:
         raise InputError("reference", reference, "a nonzero direction")
-    n = nv / length[..., None]
+    # Scaled by the largest component first: |n|² of a huge normal would overflow to inf.
+    big = np.max(np.abs(nv), axis=-1, keepdims=True)
+    nv = nv / np.where(big > 0.0, big, 1.0)
+    n = nv / np.linalg.norm(nv, axis=-1, keepdims=True)
     ref = np.broadcast_to(ref / np.linalg.norm(ref), n.shape)
     l = np.cross(ref, n)
     degenerate = np.linalg.norm(l, axis=-1) < 1e-9
