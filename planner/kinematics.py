@@ -246,6 +246,12 @@ def contact_weights(
             f"array of shape {r.shape}",
             "a scalar or one length per contact",
         )
+    with np.errstate(over="ignore", under="ignore"):
+        squared = r**2
+    if not np.all(np.isfinite(squared) & (squared > 0.0)):
+        raise InputError(
+            "characteristic_length", r.tolist()[:4], "lengths [m] whose squares are finite and > 0"
+        )
     w = np.ones((r.shape[0], 3))
-    w[:, 2] = r**2
+    w[:, 2] = squared
     return w.reshape(-1)
