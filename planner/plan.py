@@ -24,7 +24,7 @@ from .kinematics import contact_weights, planar_grasp_jacobian, rotation_2d
 if TYPE_CHECKING:
     from .spatial_plan import SpatialPlan
 
-__all__ = ["FORMAT", "Plan", "PlanningError", "Verification", "load_plan"]
+__all__ = ["FORMAT", "Plan", "PlanningError", "Verification", "load_plan", "solver_summary"]
 
 FORMAT = "planner.plan/1"
 
@@ -238,6 +238,21 @@ class Plan:
     def save(self, path: str | Path) -> Path:
         """Write the plan file atomically (JSON, ``"format": "planner.plan/1"``)."""
         return atomic_write_text(path, json.dumps(self.to_dict(), allow_nan=False, indent=1))
+
+
+def solver_summary(raw: dict[str, Any], nlp: Any, **extra: Any) -> dict[str, Any]:
+    """The ``solver`` record of a plan: name, status, success, iterations, solve and build
+    times [s], knots, from a raw NLP solution and the built NLP; ``extra`` adds fields."""
+    return {
+        "name": nlp.solver_name,
+        "status": raw["status"],
+        "success": raw["success"],
+        "iterations": raw["iterations"],
+        "solve_time_s": raw["solve_time_s"],
+        "knots": nlp.knots,
+        "build_time_s": nlp.build_time_s,
+        **extra,
+    }
 
 
 def load_plan(path: str | Path) -> Plan | SpatialPlan:

@@ -26,7 +26,7 @@ from ._validation import finite_array, finite_scalar
 from .exceptions import InputError
 from .kinematics import rotation_2d
 from .nlp import MM, PlanarPlanProblem, PlanNLP, build_plan_nlp
-from .plan import Plan, PlanningError
+from .plan import Plan, PlanningError, solver_summary
 from .simulate import simulate_force_direction
 from .trajectory import PlanarTrajectory
 
@@ -419,15 +419,7 @@ class CardPlanner:
             goal={"theta": goal.theta, "contacts": goal.contacts, "position": goal.position},
             problem={"name": p.name, "parameters": p.parameters},
             objective={"name": self.nlp.objective, "value": raw["f"]},
-            solver={
-                "name": self.nlp.solver_name,
-                "status": raw["status"],
-                "success": raw["success"],
-                "iterations": raw["iterations"],
-                "solve_time_s": raw["solve_time_s"],
-                "knots": N,
-                "build_time_s": self.nlp.build_time_s,
-            },
+            solver=solver_summary(raw, self.nlp),
         )
 
 

@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._validation import finite_array, finite_scalar
 from .exceptions import InputError
 from .nlp import MM
-from .plan import PlanningError
+from .plan import PlanningError, solver_summary
 from .spatial import HemiEllipsoidSetup, SpatialTrajectory, simulate_hemi_ellipsoid
 from .spatial_nlp import HemiPlanNLP, HemiPlanProblem, build_hemi_plan_nlp
 from .spatial_plan import SpatialPlan
@@ -273,15 +273,10 @@ class HemiEllipsoidPlanner:
                 },
             },
             objective={"name": self.nlp.objective, "value": raw["f"]},
-            solver={
-                "name": self.nlp.solver_name,
-                "status": raw["status"],
-                "success": raw["success"],
-                "iterations": raw["iterations"],
-                "solve_time_s": raw["solve_time_s"],
-                "knots": N,
-                "build_time_s": self.nlp.build_time_s,
-                "smoothing": raw["smoothing"],
-                "worst_violation": raw["worst_violation"],
-            },
+            solver=solver_summary(
+                raw,
+                self.nlp,
+                smoothing=raw["smoothing"],
+                worst_violation=raw["worst_violation"],
+            ),
         )
