@@ -1,0 +1,254 @@
+"""The thesis' card in MuJoCo: the same soft-finger limit surface, run by a physics engine.
+
+Needs the optional extra (``pip install "planner[mujoco]"``); the rest of the package never
+imports MuJoCo.
+
+**Why it is the same physics.** MuJoCo's elliptic friction cone with torsional friction
+(``condim="4"``, ``cone="elliptic"``) bounds a contact's tangential force ``f`` and moment
+``m`` about the normal by ``(|f|/μ)² + (m/μ_t)² <= f_n²``. With ``μ_t = μ λ = m_max/f_n``
+[m] that is the elliptic limit surface ``|f|² + m²/λ² <= (μ f_n)²`` of
+:class:`planner.friction.EllipticLimitSurface`, and MuJoCo's maximum-dissipation friction
+(the cone's dual) is the flow rule.
+
+**The card under force-direction control** (MODEL.md §4, the thesis' ch. 2): the card
+turns freely in the plane (slide x, slide y, hinge z: the frictionless table); each fingertip
+is a small sphere on three slide joints (it never rotates), pressed onto the card with ``f_n``
+and pushed along ±X with a constant force; its X joint is damped, its Y joint free, so its
+friction force on the card stays along ±X. Pushing harder than ``μ f_n`` and damping the
+excess gives slow sliding: a quasistatic motion whose path must be the exact one.
+
+**Settings that matter** (defaults of :class:`MujocoSettings`): the elliptic cone (the
+pyramidal one is a different surface), a stiff contact (time constant 0.5 ms, ``impratio``
+100, so a light fingertip does not sink through the thin card), a 10 µs step and the Newton
+solver with a tight tolerance, and slow sliding (a few mm/s: fast sliding lifts a fingertip).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._validation import positive_scalar
+from .exceptions import InputError, PlannerError
+
+__all__ = ["MujocoCardRun", "MujocoSettings", "card_force_direction_mjcf", "run_card_in_mujoco"]
+
+
+def _mujoco() -> Any:
+    try:
+        import mujoco
+    except ImportError as exc:
+        raise PlannerError(
+            'MuJoCo is not installed: pip install "planner[mujoco]" (or pip install mujoco)'
+        ) from exc
+    return mujoco
+
+
+@dataclass(frozen=True)
+class MujocoSettings:
+    """MuJoCo's numerical and modelling choices for a replay (SI).
+
+    Attributes:
+        timestep: Integration step [s].
+        time_constant: Contact time constant (``solref``) [s]: stiffer contacts sink less.
+        impratio: Ratio of frictional to normal impedance (elliptic cones).
+        tolerance: Newton solver tolerance.
+        fingertip_radius: Radius of the spherical fingertips [m].
+        push: Constant pushing force on each fingertip along ±X [N] (> μ f_n, so it slides).
+        damping: Damping of each fingertip's X joint [N·s/m]: sets the sliding speed,
+            ``(push − f_t)/damping``.
+        card_half_size: Half side of the (square, large) card [m], so the fingers align
+            before reaching an edge; half thickness ``card_half_thickness`` [m].
+    """
+
+    timestep: float = 1e-5
+    time_constant: float = 5e-4
+    impratio: float = 100.0
+    tolerance: float = 1e-12
+    fingertip_radius: float = 0.002
+    push: float = 0.5
+    damping: float = 70.0
+    card_half_size: float = 0.06
+    card_half_thickness: float = 0.001
+
+    def __post_init__(self) -> None:
+        for name in self.__dataclass_fields__:
+            positive_scalar(name, getattr(self, name))
+
+
+def card_force_direction_mjcf(card: Any = None, settings: MujocoSettings | None = None) -> str:
+    """The MJCF model of the thesis' card under force-direction control (see the module).
+
+    Args:
+        card: A :class:`planner.problems.card.Card` (default: the thesis').
+        settings: MuJoCo's settings (default :class:`MujocoSettings`).
+    """
+    from .problems import card as card_module
+
+    c = card_module.make() if card is None else card
+    s = MujocoSettings() if settings is None else settings
+    if s.push <= c.mu * c.fn:
+        raise InputError("push", s.push, f"a force > μ f_n = {c.mu * c.fn:g} N (so it slides)")
+    h, r, torsion = s.card_half_thickness, s.fingertip_radius, c.mn_max / c.fn
+    friction = f"{c.mu} {c.mu} {torsion} 0 0"
+    fingers = "".join(
+        f"""
+    <body name="f{i}" pos="0 {sign * c.y0} {h + r}">
+      <joint name="f{i}x" type="slide" axis="1 0 0" damping="{s.damping}"/>
+      <joint name="f{i}y" type="slide" axis="0 1 0"/>
+      <joint name="f{i}z" type="slide" axis="0 0 1"/>
+      <geom name="tip{i}" type="sphere" size="{r}" mass="0.0005" contype="2" conaffinity="2"/>
+    </body>"""
+        for i, sign in ((1, 1), (2, -1))
+    )
+    pairs = "".join(
+        f"""
+    <pair geom1="tip{i}" geom2="card" condim="4" friction="{friction}"
+          solref="{s.time_constant} 1"/>"""
+        for i in (1, 2)
+    )
+    return f"""<mujoco model="thesis-card">
+  <option timestep="{s.timestep}" gravity="0 0 0" cone="elliptic" impratio="{s.impratio}"
+          solver="Newton" tolerance="{s.tolerance}" iterations="100"/>
+  <worldbody>
+    <body name="card">
+      <joint name="cx" type="slide" axis="1 0 0"/>
+      <joint name="cy" type="slide" axis="0 1 0"/>
+      <joint name="cr" type="hinge" axis="0 0 1"/>
+      <geom name="card" type="box" size="{s.card_half_size} {s.card_half_size} {h}"
+            mass="0.002" contype="1" conaffinity="1"/>
+    </body>{fingers}
+  </worldbody>
+  <contact>
+    <exclude body1="f1" body2="f2"/>{pairs}
+  </contact>
+</mujoco>
+"""
+
+
+@dataclass(frozen=True)
+class MujocoCardRun:
+    """A MuJoCo run of the card, sampled (SI).
+
+    Attributes:
+        t: ``(K,)`` times [s].
+        finger: ``(K, 2)`` finger 1's position ``(X, Y)`` in the world [m] (the card's centre
+            starts at the origin).
+        rotation: ``(K,)`` the card's clockwise rotation θ [rad].
+        card_position: ``(K, 2)`` the card centre [m].
+        contact: ``(K, 2, 4)`` each finger's contact force in MuJoCo's contact frame:
+            ``(f_n [N], f_1 [N], f_2 [N], m_n [N·m])``.
+        penetration: ``(K,)`` finger 1's depth into the card [m].
+        parameters: The card and settings run.
+    """
+
+    t: NDArray[np.float64]
+    finger: NDArray[np.float64]
+    rotation: NDArray[np.float64]
+    card_position: NDArray[np.float64]
+    contact: NDArray[np.float64]
+    penetration: NDArray[np.float64]
+    parameters: dict[str, Any] = field(default_factory=dict)
+
+    def exact_rotation(self) -> NDArray[np.float64]:
+        """The exact θ [rad] at each sample's finger height Y (MODEL.md §4)."""
+        from .thesis import card_exact_rotation
+
+        p = self.parameters
+        y = np.clip(self.finger[:, 1], 0.0, p["y0"])
+        return np.asarray(card_exact_rotation(y, y0=p["y0"], lam=p["mn_max"] / (p["mu"] * p["fn"])))
+
+    def limit_surface_gauge(self) -> NDArray[np.float64]:
+        """``(K, 2)`` each contact's ``sqrt(f_1² + f_2² + (m/λ)²) / (μ f_n)`` [-]: 1 while
+        it slides on the limit surface."""
+        p = self.parameters
+        lam = p["mn_max"] / (p["mu"] * p["fn"])
+        fn, f1, f2, m = np.moveaxis(self.contact, -1, 0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.sqrt(f1**2 + f2**2 + (m / lam) ** 2) / (p["mu"] * fn)
+
+
+def run_card_in_mujoco(
+    card: Any = None,
+    settings: MujocoSettings | None = None,
+    *,
+    duration: float = 8.0,
+    samples: int = 400,
+) -> MujocoCardRun:
+    """Run the card under force-direction control in MuJoCo (see the module docstring).
+
+    Args:
+        card: A :class:`planner.problems.card.Card` (default: the thesis').
+        settings: MuJoCo's settings (default :class:`MujocoSettings`).
+        duration: Simulated time [s] (the default card aligns after about 9 s).
+        samples: Number of samples recorded, evenly spaced in time.
+
+    Raises:
+        PlannerError: MuJoCo is not installed.
+        InputError: Bad settings or duration.
+    """
+    mujoco = _mujoco()
+    from .problems import card as card_module
+
+    c = card_module.make() if card is None else card
+    s = MujocoSettings() if settings is None else settings
+    duration = positive_scalar("duration", duration)
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 2:
+        raise InputError("samples", samples, "an integer >= 2")
+    model = mujoco.MjModel.from_xml_string(card_force_direction_mjcf(c, s))
+    data = mujoco.MjData(model)
+    dof = {model.joint(i).name: int(model.jnt_dofadr[i]) for i in range(model.njnt)}
+    qpos = {model.joint(i).name: int(model.jnt_qposadr[i]) for i in range(model.njnt)}
+    tips = [model.geom(f"tip{i}").id for i in (1, 2)]
+    steps = round(duration / s.timestep)
+    record = set(np.linspace(0, steps, samples).astype(int).tolist())
+    rows: list[list[float]] = []
+    force = np.zeros(6)
+    for k in range(steps + 1):
+        if k in record:
+            per_finger = np.zeros((2, 4))
+            for j in range(data.ncon):
+                contact = data.contact[j]
+                for i, tip in enumerate(tips):
+                    if tip in (contact.geom1, contact.geom2):
+                        mujoco.mj_contactForce(model, data, j, force)
+                        per_finger[i] = force[[0, 1, 2, 3]]
+            rows.append(
+                [
+                    data.time,
+                    data.qpos[qpos["f1x"]],
+                    c.y0 + data.qpos[qpos["f1y"]],
+                    -data.qpos[qpos["cr"]],
+                    data.qpos[qpos["cx"]],
+                    data.qpos[qpos["cy"]],
+                    -data.qpos[qpos["f1z"]],
+                    *per_finger.reshape(-1),
+                ]
+            )
+        if k == steps:
+            break
+        data.qfrc_applied[:] = 0.0
+        data.qfrc_applied[dof["f1x"]], data.qfrc_applied[dof["f2x"]] = s.push, -s.push
+        data.qfrc_applied[dof["f1z"]] = data.qfrc_applied[dof["f2z"]] = -c.fn
+        mujoco.mj_step(model, data)
+    a = np.asarray(rows)
+    if not np.all(np.isfinite(a)):
+        raise PlannerError("MuJoCo's run went non-finite: try a smaller timestep")
+    return MujocoCardRun(
+        t=a[:, 0],
+        finger=a[:, 1:3],
+        rotation=a[:, 3],
+        card_position=a[:, 4:6],
+        penetration=a[:, 6],
+        contact=a[:, 7:].reshape(-1, 2, 4),
+        parameters={
+            "y0": c.y0,
+            "mu": c.mu,
+            "fn": c.fn,
+            "mn_max": c.mn_max,
+            "settings": dict(s.__dict__),
+        },
+    )

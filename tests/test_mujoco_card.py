@@ -1,0 +1,54 @@
+"""The thesis' card in MuJoCo: its path against the exact one, its contacts on the surface."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planner.exceptions import InputError
+from planner.mujoco_replay import MujocoSettings, card_force_direction_mjcf, run_card_in_mujoco
+
+mujoco = pytest.importorskip("mujoco", reason='MuJoCo is an optional extra: "planner[mujoco]"')
+
+
+@pytest.fixture(scope="module")
+def run():
+    # 6.5 s: the fingers come within half a millimetre of aligning (θ ≈ 76°).
+    return run_card_in_mujoco(duration=6.5, samples=200)
+
+
+def test_the_force_direction_path_is_the_exact_one(run):
+    assert np.degrees(run.rotation[-1]) > 75.0
+    deviation = np.degrees(np.abs(run.rotation - run.exact_rotation()))
+    assert deviation.max() < 0.05  # the issue's bound; measured about 0.0015°
+    # Symmetric fingers: the card turns about its centre, which stays put.
+    assert np.abs(run.card_position).max() < 1e-6
+
+
+def test_sliding_contacts_sit_on_the_limit_surface(run):
+    # Past the start-up transient both fingertips slide all the time: MuJoCo's elliptic cone
+    # must then hold each contact's wrench on the surface |f|² + (m/λ)² = (μ f_n)².
+    moving = run.t > 0.2
+    gauge = run.limit_surface_gauge()[moving]
+    np.testing.assert_allclose(gauge, 1.0, atol=1e-3)
+    fn = run.contact[moving, :, 0]
+    np.testing.assert_allclose(fn, 1.0, rtol=1e-3)  # the pressing force, all of it
+    assert run.penetration.max() < 1e-4  # the fingertips do not sink through the card
+
+
+def test_the_model_is_valid_mjcf_with_elliptic_torsional_contacts():
+    xml = card_force_direction_mjcf()
+    model = mujoco.MjModel.from_xml_string(xml)
+    assert model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+    assert list(model.pair_dim) == [4, 4]
+    # The torsional coefficient is m_max / f_n = μλ [m].
+    np.testing.assert_allclose(model.pair_friction[:, 2], 0.00247)
+
+
+def test_bad_settings_are_refused():
+    with pytest.raises(InputError, match="timestep"):
+        MujocoSettings(timestep=0.0)
+    with pytest.raises(InputError, match="push"):
+        card_force_direction_mjcf(settings=MujocoSettings(push=0.2))  # below μ f_n: no slip
+    with pytest.raises(InputError, match="duration"):
+        run_card_in_mujoco(duration=-1.0)
