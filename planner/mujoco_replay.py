@@ -34,7 +34,15 @@ from numpy.typing import NDArray
 from ._validation import positive_scalar
 from .exceptions import InputError, PlannerError
 
-__all__ = ["MujocoCardRun", "MujocoSettings", "card_force_direction_mjcf", "run_card_in_mujoco"]
+__all__ = [
+    "MujocoCardRun",
+    "MujocoPlanReplay",
+    "MujocoSettings",
+    "card_force_direction_mjcf",
+    "plan_mjcf",
+    "replay_plan_in_mujoco",
+    "run_card_in_mujoco",
+]
 
 
 def _mujoco() -> Any:
@@ -251,4 +259,196 @@ def run_card_in_mujoco(
             "mn_max": c.mn_max,
             "settings": dict(s.__dict__),
         },
+    )
+
+
+# --- replaying a planar plan ---------------------------------------------------------------------
+
+#: Gains of the fingertips' position servos on x, y and the spin hinge: stiff (a tracking
+#: error of F/kp ≈ 0.04 mm under the card's 0.4 N of friction), critically damped.
+SERVO_STIFFNESS = 1e4  # [N/m]
+FINGERTIP_MASS = 5e-4  # [kg]
+#: The spin servo holds up to μλf_n ≈ 2.5e-3 N·m within 1e-4 rad; the fingertip's inertia
+#: about its axis is raised so that servo stays stable at a 10 µs step.
+SPIN_STIFFNESS = 25.0  # [N·m/rad]
+FINGERTIP_INERTIA = 1e-5  # [kg·m²]
+
+
+def plan_mjcf(plan: Any, settings: MujocoSettings | None = None) -> str:
+    """The MJCF model of a planar plan (:class:`planner.plan.Plan`): the card free in the
+    plane (the frictionless table), one spherical fingertip per finger on x/y slides and a
+    spin hinge driven by position servos, and a z slide pressed with the planned normal force.
+
+    Contacts use the elliptic cone with torsional friction ``μ_t = μ λ`` per finger, as
+    :func:`card_force_direction_mjcf`. The card's size comes from the plan's problem
+    parameters (``width``, ``height`` [m]).
+    """
+    s = MujocoSettings() if settings is None else settings
+    params = plan.problem.get("parameters", {}) if isinstance(plan.problem, dict) else {}
+    half = (float(params.get("width", 0.036)) / 2, float(params.get("height", 0.048)) / 2)
+    h, r = s.card_half_thickness, s.fingertip_radius
+    start = plan.contacts_world()[0]
+    damping = 2.0 * np.sqrt(SERVO_STIFFNESS * FINGERTIP_MASS)
+    spin_damping = 2.0 * np.sqrt(SPIN_STIFFNESS * FINGERTIP_INERTIA)
+    bodies, pairs, servos = [], [], []
+    for i in range(start.shape[0]):
+        mu, lam = float(plan.mu[i]), float(plan.lam[i])
+        bodies.append(
+            f"""
+    <body name="f{i}" pos="{start[i, 0]} {start[i, 1]} {h + r}">
+      <joint name="f{i}x" type="slide" axis="1 0 0"/>
+      <joint name="f{i}y" type="slide" axis="0 1 0"/>
+      <joint name="f{i}z" type="slide" axis="0 0 1"/>
+      <joint name="f{i}w" type="hinge" axis="0 0 1"/>
+      <inertial pos="0 0 0" mass="{FINGERTIP_MASS}"
+                diaginertia="{FINGERTIP_INERTIA} {FINGERTIP_INERTIA} {FINGERTIP_INERTIA}"/>
+      <geom name="tip{i}" type="sphere" size="{r}" contype="2" conaffinity="2"/>
+    </body>"""
+        )
+        pairs.append(
+            f"""
+    <pair geom1="tip{i}" geom2="card" condim="4" friction="{mu} {mu} {mu * lam} 0 0"
+          solref="{s.time_constant} 1"/>"""
+        )
+        servos += [
+            f"""
+    <position joint="f{i}{axis}" kp="{SERVO_STIFFNESS}" kv="{damping}"/>"""
+            for axis in "xy"
+        ]
+        servos.append(
+            f"""
+    <position joint="f{i}w" kp="{SPIN_STIFFNESS}" kv="{spin_damping}"/>"""
+        )
+    excludes = "".join(
+        f'\n    <exclude body1="f{i}" body2="f{j}"/>'
+        for i in range(len(bodies))
+        for j in range(i + 1, len(bodies))
+    )
+    x0, y0, th0 = (float(v) for v in plan.pose[0])
+    return f"""<mujoco model="plan-replay">
+  <option timestep="{s.timestep}" gravity="0 0 0" cone="elliptic" impratio="{s.impratio}"
+          solver="Newton" tolerance="{s.tolerance}" iterations="100"/>
+  <worldbody>
+    <body name="card" pos="{x0} {y0} 0" euler="0 0 {th0}">
+      <joint name="cx" type="slide" axis="1 0 0"/>
+      <joint name="cy" type="slide" axis="0 1 0"/>
+      <joint name="cr" type="hinge" axis="0 0 1"/>
+      <geom name="card" type="box" size="{half[0]} {half[1]} {h}" mass="0.002"
+            contype="1" conaffinity="1"/>
+    </body>{"".join(bodies)}
+  </worldbody>
+  <contact>{excludes}{"".join(pairs)}
+  </contact>
+  <actuator>{"".join(servos)}
+  </actuator>
+</mujoco>
+"""
+
+
+@dataclass(frozen=True)
+class MujocoPlanReplay:
+    """A plan replayed in MuJoCo, at the plan's knots (SI).
+
+    Attributes:
+        pose: ``(N+1, 3)`` the card's pose ``(x, y, θ)`` [m, m, rad], world, counter-clockwise.
+        contacts_body: ``(N+1, n, 2)`` fingertip positions in the card's frame [m].
+        rotation_error: |replayed − planned| final θ [rad].
+        goal_error: |replayed final θ − the goal's| [rad].
+        worst_rotation_deviation: Largest |replayed − planned| θ over the knots [rad].
+        worst_contact_deviation: Largest distance of a replayed contact from the plan's [m].
+        gauge: ``(N+1, n)`` each contact's wrench against its limit surface (1: sliding on it).
+        penetration: Deepest fingertip sink into the card [m].
+    """
+
+    pose: NDArray[np.float64]
+    contacts_body: NDArray[np.float64]
+    rotation_error: float
+    goal_error: float
+    worst_rotation_deviation: float
+    worst_contact_deviation: float
+    gauge: NDArray[np.float64]
+    penetration: float
+
+
+def replay_plan_in_mujoco(plan: Any, settings: MujocoSettings | None = None) -> MujocoPlanReplay:
+    """Drive MuJoCo's fingertips through a planar plan and record what the card does.
+
+    Each fingertip's servo follows the plan's positions (its velocities integrated, linear over
+    each interval) and spin angle; it presses with the interval's normal force.
+
+    Raises:
+        PlannerError: MuJoCo is not installed, or its run went non-finite.
+    """
+    mujoco = _mujoco()
+    s = MujocoSettings() if settings is None else settings
+    model = mujoco.MjModel.from_xml_string(plan_mjcf(plan, s))
+    data = mujoco.MjData(model)
+    n = plan.velocity.shape[1]
+    qpos = {model.joint(i).name: int(model.jnt_qposadr[i]) for i in range(model.njnt)}
+    dof = {model.joint(i).name: int(model.jnt_dofadr[i]) for i in range(model.njnt)}
+    tips = [model.geom(f"tip{i}").id for i in range(n)]
+    start = plan.contacts_world()[0]
+    angle = np.zeros(n)
+    poses, contacts, gauges = [], [], []
+    deepest = 0.0
+    force = np.zeros(6)
+
+    def sample() -> None:
+        x0, y0 = data.qpos[qpos["cx"]] + plan.pose[0, 0], data.qpos[qpos["cy"]] + plan.pose[0, 1]
+        th = data.qpos[qpos["cr"]] + plan.pose[0, 2]
+        c, s_ = np.cos(th), np.sin(th)
+        tips_world = np.array(
+            [
+                [start[i, 0] + data.qpos[qpos[f"f{i}x"]], start[i, 1] + data.qpos[qpos[f"f{i}y"]]]
+                for i in range(n)
+            ]
+        )
+        rel = tips_world - [x0, y0]
+        poses.append([x0, y0, th])
+        contacts.append(
+            np.column_stack([c * rel[:, 0] + s_ * rel[:, 1], -s_ * rel[:, 0] + c * rel[:, 1]])
+        )
+        g = np.full(n, np.nan)
+        for j in range(data.ncon):
+            con = data.contact[j]
+            for i, tip in enumerate(tips):
+                if tip in (con.geom1, con.geom2):
+                    mujoco.mj_contactForce(model, data, j, force)
+                    if force[0] <= 0.0:  # touching without load: no surface to be on
+                        continue
+                    mu, lam = float(plan.mu[i]), float(plan.lam[i])
+                    g[i] = np.sqrt(force[1] ** 2 + force[2] ** 2 + (force[3] / lam) ** 2) / (
+                        mu * force[0]
+                    )
+        gauges.append(g)
+
+    sample()
+    position = np.zeros((n, 2))
+    for k in range(plan.knots):
+        h = float(plan.t[k + 1] - plan.t[k])
+        steps = max(1, round(h / s.timestep))
+        dt = h / steps
+        for _ in range(steps):
+            position += plan.velocity[k] * dt
+            angle += plan.spin[k] * dt
+            data.ctrl[:] = np.column_stack([position, angle]).reshape(-1)
+            data.qfrc_applied[:] = 0.0
+            for i in range(n):
+                data.qfrc_applied[dof[f"f{i}z"]] = -plan.normal_force[k, i]
+            mujoco.mj_step(model, data)
+            deepest = max(deepest, -float(min(data.qpos[qpos[f"f{i}z"]] for i in range(n))))
+        sample()
+    pose, cb = np.asarray(poses), np.asarray(contacts)
+    if not (np.all(np.isfinite(pose)) and np.all(np.isfinite(cb))):
+        raise PlannerError("MuJoCo's replay went non-finite: try a smaller timestep")
+    goal = float(plan.goal.get("theta", plan.pose[-1, 2]))
+    return MujocoPlanReplay(
+        pose=pose,
+        contacts_body=cb,
+        rotation_error=abs(float(pose[-1, 2] - plan.pose[-1, 2])),
+        goal_error=abs(float(pose[-1, 2]) - goal),
+        worst_rotation_deviation=float(np.max(np.abs(pose[:, 2] - plan.pose[:, 2]))),
+        worst_contact_deviation=float(np.max(np.linalg.norm(cb - plan.contacts_body, axis=-1))),
+        gauge=np.asarray(gauges),
+        penetration=deepest,
     )

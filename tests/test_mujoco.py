@@ -52,3 +52,32 @@ def test_bad_settings_are_refused():
         card_force_direction_mjcf(settings=MujocoSettings(push=0.2))  # below μ f_n: no slip
     with pytest.raises(InputError, match="duration"):
         run_card_in_mujoco(duration=-1.0)
+
+
+@pytest.fixture(scope="module")
+def card_plan():
+    from planner.planning import CardPlanner
+
+    return CardPlanner(knots=25).plan(np.radians(-60.0))
+
+
+def test_a_card_plan_replays_in_mujoco(card_plan):
+    from planner.mujoco_replay import replay_plan_in_mujoco
+
+    replay = replay_plan_in_mujoco(card_plan)
+    # The bound on the final rotation; measured 0.05° (a start-up transient while
+    # the fingertips load the card), contacts within 0.01 mm of the plan.
+    assert np.degrees(replay.rotation_error) < 0.5
+    assert np.degrees(replay.worst_rotation_deviation) < 0.5
+    assert replay.worst_contact_deviation < 0.2e-3
+    # Both fingertips slide throughout the plan: MuJoCo holds their wrenches on the surface.
+    np.testing.assert_allclose(replay.gauge[1:], 1.0, atol=1e-6)
+    assert replay.penetration < 1e-4
+
+
+def test_the_plan_model_is_valid_mjcf(card_plan):
+    from planner.mujoco_replay import plan_mjcf
+
+    model = mujoco.MjModel.from_xml_string(plan_mjcf(card_plan))
+    assert model.nu == 6  # x, y and spin servos for each finger
+    np.testing.assert_allclose(model.pair_friction[:, 2], card_plan.mu * card_plan.lam)
