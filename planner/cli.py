@@ -1,4 +1,4 @@
-"""Command line: ``planner thesis card|hemi-ellipsoid [--set NAME=VALUE] [--csv FILE]``.
+"""Command line: ``planner thesis|simulate|plan|verify|figure|bench ...``.
 
 Errors the package raises on purpose end the program with status 2 and one line on
 standard error, never a traceback.
@@ -139,6 +139,21 @@ def _parser() -> argparse.ArgumentParser:
     figure.add_argument("--out", metavar="FILE", help="where to write it (.png/.pdf/.svg)")
     figure.add_argument("--list", action="store_true", help="list the figures")
     figure.set_defaults(run=_run_figure, csv=None)
+
+    bench = commands.add_parser("bench", help="run the solver benchmarks, write CSV + Markdown")
+    bench.add_argument(
+        "which",
+        choices=["qp", "nlp", "all"],
+        help="the per-step RB/NRB QP, the plan NLP, or both",
+    )
+    bench.add_argument(
+        "--settings",
+        choices=["default", "quick"],
+        default="default",
+        help="preset (quick: under a minute each)",
+    )
+    bench.add_argument("--out", metavar="DIR", default=".", help="folder for the results")
+    bench.set_defaults(run=_run_bench, csv=None)
     return parser
 
 
@@ -534,6 +549,35 @@ def _run_figure(args: argparse.Namespace) -> int:
     _check_outputs(args)
     save_figure(make_figure(args.name), args.out)
     print(f"wrote {args.out}")
+    return 0
+
+
+def _progress_bar(done: int, total: int, width: int = 40) -> None:
+    """Draw ``[####....] done/total`` on standard error (a new line when done)."""
+    filled = int(width * done / max(total, 1))
+    end = "\n" if done >= total else ""
+    sys.stderr.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total}{end}")
+    sys.stderr.flush()
+
+
+def _run_bench(args: argparse.Namespace) -> int:
+    from .bench.nlp import run_nlp_benchmark
+    from .bench.qp import run_qp_benchmark
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError("--out", args.out, "a folder (or a path where one can be created)")
+    runs: dict[str, Any] = {"qp": run_qp_benchmark, "nlp": run_nlp_benchmark}
+    for name in ("qp", "nlp") if args.which == "all" else (args.which,):
+        print(f"{name} benchmark ({args.settings}):", file=sys.stderr)
+        result = runs[name](args.settings, out, progress=_progress_bar)
+        for key, value in result.headline.items():
+            print(
+                f"{name} {key}: {value:.4g}"
+                if isinstance(value, float)
+                else f"{name} {key}: {value}"
+            )
+        print(f"wrote {result.csv_path} {result.markdown_path}")
     return 0
 
 

@@ -66,11 +66,29 @@ def nlp_solver_options(solver: str, extra: dict[str, Any] | None = None) -> dict
     elif solver in ("sqpmethod", "blocksqp"):
         options.update({"print_header": False, "print_iteration": False})
         if solver == "sqpmethod":
+            # The plan NLP's exact Hessian is indefinite and qrqp needs a convex QP: without
+            # regularisation qrqp raised on the first iteration (and dumped every input to
+            # stdout). error_on_fail=False lets sqpmethod report a failed subproblem as a
+            # non-converged solve instead of raising; print_status silences its messages.
             options.update(
-                {"qpsol": "qrqp", "qpsol_options": {"print_iter": False, "print_header": False}}
+                {
+                    "print_status": False,
+                    "convexify_strategy": "regularize",
+                    "max_iter": 100,
+                    "qpsol": "qrqp",
+                    "qpsol_options": {
+                        "print_iter": False,
+                        "print_header": False,
+                        "print_info": False,
+                        "error_on_fail": False,
+                    },
+                }
             )
     elif solver == "fatrop":
-        options.update({"fatrop.print_level": 0, "structure_detection": "auto"})
+        # structure_detection="auto" needs the 'equality' option (which rows of g are
+        # equalities), which depends on the built NLP and cannot be given here: building
+        # failed with it. "none" runs fatrop as a general (unstructured) interior point.
+        options.update({"fatrop.print_level": 0, "structure_detection": "none"})
     options.update(extra or {})
     return options
 

@@ -1,0 +1,358 @@
+"""The plan-NLP benchmark: the library's planners, other CasADi solvers and a baseline.
+
+Goal sets (:data:`~planner.bench.nlp_sets.GOAL_SETS`): card rotations, rotations with contact
+goals, contacts moved with the card held still, hemi-ellipsoid yaw and height goals. For each
+goal set × knot count ``N`` × method the planner is built once (construction timed apart) and
+every goal is planned from three starts:
+
+- **cold**: from the simulator's guess, ``plan(goal, warm=False)``;
+- **warm**: the goal's neighbour planned cold first (untimed), then
+  ``plan(goal, warm=True)``: the planner starts from the neighbour's plan;
+- **hot**: right after the goal's cold plan, ``plan(goal, warm=True)`` again: a re-solve of
+  the same goal from its own plan (the card's planner: one solve at the final smoothing from
+  the previous arrays and multipliers; the hemi-ellipsoid's: its warm path, the smoothing
+  ladder from the previous arrays).
+
+Plans are made with ``verify=False`` and then judged by ``plan.verify()`` (re-simulation by
+the converged simulator): **success** = a plan came back (no :class:`~planner.plan.PlanningError`),
+**correct** = it also passed verification. Failures are rows, never exceptions.
+
+Entry point: :func:`run_nlp_benchmark` (used by ``benchmarks/nlp_benchmark.py`` and
+``planner bench nlp``).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..exceptions import InputError, UnknownNameError
+from ..io import atomic_write_text
+from ..qp import _quiet_stdout
+from .nlp_report import headline, render_markdown, summarise
+from .nlp_sets import GOAL_SETS, Goal, GoalSet, NLPMethod, Outcome, Runner, default_methods
+from .qp import _load
+from .report import write_table_csv
+
+__all__ = [
+    "CSV_COLUMNS",
+    "GOAL_SETS",
+    "SETTINGS",
+    "NLPBenchResult",
+    "NLPBenchSettings",
+    "NLPMethod",
+    "default_methods",
+    "run_nlp_benchmark",
+]
+
+CSV_COLUMNS = (
+    "goal_set",
+    "goal",
+    "knots",
+    "start",
+    "method",
+    "success",
+    "correct",
+    "iterations",
+    "build_s",
+    "solve_s",
+    "nlp_s",
+    "verify_s",
+    "objective",
+    "rotation_error",
+    "contact_error",
+    "status",
+)
+"""Columns of ``nlp_benchmark.csv``: one row per goal × knots × start × method. Times [s];
+``rotation_error`` [rad] and ``contact_error`` [m] from the verification (NaN without a plan);
+``objective`` in the library's units (lengths in mm)."""
+
+
+@dataclass(frozen=True)
+class NLPBenchSettings:
+    """A preset.
+
+    Attributes:
+        name: Preset name (recorded in the report).
+        knots: Knot counts ``N`` for the card (the hemi-ellipsoid stops at its set's
+            ``max_knots``).
+        goal_sets: Names of the goal sets (see :data:`GOAL_SETS`).
+        goals_per_set: Goals taken from each set (``None``: all).
+        methods: Method names to run (``None``: all of :func:`default_methods`).
+        other_max_knots: Largest ``N`` for the non-default CasADi solvers.
+        time_limit_s: Time [s] charged to a failure in the shifted geometric means, and the
+            baseline's CPU-time limit per solve.
+        shift_s: Shift of the geometric means [s].
+        fit_from: Smallest ``N`` of the growth-exponent fit.
+        set_max_knots: Largest ``N`` per goal set name, over the set's own ``max_knots``.
+        set_goals: Goals taken per goal set name, over ``goals_per_set``.
+        baseline_max_knots: Largest ``N`` of the baseline per goal set name.
+        budget_s: Wall-clock budget of the run [s]: once spent, the remaining units
+            (method × goal set × ``N``, run in order of increasing ``N``) are skipped and
+            listed in the report; ``None``: no budget.
+    """
+
+    name: str
+    knots: tuple[int, ...]
+    goal_sets: tuple[str, ...]
+    goals_per_set: int | None = None
+    methods: tuple[str, ...] | None = None
+    other_max_knots: int = 25
+    time_limit_s: float = 20.0
+    shift_s: float = 1e-3
+    fit_from: int = 25
+    set_max_knots: dict[str, int] = field(default_factory=dict)
+    set_goals: dict[str, int] = field(default_factory=dict)
+    baseline_max_knots: dict[str, int] = field(default_factory=dict)
+    budget_s: float | None = None
+
+
+SETTINGS: dict[str, NLPBenchSettings] = {
+    "default": NLPBenchSettings(
+        "default",
+        knots=(25, 50, 100, 200, 400),
+        goal_sets=("card-rotation", "card-rotation-contacts", "card-held-still", "hemi"),
+        set_max_knots={"card-rotation-contacts": 100, "card-held-still": 50},
+        set_goals={"hemi": 1},
+        baseline_max_knots={"card-rotation-contacts": 50, "card-held-still": 50},
+        budget_s=1500.0,
+    ),
+    "quick": NLPBenchSettings(
+        "quick",
+        knots=(25, 50),
+        goal_sets=("card-rotation", "card-rotation-contacts"),
+        goals_per_set=1,
+        methods=("ipopt", "baseline"),
+        time_limit_s=10.0,
+        set_max_knots={"card-rotation-contacts": 25},
+    ),
+}
+"""Named presets (``--settings default|quick``). Contact goals are slow to plan (seconds at
+N = 25, about a minute at N = 50), so the default preset stops them at N = 100 and the quick
+one at N = 25; the quick preset also leaves out the held-still and hemi-ellipsoid sets and
+the other CasADi solvers (each would take it past a minute)."""
+
+
+@dataclass(frozen=True)
+class NLPBenchResult:
+    """What :func:`run_nlp_benchmark` measured and wrote.
+
+    Attributes:
+        rows: The CSV rows (see :data:`CSV_COLUMNS`).
+        summary: Per ``(method, knots, start)``: rates and times [s].
+        headline: The issue's goals and the numbers behind them.
+        csv_path, markdown_path: The files written.
+    """
+
+    rows: list[tuple[Any, ...]]
+    summary: dict[tuple[str, int, str], dict[str, float]]
+    headline: dict[str, Any]
+    csv_path: Path
+    markdown_path: Path
+
+
+def _resolve(settings: str | NLPBenchSettings) -> NLPBenchSettings:
+    if isinstance(settings, NLPBenchSettings):
+        preset = settings
+    elif isinstance(settings, str) and settings in SETTINGS:
+        preset = SETTINGS[settings]
+    else:
+        raise UnknownNameError("settings", str(settings), list(SETTINGS))
+    if not preset.knots or any(
+        isinstance(k, bool) or not isinstance(k, int) or k < 2 for k in preset.knots
+    ):
+        raise InputError("settings.knots", preset.knots, "integers >= 2")
+    for name in preset.goal_sets:
+        if name not in GOAL_SETS:
+            raise UnknownNameError("settings.goal_sets", name, list(GOAL_SETS))
+    if preset.goals_per_set is not None and (
+        not isinstance(preset.goals_per_set, int) or preset.goals_per_set < 1
+    ):
+        raise InputError("settings.goals_per_set", preset.goals_per_set, "None or an integer >= 1")
+    for name in ("time_limit_s", "shift_s"):
+        value = getattr(preset, name)
+        if not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
+            raise InputError(f"settings.{name}", value, "a finite number > 0")
+    return preset
+
+
+def _methods(preset: NLPBenchSettings, methods: Sequence[NLPMethod] | None) -> list[NLPMethod]:
+    chosen = list(
+        default_methods(preset.time_limit_s, preset.other_max_knots) if methods is None else methods
+    )
+    if methods is None and preset.methods is not None:
+        known = {m.name: m for m in chosen}
+        for name in preset.methods:
+            if name not in known:
+                raise UnknownNameError("settings.methods", name, list(known))
+        chosen = [known[name] for name in preset.methods]
+    names = [m.name for m in chosen]
+    if len(set(names)) != len(names):
+        raise InputError("methods", names, "methods with distinct names")
+    return chosen
+
+
+def _row(
+    goal_set: GoalSet,
+    goal: Goal,
+    knots: int,
+    start: str,
+    method: NLPMethod,
+    build_s: float,
+    out: Outcome,
+) -> tuple[Any, ...]:
+    """One CSV row: the outcome, judged by the plan's own re-simulation."""
+    correct, verify_s = False, float("nan")
+    rot = con = objective = float("nan")
+    status = out.status
+    if out.plan is not None:
+        objective = float(out.plan.objective.get("value", np.nan))
+        t0 = time.perf_counter()
+        try:
+            check = out.plan.verify()
+        except Exception as exc:  # a replay that breaks down is a wrong plan, not a crash
+            status = f"verification raised {type(exc).__name__}: {exc}"[:200]
+        else:
+            correct = bool(check.ok)
+            rot = float(getattr(check, "rotation_error", getattr(check, "yaw_error", np.nan)))
+            con = float(check.contact_error)
+        verify_s = time.perf_counter() - t0
+    return (
+        goal_set.name,
+        goal.name,
+        knots,
+        start,
+        method.name,
+        out.plan is not None,
+        correct,
+        out.iterations,
+        build_s,
+        out.solve_s,
+        out.nlp_s,
+        verify_s,
+        objective,
+        rot,
+        con,
+        status,
+    )
+
+
+def _unit(
+    method: NLPMethod, goal_set: GoalSet, goals: Sequence[Goal], knots: int
+) -> list[tuple[Any, ...]]:
+    """Every goal of a set at one knot count with one method (built once)."""
+    rows: list[tuple[Any, ...]] = []
+    try:
+        runner: Runner | None = method.make(goal_set, knots)
+        build_s = runner.build_s if runner is not None else float("nan")
+    except Exception as exc:  # a method that cannot even be built fails everywhere
+        runner, build_s = None, float("nan")
+        failure = Outcome(None, float("nan"), float("nan"), 0, f"build raised {exc}"[:200])
+    for goal in goals:
+        if runner is None:
+            rows += [
+                _row(goal_set, goal, knots, s, method, build_s, failure) for s in method.starts
+            ]
+            continue
+        if "warm" in method.starts:
+            runner.prepare(*goal.neighbour)
+            rows.append(
+                _row(
+                    goal_set,
+                    goal,
+                    knots,
+                    "warm",
+                    method,
+                    build_s,
+                    runner.run(goal.angle, goal.target, True),
+                )
+            )
+        cold = runner.run(goal.angle, goal.target, False)
+        rows.append(_row(goal_set, goal, knots, "cold", method, build_s, cold))
+        if "hot" in method.starts:
+            # Only a goal that was planned has a plan of its own to start from.
+            hot = (
+                runner.run(goal.angle, goal.target, True)
+                if cold.plan is not None
+                else Outcome(None, float("nan"), float("nan"), 0, "no cold plan to start from")
+            )
+            rows.append(_row(goal_set, goal, knots, "hot", method, build_s, hot))
+    return rows
+
+
+def run_nlp_benchmark(
+    settings: str | NLPBenchSettings = "default",
+    out_dir: str | os.PathLike[str] = ".",
+    *,
+    progress: Callable[[int, int], None] | None = None,
+    methods: Sequence[NLPMethod] | None = None,
+) -> NLPBenchResult:
+    """Run the plan-NLP benchmark and write ``nlp_benchmark.csv`` and ``nlp_benchmark.md``.
+
+    Args:
+        settings: A preset name (``"default"``, ``"quick"``; see :data:`SETTINGS`) or an
+            :class:`NLPBenchSettings`.
+        out_dir: Folder for the files (created if missing); files are written atomically.
+        progress: Called as ``progress(done, total)`` after each method × goal set × ``N``.
+        methods: The methods to run (default: :func:`default_methods`, filtered by the
+            preset's ``methods``).
+
+    Returns:
+        The rows, the summary, the headline and the paths written.
+
+    Raises:
+        UnknownNameError: Unknown preset, goal set or method name.
+        InputError: Invalid preset values, an unusable ``out_dir``, or duplicate method names.
+    """
+    preset = _resolve(settings)
+    folder = Path(out_dir)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError("out_dir", str(out_dir), f"a writable folder ({exc.strerror})") from exc
+    chosen = _methods(preset, methods)
+    sets = [GOAL_SETS[name] for name in preset.goal_sets]
+    units = [
+        (m, s, n)
+        for s in sets
+        for n in preset.knots
+        for m in chosen
+        if s.problem in m.problems
+        and (m.goal_sets is None or s.name in m.goal_sets)
+        and n <= min(preset.set_max_knots.get(s.name, s.max_knots), m.max_knots)
+        and (m.name != "baseline" or n <= preset.baseline_max_knots.get(s.name, n))
+    ]
+    # Smallest N first, the slow hemi-ellipsoid last: a spent budget cuts the least useful.
+    units.sort(key=lambda u: (u[1].problem == "hemi", u[2]))
+    load_start = _load()
+    t_start = time.perf_counter()
+    rows: list[tuple[Any, ...]] = []
+    skipped: list[str] = []
+    for done, (method, goal_set, knots) in enumerate(units, start=1):
+        if preset.budget_s is not None and time.perf_counter() - t_start > preset.budget_s:
+            skipped.append(f"{method.name} on {goal_set.name} at N = {knots}")
+            if progress is not None:
+                progress(done, len(units))
+            continue
+        goals = goal_set.goals[: preset.set_goals.get(goal_set.name, preset.goals_per_set)]
+        with warnings.catch_warnings(), _quiet_stdout():
+            warnings.simplefilter("ignore")
+            rows += _unit(method, goal_set, goals, knots)
+        if progress is not None:
+            progress(done, len(units))
+    elapsed = time.perf_counter() - t_start
+    summary = summarise(rows, preset)
+    head = headline(rows, preset)
+    csv_path = write_table_csv(folder / "nlp_benchmark.csv", CSV_COLUMNS, rows, digits=6)
+    text = render_markdown(
+        preset, sets, chosen, rows, head, elapsed, (load_start, _load()), skipped
+    )
+    md_path = atomic_write_text(folder / "nlp_benchmark.md", text)
+    return NLPBenchResult(rows, summary, head, csv_path, md_path)

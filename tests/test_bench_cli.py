@@ -1,0 +1,75 @@
+"""``planner bench qp|nlp|all``: files written, a progress bar on stderr, clean errors."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+import planner.bench.nlp as nlp_bench
+import planner.bench.qp as qp_bench
+from planner.cli import main
+
+TINY_QP = dataclasses.replace(
+    qp_bench.SETTINGS["quick"],
+    card_instances=3,
+    planar_per_size=1,
+    spatial_per_size=1,
+    repeats=1,
+    min_block_s=1e-6,
+)
+TINY_NLP = nlp_bench.NLPBenchSettings(
+    "quick", knots=(10,), goal_sets=("card-rotation",), goals_per_set=1, methods=("ipopt",)
+)
+
+
+@pytest.fixture(autouse=True)
+def _tiny_presets(monkeypatch):
+    # The CLI resolves --settings by name: swap the quick presets for tiny ones.
+    monkeypatch.setitem(qp_bench.SETTINGS, "quick", TINY_QP)
+    monkeypatch.setitem(nlp_bench.SETTINGS, "quick", TINY_NLP)
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_bench_qp_writes_its_files(tmp_path, capsys):
+    code, out, err = run(capsys, "bench", "qp", "--settings", "quick", "--out", str(tmp_path))
+    assert code == 0
+    assert (tmp_path / "qp_benchmark.csv").is_file()
+    assert (tmp_path / "qp_benchmark.md").read_text().startswith("# The per-step")
+    assert "qp osqp_over_batch:" in out
+    assert "\r[" in err  # the progress bar
+    done, total = err.rstrip().rsplit("] ", 1)[1].split("/")
+    assert done == total
+
+
+def test_bench_all_writes_both(tmp_path, capsys):
+    code, out, _ = run(capsys, "bench", "all", "--settings", "quick", "--out", str(tmp_path))
+    assert code == 0
+    for name in ("qp_benchmark", "nlp_benchmark"):
+        assert (tmp_path / f"{name}.csv").is_file()
+        assert (tmp_path / f"{name}.md").is_file()
+    assert "nlp default_correct_rate: 1" in out
+
+
+def test_bench_into_a_file_is_an_error_with_one_line(tmp_path, capsys):
+    target = tmp_path / "file"
+    target.write_text("")
+    code, out, err = run(capsys, "bench", "nlp", "--settings", "quick", "--out", str(target))
+    assert code == 2
+    assert out == ""
+    assert err.count("\n") == 1
+    assert err.startswith("planner: error:")
+    assert "--out" in err
+
+
+def test_bench_unknown_benchmark_or_preset_is_a_usage_error(capsys):
+    for argv in (["bench", "lp"], ["bench", "qp", "--settings", "fast"]):
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        assert exc.value.code == 2
+    capsys.readouterr()

@@ -1,0 +1,136 @@
+"""The plan-NLP benchmark on a tiny preset: files, columns, correctness judged by
+re-simulation, and methods that fail being recorded instead of ending the run."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+
+import numpy as np
+import pytest
+
+from planner.bench.nlp import CSV_COLUMNS, SETTINGS, NLPBenchSettings, run_nlp_benchmark
+from planner.bench.nlp_report import growth_exponent
+from planner.bench.nlp_sets import NLPMethod, Runner, baseline_method, library_method
+from planner.exceptions import InputError, UnknownNameError
+
+TINY = NLPBenchSettings(
+    "tiny", knots=(10,), goal_sets=("card-rotation",), goals_per_set=1, time_limit_s=5.0
+)
+
+
+class _Crashing:
+    """A planner whose solver dies with a backend's own error (not a PlannerError)."""
+
+    def plan(self, *args, **kwargs):
+        raise RuntimeError("deliberate backend crash")
+
+
+FAKES = [
+    library_method("no-such-solver", note="an unknown solver name: the build raises"),
+    NLPMethod("fake:crash", "raises", lambda goal_set, knots: Runner(_Crashing(), goal_set, 0.0)),
+]
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("nlp")
+    calls = []
+    methods = [library_method("ipopt"), baseline_method(TINY.time_limit_s), *FAKES]
+    result = run_nlp_benchmark(
+        TINY, out, progress=lambda done, total: calls.append((done, total)), methods=methods
+    )
+    with open(result.csv_path, newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    return result, rows, calls
+
+
+def test_csv_has_the_long_format_columns(run):
+    result, rows, _ = run
+    with open(result.csv_path, newline="") as handle:
+        assert tuple(next(csv.reader(handle))) == CSV_COLUMNS
+    assert len(rows) == len(result.rows)
+    starts = {(r["method"], r["start"]) for r in rows}
+    assert starts == {
+        ("ipopt", "cold"),
+        ("ipopt", "warm"),
+        ("ipopt", "hot"),
+        ("baseline", "cold"),
+        ("no-such-solver", "cold"),
+        ("no-such-solver", "warm"),
+        ("no-such-solver", "hot"),
+        ("fake:crash", "cold"),
+        ("fake:crash", "warm"),
+        ("fake:crash", "hot"),
+    }
+    assert {r["goal_set"] for r in rows} == {"card-rotation"}
+    assert {r["knots"] for r in rows} == {"10"}
+
+
+def test_the_library_default_plans_are_correct(run):
+    _, rows, _ = run
+    mine = [r for r in rows if r["method"] == "ipopt"]
+    assert all(r["success"] == "1" and r["correct"] == "1" for r in mine)
+    assert all(float(r["solve_s"]) > 0 and float(r["build_s"]) > 0 for r in mine)
+    assert all(int(r["iterations"]) > 0 for r in mine)
+
+
+def test_correct_flags_agree_with_the_verification(run):
+    _, rows, _ = run
+    for r in rows:
+        if r["success"] == "1":
+            within = (
+                float(r["rotation_error"]) <= np.radians(0.1)
+                and float(r["contact_error"]) <= 0.2e-3
+            )
+            assert (r["correct"] == "1") == within, r
+        else:
+            assert r["correct"] == "0"
+
+
+def test_failing_methods_are_recorded_as_failures(run):
+    result, rows, _ = run
+    for name, why in (("no-such-solver", "build raised"), ("fake:crash", "RuntimeError")):
+        picked = [r for r in rows if r["method"] == name]
+        assert picked
+        assert all(r["success"] == "0" and r["correct"] == "0" for r in picked)
+        assert all(why in r["status"] for r in picked if r["start"] != "hot")
+        # A goal with no cold plan has nothing to re-solve from: said so, not crashed.
+        assert all(r["status"] for r in picked if r["start"] == "hot")
+        assert result.summary[(name, 10, "cold")]["sgm_s"] == pytest.approx(TINY.time_limit_s)
+
+
+def test_report_records_machine_versions_and_goals(run):
+    result, _, _ = run
+    text = result.markdown_path.read_text()
+    assert text.startswith("# The plan NLP")
+    for part in ("Generated ", "casadi ", "cores", "## The issue's goals", "baseline"):
+        assert part in text
+    assert "baseline_over_default" in result.headline
+    assert result.headline["default_correct_everywhere"] is True
+
+
+def test_progress_reaches_its_total(run):
+    _, _, calls = run
+    assert calls[-1][0] == calls[-1][1] == 4
+
+
+def test_growth_exponent_is_the_log_log_slope():
+    preset = dataclasses.replace(TINY, knots=(25, 50, 100))
+    rows = [
+        ("s", "g", n, "cold", "m", True, True, 1, 0.1, 1e-3 * n**1.5, 0.0) for n in (25, 50, 100)
+    ]
+    slope, lo, hi = growth_exponent(rows, "m", preset, {"s"})
+    assert slope == pytest.approx(1.5)
+    assert (lo, hi) == (25, 100)
+
+
+def test_bad_presets_raise_the_package_errors(tmp_path):
+    with pytest.raises(UnknownNameError, match="'default', 'quick'"):
+        run_nlp_benchmark("fast", tmp_path)
+    with pytest.raises(UnknownNameError, match="card-rotation"):
+        run_nlp_benchmark(dataclasses.replace(TINY, goal_sets=("nope",)), tmp_path)
+    with pytest.raises(InputError, match=r"settings\.knots"):
+        run_nlp_benchmark(dataclasses.replace(TINY, knots=(1,)), tmp_path)
+    with pytest.raises(UnknownNameError, match=r"settings\.methods"):
+        run_nlp_benchmark(dataclasses.replace(SETTINGS["quick"], methods=("nope",)), tmp_path)
