@@ -133,6 +133,16 @@ def _parser() -> argparse.ArgumentParser:
     verify = commands.add_parser("verify", help="re-simulate a plan file; exit 0 if it holds")
     verify.add_argument("file", help="a planner.plan/1 JSON file")
     verify.set_defaults(run=_run_verify, csv=None)
+    replay = commands.add_parser(
+        "replay", help="replay a card plan in MuJoCo (extra planner[mujoco]); exit 0 if it holds"
+    )
+    replay.add_argument("file", help="a planner.plan/1 JSON file of a planar plan")
+    replay.add_argument("--out", metavar="FILE", help="the replay at the plan's knots (.csv)")
+    replay.set_defaults(run=_run_replay, csv=None)
+    export = commands.add_parser("export-mjcf", help="write a plan's MuJoCo model (MJCF)")
+    export.add_argument("file", help="a planner.plan/1 JSON file of a planar plan")
+    export.add_argument("model", help="the model file to write (.xml)")
+    export.set_defaults(run=_run_export_mjcf, csv=None)
 
     figure = commands.add_parser("figure", help="regenerate a figure of the thesis by name")
     figure.add_argument("name", nargs="?", help="figure name (see --list)")
@@ -532,6 +542,59 @@ def _run_verify(args: argparse.Namespace) -> int:
         f"residual {check.max_residual:.2e}"
     )
     return 0 if check.ok else 1
+
+
+def _planar_plan(path: str) -> Any:
+    """A planar plan from a file (MuJoCo replays planar plans only, so far)."""
+    from .plan import Plan, load_plan
+
+    plan = load_plan(path)
+    if not isinstance(plan, Plan):
+        raise InputError(path, "a hemi-ellipsoid plan", "a planar (card) plan")
+    return plan
+
+
+def _run_replay(args: argparse.Namespace) -> int:
+    from .mujoco_replay import replay_plan_in_mujoco
+
+    if args.out:
+        check_writable(args.out, "--out")
+    plan = _planar_plan(args.file)
+    replay = replay_plan_in_mujoco(plan)
+    holds = np.degrees(replay.rotation_error) < 0.5 and replay.worst_contact_deviation < 0.2e-3
+    print(
+        f"{args.file}: MuJoCo {'agrees' if holds else 'DISAGREES'}: final rotation "
+        f"{np.degrees(replay.pose[-1, 2]):.3f}° (plan {np.degrees(plan.pose[-1, 2]):.3f}°, off "
+        f"by {np.degrees(replay.rotation_error):.3f}°; worst along the way "
+        f"{np.degrees(replay.worst_rotation_deviation):.3f}°), contacts off the plan by up to "
+        f"{replay.worst_contact_deviation * 1e3:.3f} mm, fingertips sank "
+        f"{replay.penetration * 1e6:.0f} µm"
+    )
+    if args.out:
+        n = plan.velocity.shape[1]
+        header = ["t", "theta_plan", "theta_replay", "x_replay", "y_replay"]
+        header += [f"{a}{i + 1}_{w}" for i in range(n) for w in ("plan", "replay") for a in "xy"]
+        header += [f"gauge{i + 1}" for i in range(n)]
+        cols = [plan.t, plan.pose[:, 2], replay.pose[:, 2], replay.pose[:, 0], replay.pose[:, 1]]
+        for i in range(n):
+            for source in (plan.contacts_body, replay.contacts_body):
+                cols += [source[:, i, 0], source[:, i, 1]]
+        cols += [replay.gauge[:, i] for i in range(n)]
+        write_csv(args.out, header, np.nan_to_num(np.stack(cols, 1), nan=-1.0))
+        print(f"wrote {args.out}")
+    return 0 if holds else 1
+
+
+def _run_export_mjcf(args: argparse.Namespace) -> int:
+    from .io import atomic_write_text
+    from .mujoco_replay import plan_mjcf
+
+    check_writable(args.model, "model")
+    if Path(args.model).suffix.lower() != ".xml":
+        raise InputError("model", args.model, "a file ending in .xml")
+    atomic_write_text(args.model, plan_mjcf(_planar_plan(args.file)))
+    print(f"wrote {args.model}")
+    return 0
 
 
 def _run_figure(args: argparse.Namespace) -> int:

@@ -264,9 +264,10 @@ def run_card_in_mujoco(
 
 # --- replaying a planar plan ---------------------------------------------------------------------
 
-#: Gains of the fingertips' position servos on x, y and the spin hinge: stiff (a tracking
-#: error of F/kp ≈ 0.04 mm under the card's 0.4 N of friction), critically damped.
-SERVO_STIFFNESS = 1e4  # [N/m]
+#: Gains of the fingertips' position servos on x and y: stiff, critically damped. The servo
+#: lags its reference by F/kp (4 µm under the card's 0.4 N of friction), which turns the card
+#: late by about that over the contact radius (1e4 N/m gave 0.05°; 1e5 gives 0.005°).
+SERVO_STIFFNESS = 1e5  # [N/m]
 FINGERTIP_MASS = 5e-4  # [kg]
 #: The spin servo holds up to μλf_n ≈ 2.5e-3 N·m within 1e-4 rad; the fingertip's inertia
 #: about its axis is raised so that servo stays stable at a 10 µs step.

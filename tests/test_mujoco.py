@@ -65,8 +65,8 @@ def test_a_card_plan_replays_in_mujoco(card_plan):
     from planner.mujoco_replay import replay_plan_in_mujoco
 
     replay = replay_plan_in_mujoco(card_plan)
-    # The issue's bound on the final rotation; measured 0.05° (a start-up transient while
-    # the fingertips load the card), contacts within 0.01 mm of the plan.
+    # The issue's bound on the final rotation; measured 0.005° (the fingertip servos' lag),
+    # contacts within 0.01 mm of the plan.
     assert np.degrees(replay.rotation_error) < 0.5
     assert np.degrees(replay.worst_rotation_deviation) < 0.5
     assert replay.worst_contact_deviation < 0.2e-3
@@ -81,3 +81,18 @@ def test_the_plan_model_is_valid_mjcf(card_plan):
     model = mujoco.MjModel.from_xml_string(plan_mjcf(card_plan))
     assert model.nu == 6  # x, y and spin servos for each finger
     np.testing.assert_allclose(model.pair_friction[:, 2], card_plan.mu * card_plan.lam)
+
+
+def test_replay_and_export_on_the_command_line(card_plan, tmp_path, capsys):
+    from planner.cli import main
+
+    plan_file = card_plan.save(tmp_path / "plan.json")
+    assert main(["replay", str(plan_file), "--out", str(tmp_path / "replay.csv")]) == 0
+    out = capsys.readouterr().out
+    assert "MuJoCo agrees" in out
+    rows = (tmp_path / "replay.csv").read_text().splitlines()
+    assert len(rows) == card_plan.knots + 2  # header + N+1 knots
+    assert main(["export-mjcf", str(plan_file), str(tmp_path / "model.xml")]) == 0
+    mujoco.MjModel.from_xml_path(str(tmp_path / "model.xml"))
+    assert main(["export-mjcf", str(plan_file), str(tmp_path / "model.txt")]) == 2
+    assert "model" in capsys.readouterr().err
