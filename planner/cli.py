@@ -138,6 +138,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     replay.add_argument("file", help="a planner.plan/1 JSON file of a planar plan")
     replay.add_argument("--out", metavar="FILE", help="the replay at the plan's knots (.csv)")
+    replay.add_argument("--plot", metavar="FILE", help="plan against replay (.png/.pdf/.svg)")
     replay.set_defaults(run=_run_replay, csv=None)
     export = commands.add_parser("export-mjcf", help="write a plan's MuJoCo model (MJCF)")
     export.add_argument("file", help="a planner.plan/1 JSON file of a planar plan")
@@ -557,8 +558,7 @@ def _planar_plan(path: str) -> Any:
 def _run_replay(args: argparse.Namespace) -> int:
     from .mujoco_replay import replay_plan_in_mujoco
 
-    if args.out:
-        check_writable(args.out, "--out")
+    _check_outputs(args, out=(".csv",))
     plan = _planar_plan(args.file)
     replay = replay_plan_in_mujoco(plan)
     holds = np.degrees(replay.rotation_error) < 0.5 and replay.worst_contact_deviation < 0.2e-3
@@ -582,6 +582,14 @@ def _run_replay(args: argparse.Namespace) -> int:
         cols += [replay.gauge[:, i] for i in range(n)]
         write_csv(args.out, header, np.nan_to_num(np.stack(cols, 1), nan=-1.0))
         print(f"wrote {args.out}")
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")  # files only: never open a window
+        from .plotting import plot_replay, save_figure
+
+        save_figure(plot_replay(plan, replay), args.plot)
+        print(f"wrote {args.plot}")
     return 0 if holds else 1
 
 

@@ -502,6 +502,34 @@ def plot_spatial_plan(plan: Any) -> Figure:
     return fig
 
 
+def plot_replay(plan: Plan, replay: Any) -> Figure:
+    """A plan against its MuJoCo replay (:class:`planner.mujoco_replay.MujocoPlanReplay`):
+    the card's rotation, the contacts in the card's frame, and each contact's wrench
+    against its limit surface (1: sliding on it)."""
+    fig, (turn, paths, gauge) = plt.subplots(1, 3, figsize=(13, 4))
+    turn.plot(plan.t, np.degrees(plan.pose[:, 2]), "k-", lw=1.5, label="plan")
+    turn.plot(plan.t, np.degrees(replay.pose[:, 2]), "o", color="tab:red", ms=3, label="MuJoCo")
+    turn.set_xlabel("t [s]")
+    turn.set_ylabel("card rotation θ [°]")
+    turn.set_title("Rotation")
+    turn.legend(fontsize=8)
+    for i in range(plan.contacts_body.shape[1]):
+        (line,) = paths.plot(*(plan.contacts_body[:, i].T * MM), lw=1.5, label=f"finger {i + 1}")
+        paths.plot(*(replay.contacts_body[:, i].T * MM), "o", color=line.get_color(), ms=3)
+        gauge.plot(plan.t, replay.gauge[:, i], "o-", color=line.get_color(), ms=3, lw=0.8)
+    paths.set_aspect("equal", adjustable="datalim")  # widen the narrow x range, not squash
+    paths.set_xlabel("x [mm] (card frame)")
+    paths.set_ylabel("y [mm]")
+    paths.set_title("Contacts (lines: plan, dots: MuJoCo)")
+    paths.legend(fontsize=8)
+    gauge.axhline(1.0, color="k", ls=":", lw=1.0)
+    gauge.set_xlabel("t [s]")
+    gauge.set_ylabel("|w| / limit surface [-]")
+    gauge.set_title("Contact wrenches (1: sliding)")
+    fig.tight_layout()
+    return fig
+
+
 def make_figure(name: str) -> Figure:
     """Regenerate a named figure (:data:`FIGURES`) from the built-in problems."""
     from .exceptions import UnknownNameError

@@ -87,10 +87,12 @@ def test_replay_and_export_on_the_command_line(card_plan, tmp_path, capsys):
     from planner.cli import main
 
     plan_file = card_plan.save(tmp_path / "plan.json")
-    assert main(["replay", str(plan_file), "--out", str(tmp_path / "replay.csv")]) == 0
+    csv, png = tmp_path / "replay.csv", tmp_path / "replay.png"
+    assert main(["replay", str(plan_file), "--out", str(csv), "--plot", str(png)]) == 0
+    assert png.read_bytes().startswith(b"\x89PNG")
     out = capsys.readouterr().out
     assert "MuJoCo agrees" in out
-    rows = (tmp_path / "replay.csv").read_text().splitlines()
+    rows = csv.read_text().splitlines()
     assert len(rows) == card_plan.knots + 2  # header + N+1 knots
     assert main(["export-mjcf", str(plan_file), str(tmp_path / "model.xml")]) == 0
     mujoco.MjModel.from_xml_path(str(tmp_path / "model.xml"))
