@@ -289,21 +289,11 @@ def read_arrays(
     Raises:
         InputError: A required field is missing, ragged, non-numeric or not finite.
     """
+    need, array = field_readers(str(path))
     arrays: dict[str, NDArray[np.float64]] = {}
     for name in names:
-        if name not in doc:
-            if name in optional:
-                continue
-            raise InputError(f"{path}: {name}", "missing", "a field of the trajectory file")
-        try:
-            arr = np.asarray(doc[name], dtype=float)
-        except (TypeError, ValueError):
-            raise InputError(
-                f"{path}: {name}", "non-numeric or ragged", "a numeric array"
-            ) from None
-        if not np.all(np.isfinite(arr)):
-            raise InputError(f"{path}: {name}", "NaN or inf", "finite numbers")
-        arrays[name] = arr
+        if name in doc or name not in optional:
+            arrays[name] = array(need(doc, name, ""), name, None)
     return arrays
 
 
