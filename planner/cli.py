@@ -164,6 +164,19 @@ def _parser() -> argparse.ArgumentParser:
         help="preset (quick: under a minute each)",
     )
     bench.add_argument("--out", metavar="DIR", default=".", help="folder for the results")
+    bench.add_argument(
+        "--jobs",
+        type=int,
+        default=None,
+        metavar="N",
+        help="worker processes for the plan-NLP sweep (default: one per core; the QP "
+        "benchmark times microseconds and runs in one process)",
+    )
+    bench.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run the plan-NLP sweep on this Dask scheduler (needs planner[dask])",
+    )
     bench.set_defaults(run=_run_bench, csv=None)
     return parser
 
@@ -641,7 +654,8 @@ def _run_bench(args: argparse.Namespace) -> int:
     runs: dict[str, Any] = {"qp": run_qp_benchmark, "nlp": run_nlp_benchmark}
     for name in ("qp", "nlp") if args.which == "all" else (args.which,):
         print(f"{name} benchmark ({args.settings}):", file=sys.stderr)
-        result = runs[name](args.settings, out, progress=_progress_bar)
+        sweep = {"jobs": args.jobs, "scheduler": args.scheduler} if name == "nlp" else {}
+        result = runs[name](args.settings, out, progress=_progress_bar, **sweep)
         for key, value in result.headline.items():
             print(
                 f"{name} {key}: {value:.4g}"

@@ -73,3 +73,21 @@ def test_bench_unknown_benchmark_or_preset_is_a_usage_error(capsys):
             main(argv)
         assert exc.value.code == 2
     capsys.readouterr()
+
+
+def test_bench_nlp_in_worker_processes(tmp_path, capsys):
+    code, out, _ = run(
+        capsys, "bench", "nlp", "--settings", "quick", "--jobs", "2", "--out", str(tmp_path)
+    )
+    assert code == 0
+    assert "nlp default_correct_rate: 1" in out
+    assert "run in 2 worker processes" in (tmp_path / "nlp_benchmark.md").read_text()
+
+
+@pytest.mark.parametrize(("option", "value"), [("--jobs", "0"), ("--scheduler", "not-an-address")])
+def test_bench_bad_sweep_options_are_one_line(tmp_path, capsys, option, value):
+    code, _, err = run(capsys, "bench", "nlp", "--settings", "quick", option, value)
+    assert code == 2
+    assert "Traceback" not in err
+    (line,) = [x for x in err.splitlines() if x.startswith("planner: error")]
+    assert option.lstrip("-") in line

@@ -40,6 +40,7 @@ from .nlp_report import headline, render_markdown, summarise
 from .nlp_sets import GOAL_SETS, Goal, GoalSet, NLPMethod, Outcome, Runner, default_methods
 from .qp import _load
 from .report import write_table_csv
+from .sweep import run_sweep, sweep_label
 
 __all__ = [
     "CSV_COLUMNS",
@@ -287,12 +288,42 @@ def _unit(
     return rows
 
 
+def _goals(preset: NLPBenchSettings, goal_set: GoalSet) -> Sequence[Goal]:
+    return goal_set.goals[: preset.set_goals.get(goal_set.name, preset.goals_per_set)]
+
+
+def _quiet_unit(
+    preset: NLPBenchSettings, method: NLPMethod, goal_set: GoalSet, knots: int
+) -> list[tuple[Any, ...]]:
+    with warnings.catch_warnings(), _quiet_stdout():
+        warnings.simplefilter("ignore")
+        return _unit(method, goal_set, _goals(preset, goal_set), knots)
+
+
+def _unit_task(item: tuple[NLPBenchSettings, str, str, int]) -> list[tuple[Any, ...]]:
+    """One unit in a worker: rebuild the named method and goal set, run, return the rows."""
+    preset, method_name, set_name, knots = item
+    method = next(m for m in _methods(preset, None) if m.name == method_name)
+    return _quiet_unit(preset, method, GOAL_SETS[set_name], knots)
+
+
+def _run_unit_here(
+    preset: NLPBenchSettings,
+) -> Callable[[tuple[NLPMethod, GoalSet, int]], list[tuple[Any, ...]]]:
+    def run(unit: tuple[NLPMethod, GoalSet, int]) -> list[tuple[Any, ...]]:
+        return _quiet_unit(preset, *unit)
+
+    return run
+
+
 def run_nlp_benchmark(
     settings: str | NLPBenchSettings = "default",
     out_dir: str | os.PathLike[str] = ".",
     *,
     progress: Callable[[int, int], None] | None = None,
     methods: Sequence[NLPMethod] | None = None,
+    jobs: int | None = None,
+    scheduler: Any = None,
 ) -> NLPBenchResult:
     """Run the plan-NLP benchmark and write ``nlp_benchmark.csv`` and ``nlp_benchmark.md``.
 
@@ -302,14 +333,18 @@ def run_nlp_benchmark(
         out_dir: Folder for the files (created if missing); files are written atomically.
         progress: Called as ``progress(done, total)`` after each method × goal set × ``N``.
         methods: The methods to run (default: :func:`default_methods`, filtered by the
-            preset's ``methods``).
+            preset's ``methods``). Custom methods run in this process (``jobs`` ignored).
+        jobs: Worker processes for the method × goal set × ``N`` units (``None``: one per
+            core, see :mod:`.sweep`; 1: in this process). Each unit is timed in its worker.
+        scheduler: A Dask scheduler address (or client/cluster) to run the units on instead.
 
     Returns:
         The rows, the summary, the headline and the paths written.
 
     Raises:
         UnknownNameError: Unknown preset, goal set or method name.
-        InputError: Invalid preset values, an unusable ``out_dir``, or duplicate method names.
+        InputError: Invalid preset values, an unusable ``out_dir``, duplicate method names,
+            invalid ``jobs`` or an unusable ``scheduler``.
     """
     preset = _resolve(settings)
     folder = Path(out_dir)
@@ -333,26 +368,36 @@ def run_nlp_benchmark(
     units.sort(key=lambda u: (u[1].problem == "hemi", u[2]))
     load_start = _load()
     t_start = time.perf_counter()
+    if methods is None:
+        # Workers rebuild the methods from the preset: NLPMethod factories are closures.
+        items: list[Any] = [(preset, m.name, s.name, n) for m, s, n in units]
+        task: Callable[[Any], list[tuple[Any, ...]]] = _unit_task
+    else:
+        items, task, jobs, scheduler = list(units), _run_unit_here(preset), 1, None
+    results = run_sweep(
+        task, items, jobs=jobs, scheduler=scheduler, budget_s=preset.budget_s, progress=progress
+    )
     rows: list[tuple[Any, ...]] = []
     skipped: list[str] = []
-    for done, (method, goal_set, knots) in enumerate(units, start=1):
-        if preset.budget_s is not None and time.perf_counter() - t_start > preset.budget_s:
+    for (method, goal_set, knots), unit_rows in zip(units, results, strict=True):
+        if unit_rows is None:
             skipped.append(f"{method.name} on {goal_set.name} at N = {knots}")
-            if progress is not None:
-                progress(done, len(units))
-            continue
-        goals = goal_set.goals[: preset.set_goals.get(goal_set.name, preset.goals_per_set)]
-        with warnings.catch_warnings(), _quiet_stdout():
-            warnings.simplefilter("ignore")
-            rows += _unit(method, goal_set, goals, knots)
-        if progress is not None:
-            progress(done, len(units))
+        else:
+            rows += unit_rows
     elapsed = time.perf_counter() - t_start
     summary = summarise(rows, preset)
     head = headline(rows, preset)
     csv_path = write_table_csv(folder / "nlp_benchmark.csv", CSV_COLUMNS, rows, digits=6)
     text = render_markdown(
-        preset, sets, chosen, rows, head, elapsed, (load_start, _load()), skipped
+        preset,
+        sets,
+        chosen,
+        rows,
+        head,
+        elapsed,
+        (load_start, _load()),
+        skipped,
+        sweep_label(jobs, scheduler),
     )
     md_path = atomic_write_text(folder / "nlp_benchmark.md", text)
     return NLPBenchResult(rows, summary, head, csv_path, md_path)

@@ -253,16 +253,20 @@ def render_markdown(
     elapsed_s: float,
     load: tuple[float, float],
     skipped: Sequence[str] = (),
+    sweep: str = "this process",
 ) -> str:
-    """The report ``nlp_benchmark.md``."""
+    """The report ``nlp_benchmark.md``; ``sweep`` says where the units ran."""
     cores = os.cpu_count() or 1
-    shared = max(load) > 0.5 * cores
+    # The sweep's own workers load the machine too: only load beyond them is other work.
+    workers = int(sweep.split()[0]) if sweep.split()[0].isdigit() else 1
+    shared = max(load) > workers + 0.5 * cores
     lines = [
         "# The plan NLP: the library's planners, other CasADi solvers and a baseline",
         "",
         stamp(),
         "",
-        f"Preset `{preset.name}`: {len(rows)} results in {elapsed_s:.0f} s. Load average "
+        f"Preset `{preset.name}`: {len(rows)} results in {elapsed_s:.0f} s, run in {sweep} "
+        "(each unit timed in its own process). Load average "
         f"{load[0]:.2f} at the start and {load[1]:.2f} at the end on {cores} cores"
         + (
             ": **the machine was shared with other work while this ran, so the timings are "
