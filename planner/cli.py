@@ -64,6 +64,20 @@ def _parser() -> argparse.ArgumentParser:
                 default="program",
                 help="angular rate as coded in App. C.1 (v cos q) or as eq. 2.9 (v cos β)",
             )
+            sub.add_argument(
+                "--slip",
+                choices=["+X", "eq2.11"],
+                default="+X",
+                help="slip sign as coded in App. C.1 (+X, physical) or as eq. 2.11 (-X)",
+            )
+        else:
+            sub.add_argument(
+                "--d-sign",
+                dest="d_sign",
+                choices=["B.2", "C.2"],
+                default="B.2",
+                help="D = -8(...) as eq. B.2 (reproduces Table 4.1) or +8(...) as App. C.2",
+            )
         sub.set_defaults(run=runner)
 
     simulate = commands.add_parser(
@@ -220,7 +234,8 @@ def parse_overrides(pairs: Sequence[str], defaults: Mapping[str, Any]) -> dict[s
             raise InputError("--set", pair, "NAME=VALUE")
         if name not in numeric:
             if name in defaults:
-                raise InputError("--set", name, f"a numeric parameter (set {name} with --{name})")
+                option = "--" + name.replace("_", "-")
+                raise InputError("--set", name, f"a numeric parameter (set {name} with {option})")
             raise UnknownNameError("--set", name, list(numeric))
         try:
             number = float(text)
@@ -246,7 +261,7 @@ def _run_card(args: argparse.Namespace) -> int:
     from .thesis import CARD_DEFAULTS, card_program
 
     params: dict[str, Any] = dict(parse_overrides(args.set, CARD_DEFAULTS))
-    result = card_program(**params, rate=args.rate)
+    result = card_program(**params, rate=args.rate, slip=args.slip)
     header, rows = list(result.CSV_COLUMNS), result.as_table()
     print(
         f"Card, App. C.1 ({args.rate} rate): {result.n_steps} steps, "
@@ -670,9 +685,9 @@ def _run_hemi_ellipsoid(args: argparse.Namespace) -> int:
     from .thesis import HEMI_ELLIPSOID_DEFAULTS, TABLE_4_1, hemi_ellipsoid_program
 
     params: dict[str, Any] = dict(parse_overrides(args.set, HEMI_ELLIPSOID_DEFAULTS))
-    result = hemi_ellipsoid_program(**params)
+    result = hemi_ellipsoid_program(**params, d_sign=args.d_sign)
     header, rows = list(result.CSV_COLUMNS), result.as_table()
-    print(f"Hemi-ellipsoid, App. C.2 (cm, s): {result.n_steps} steps")
+    print(f"Hemi-ellipsoid, App. C.2 (cm, s; D as in {args.d_sign}): {result.n_steps} steps")
     # Beside each row, the printed Table 4.1 at the same time and the difference.
     printed = {round(row[0], 9): row[1:] for row in TABLE_4_1}
     side_header = [*header, "X_4.1", "Y_4.1", "Z_4.1", "max|diff|"]

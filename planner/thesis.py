@@ -71,6 +71,8 @@ from .exceptions import ClosedFormDomainError, InputError, UnknownNameError
 __all__ = [
     "CARD_DEFAULTS",
     "CARD_RATES",
+    "CARD_SLIPS",
+    "HEMI_D_SIGNS",
     "HEMI_ELLIPSOID_DEFAULTS",
     "TABLE_4_1",
     "CardProgramResult",
@@ -86,6 +88,12 @@ __all__ = [
 
 #: Valid values of ``card_program(rate=...)``.
 CARD_RATES: tuple[str, ...] = ("eq2.9", "program")
+
+#: Valid values of ``card_program(slip=...)``: the program's ``+X`` and eq. 2.11's ``−X``.
+CARD_SLIPS: tuple[str, ...] = ("+X", "eq2.11")
+
+#: Valid values of ``hemi_ellipsoid_program(d_sign=...)``: eq. B.2's and App. C.2's.
+HEMI_D_SIGNS: tuple[str, ...] = ("B.2", "C.2")
 
 # The physical values are those of the problem definitions (one source): the card's in SI,
 # the hemi-ellipsoid's converted from SI to the thesis' cm.
@@ -130,13 +138,14 @@ CARD_DEFAULTS: Mapping[str, float | int | str] = MappingProxyType(
         "stop_y": 1e-4,
         "rate": "program",
         "max_steps": 100_000,
+        "slip": "+X",
     }
 )
 
 #: Keyword arguments of :func:`hemi_ellipsoid_program` and their defaults (cm, s; App. C.2; the
 #: geometry, λ, f_n and speeds from :class:`planner.problems.hemi_ellipsoid.HemiEllipsoid`,
 #: converted from SI to cm), read-only.
-HEMI_ELLIPSOID_DEFAULTS: Mapping[str, float | int] = MappingProxyType(
+HEMI_ELLIPSOID_DEFAULTS: Mapping[str, float | int | str] = MappingProxyType(
     {
         "a": _HEMI_A,
         "b": _HEMI_B,
@@ -150,6 +159,7 @@ HEMI_ELLIPSOID_DEFAULTS: Mapping[str, float | int] = MappingProxyType(
         "t_end": 7.5,
         "z_stop": 1.0,
         "max_steps": 100_000,
+        "d_sign": "B.2",
     }
 )
 
@@ -226,8 +236,8 @@ class CardProgramResult:
         mn: Normal moment m_n [N·m] (eq. 2.3).
         vslip: Finger 1's slip speed along +X, ω λ cot ψ [m/s].
         n_steps: Number of Euler steps taken.
-        y0, mu, fn, mn_max, v, dtau, stop_y, rate, max_steps: The parameters used (see
-            :func:`card_program`).
+        y0, mu, fn, mn_max, v, dtau, stop_y, rate, max_steps, slip: The parameters used
+            (see :func:`card_program`).
     """
 
     CSV_COLUMNS: ClassVar[tuple[str, ...]] = (
@@ -262,6 +272,7 @@ class CardProgramResult:
     stop_y: float
     rate: str
     max_steps: int
+    slip: str = "+X"
 
     @property
     def lam(self) -> float:
@@ -309,6 +320,7 @@ def card_program(
     stop_y: float = 1e-4,
     rate: str = "program",
     max_steps: int = 100_000,
+    slip: str = "+X",
 ) -> CardProgramResult:
     """Run App. C.1: the card turned by two soft fingers with forces kept along ±X.
 
@@ -330,13 +342,18 @@ def card_program(
             ``"eq2.9"``: ``ω = v cos β / (r + λ cot ψ cos q)`` with ``tan β`` from eq. 2.10.
             Both agree at ``q = 0``.
         max_steps: Most Euler steps allowed, an integer >= 1.
+        slip: ``"+X"``: the finger slides along ``+X``, as coded in App. C.1 (the physical
+            sign: the fingers slide outward and align); ``"eq2.11"``: along ``−X``, eq.
+            2.11 as printed (offered to show the erratum: the fingers slide inward and the
+            card spins on past a full turn).
 
     Returns:
         The rows of the simulation (:class:`CardProgramResult`).
 
     Raises:
         InputError: If a parameter is outside its range (the error names it).
-        UnknownNameError: If ``rate`` is not one of :data:`CARD_RATES`.
+        UnknownNameError: If ``rate`` is not one of :data:`CARD_RATES` or ``slip`` not one of
+            :data:`CARD_SLIPS`.
         ClosedFormDomainError: If ``max_steps`` steps do not reach ``Y <= stop_y``
             (argument ``max_steps``), or the last step lands exactly on ``Y = 0`` where
             ``cot ψ`` is undefined (argument ``dtau``).
@@ -352,7 +369,10 @@ def card_program(
         raise InputError("stop_y", stop_y, f"0 < stop_y < y0 = {y0:g} m")
     if rate not in CARD_RATES:
         raise UnknownNameError("rate", rate, CARD_RATES)
+    if slip not in CARD_SLIPS:
+        raise UnknownNameError("slip", slip, CARD_SLIPS)
     max_steps = _step_count("max_steps", max_steps)
+    slip_sign = 1.0 if slip == "+X" else -1.0
 
     lam = mn_max / (mu * fn)
     r, q, x, y, rot = y0, 0.0, 0.0, y0, 0.0
@@ -387,7 +407,7 @@ def card_program(
             )
         rot += w * dtau
         y = r * math.cos(q + w * dtau)
-        x = r * math.sin(q + w * dtau) + vslip * dtau
+        x = r * math.sin(q + w * dtau) + slip_sign * vslip * dtau
         q = math.pi / 2.0 - math.atan2(y, x)
         r = math.hypot(x, y)
         k += 1
@@ -413,6 +433,7 @@ def card_program(
         stop_y=stop_y,
         rate=rate,
         max_steps=max_steps,
+        slip=slip,
     )
 
 
@@ -572,7 +593,7 @@ class HemiEllipsoidProgramResult:
         final_contact: The same quantities at the final state, or ``None``.
         final_contact_error: Why they are undefined at the final state, or ``None``.
         n_steps: Number of Euler steps taken.
-        a, b, c, z0, lam, fn, v, vb, dt, t_end, z_stop, max_steps: The parameters used (see
+        a, b, c, z0, lam, fn, v, vb, dt, t_end, z_stop, max_steps, d_sign: The parameters used (see
             :func:`hemi_ellipsoid_program`).
     """
 
@@ -617,6 +638,7 @@ class HemiEllipsoidProgramResult:
     t_end: float
     z_stop: float
     max_steps: int
+    d_sign: str = "B.2"
 
     def columns(self) -> dict[str, _FloatArray]:
         """The CSV columns ``t,x,y,z,alpha_deg,beta_deg,ft,mn,vs,wn``, ``n_steps + 1`` rows.
@@ -733,12 +755,23 @@ def _hemi_domain_parameters(
 
 
 def _hemi_contact(
-    r: float, z: float, *, a: float, c: float, lam: float, fn: float, rho: float, vb: float
+    r: float,
+    z: float,
+    *,
+    a: float,
+    c: float,
+    lam: float,
+    fn: float,
+    rho: float,
+    vb: float,
+    d_sign: str = "B.2",
 ) -> tuple[HemiEllipsoidContact, float, float] | str:
     """The closed form at ``(r, z)``: (quantities, α [rad], β [rad]), or why it is undefined."""
     theta = math.atan((a * a / (c * c)) * z / r)
     alpha = math.pi / 2.0 - theta
     a_, b_, c_, d_, e_ = hemi_ellipsoid_coefficients(r, alpha, lam=lam, speed_ratio=rho)
+    if d_sign == "C.2":  # App. C.2 as coded: D = +8(AB + λ² sin α)
+        d_ = -d_
     disc = d_ * d_ - 4.0 * c_ * e_
     if c_ == 0.0:
         return "C = 0 in B.1 (no quadratic to solve)"
@@ -777,6 +810,7 @@ def hemi_ellipsoid_program(
     t_end: float = 7.5,
     z_stop: float = 1.0,
     max_steps: int = 100_000,
+    d_sign: str = "B.2",
 ) -> HemiEllipsoidProgramResult:
     """Run App. C.2: a hemi-ellipsoid moved up at ``vb`` by three symmetric soft fingers.
 
@@ -813,6 +847,9 @@ def hemi_ellipsoid_program(
         t_end: Stop once ``t >= t_end`` [s], > 0.
         z_stop: Stop once ``z <= z_stop`` [cm], 0 <= z_stop < z0.
         max_steps: Most Euler steps allowed, an integer >= 1.
+        d_sign: ``"B.2"``: ``D = −8(AB + λ² sin α)`` as printed in eq. B.2 (reproduces
+            Table 4.1); ``"C.2"``: ``D = +8(...)`` as coded in App. C.2 (offered to show the
+            erratum: X and Y then miss the table by more than 0.5 cm).
 
     Returns:
         The rows of the simulation (:class:`HemiEllipsoidProgramResult`).
@@ -844,9 +881,19 @@ def hemi_ellipsoid_program(
     if not 0.0 <= z_stop < z0:
         raise InputError("z_stop", z_stop, f"0 <= z_stop < z0 = {z0:g} cm")
     max_steps = _step_count("max_steps", max_steps)
+    if d_sign not in HEMI_D_SIGNS:
+        raise UnknownNameError("d_sign", d_sign, HEMI_D_SIGNS)
 
     rho = v / vb
-    kw: dict[str, float] = {"a": a, "c": c, "lam": lam, "fn": fn, "rho": rho, "vb": vb}
+    kw: dict[str, Any] = {
+        "a": a,
+        "c": c,
+        "lam": lam,
+        "fn": fn,
+        "rho": rho,
+        "vb": vb,
+        "d_sign": d_sign,
+    }
     z = z0
     r = a * math.sqrt(1.0 - (z / c) ** 2)
     psi = 0.0
@@ -938,6 +985,7 @@ def hemi_ellipsoid_program(
         t_end=t_end,
         z_stop=z_stop,
         max_steps=max_steps,
+        d_sign=d_sign,
     )
 
 

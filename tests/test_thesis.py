@@ -170,7 +170,7 @@ def test_card_parameters_recorded() -> None:
 
 def test_card_defaults_match_signature() -> None:
     assert set(CARD_DEFAULTS) == {
-        "y0", "mu", "fn", "mn_max", "v", "dtau", "stop_y", "rate", "max_steps",
+        "y0", "mu", "fn", "mn_max", "v", "dtau", "stop_y", "rate", "max_steps", "slip",
     }  # fmt: skip
     run = card_program(**CARD_DEFAULTS)  # type: ignore[arg-type]
     assert run.n_steps == card_program().n_steps
@@ -321,6 +321,24 @@ def test_hemi_program_sign_of_d_is_the_erratum() -> None:
     assert np.max(np.abs(coded[:, 1:3] - printed[:, 1:3])) > 0.5  # X, Y far off
     # Z depends on the geometry only, so both readings share it.
     np.testing.assert_allclose(coded[:, 3], hemi_ellipsoid_program().z, rtol=1e-12)
+    # The library's reading of the program as coded is this inline one.
+    as_coded = hemi_ellipsoid_program(d_sign="C.2")
+    np.testing.assert_allclose(as_coded.x, coded[:, 1], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(as_coded.y, coded[:, 2], rtol=1e-12, atol=1e-12)
+
+
+def test_card_program_with_eq_2_11_slip_sign_spins_on() -> None:
+    # Eq. 2.11's -X slip moves the fingers inward: the card never aligns and turns on past a
+    # full turn before Y falls below the stopping height; the program's +X stays below 90°.
+    physical, printed = card_program(), card_program(slip="eq2.11")
+    assert physical.rotation_deg[-1] < 90.0
+    assert printed.rotation_deg[-1] > 360.0
+    assert printed.slip == "eq2.11"
+    assert abs(printed.x[-1]) < abs(physical.x[-1])
+    with pytest.raises(UnknownNameError, match="slip"):
+        card_program(slip="-X")
+    with pytest.raises(UnknownNameError, match="d_sign"):
+        hemi_ellipsoid_program(d_sign="+8")
 
 
 def test_hemi_fn_scaling() -> None:
