@@ -18,7 +18,9 @@ a QP with ``P = JᵀWJ``, ``q = −JᵀWv``. Three ways to solve it are offered 
 - :func:`project`: the closed form (weighted least squares, or its KKT system with equality
   constraints), robust to a rank-deficient ``J``;
 - :func:`project_batch`: the closed form over a stack of instances at once (every step of a
-  motion), vectorised.
+  motion), vectorised; with box bounds on ``v_h`` it solves each instance's QP exactly by a
+  batched primal-dual active-set method, checks the KKT conditions of every instance, and
+  hands any instance that does not pass to :func:`solve_decomposition`.
 
 Applied to slip twists instead of fingertip twists, the same projection is the thesis'
 eq. 2.7 (see :func:`card_slip_decomposition`).
@@ -251,20 +253,36 @@ def project(
 
 
 def project_batch(
-    jacobian: ArrayLike, contact_twists: ArrayLike, weights: ArrayLike
+    jacobian: ArrayLike,
+    contact_twists: ArrayLike,
+    weights: ArrayLike,
+    *,
+    lb: ArrayLike | None = None,
+    ub: ArrayLike | None = None,
 ) -> Decomposition:
-    """Closed-form RB/NRB split of a stack of instances at once (unconstrained).
+    """RB/NRB split of a stack of instances at once, optionally with bounds on ``v_h``.
 
-    Solves the normal equations ``JᵀWJ v_h = JᵀWv`` for every instance in one vectorised
-    call: the per-step cost of a whole motion's decompositions.
+    Without bounds it solves the normal equations ``JᵀWJ v_h = JᵀWv`` for every instance in
+    one vectorised call: the per-step cost of a whole motion's decompositions. With bounds
+    ``lb <= v_h <= ub`` each instance is the QP of :func:`build_decomposition_qp`, solved
+    exactly by a primal-dual active-set iteration run on the whole stack (each iteration one
+    batched solve with the active components fixed at their bounds). Every instance's answer
+    is then checked against its KKT conditions (bounds, stationarity, multiplier signs, to
+    1e-9 relative); one that fails, or whose active set has not settled, is solved by
+    :func:`solve_decomposition` (OSQP, tight, itself checked). ``method`` says which ran:
+    ``"batch"``, or ``"batch+qp:osqp"`` when some instances needed the QP.
 
     Args:
         jacobian: ``(B, 3n, k)`` Jacobians (or ``(3n, k)``, shared by all instances).
         contact_twists: ``(B, 3n)`` twists.
         weights: ``(3n,)`` diagonal, ``(3n, 3n)`` matrix, or ``(B, 3n)`` / ``(B, 3n, 3n)``.
+        lb, ub: Bounds on the object twist: ``(k,)`` shared or ``(B, k)``; ±inf allowed.
+            With bounds every ``J`` must have full column rank.
 
     Raises:
-        InputError: On bad shapes.
+        InputError: On bad shapes, NaN bounds, ``lb > ub``, or a rank-deficient ``J`` with
+            bounds.
+        SolverError: An instance the active-set iteration left to the QP, and the QP failed.
     """
     v = finite_array("contact_twists", contact_twists)
     if v.ndim != 2:
@@ -307,8 +325,119 @@ def project_batch(
         x = np.einsum(
             "bij,bj->bi", np.linalg.pinv(A, rcond=1e-12), np.einsum("bji,bj->bi", root, v)
         )
+    method = "batch"
+    if lb is not None or ub is not None:
+        if not well_posed:
+            raise InputError(
+                "jacobian",
+                "a stack with a (nearly) rank-deficient instance",
+                "full column rank in every instance when bounds are given",
+            )
+        lo, hi = (
+            _batch_bounds("lb", lb, batch, J.shape[2]),
+            _batch_bounds("ub", ub, batch, J.shape[2]),
+        )
+        if lo is None:
+            lo = np.full_like(x, -np.inf)
+        if hi is None:
+            hi = np.full_like(x, np.inf)
+        if np.any(lo > hi):
+            bad = int(np.argwhere(np.any(lo > hi, axis=-1))[0, 0])
+            raise InputError("lb", lo[bad].tolist(), f"lb <= ub (ub={hi[bad].tolist()})")
+        x, settled = _box_active_set(P, rhs, x, lo, hi)
+        if not np.all(settled):
+            method = f"batch+qp:{DEFAULT_QP_SOLVER}"
+            for i in np.flatnonzero(~settled):
+                x[i] = solve_decomposition(J[i], v[i], W[i], lb=lo[i], ub=hi[i]).object_twist
     rigid = np.einsum("bij,bj->bi", J, x)
-    return Decomposition(x, rigid, v - rigid, np.asarray(J), np.asarray(W), "batch")
+    return Decomposition(x, rigid, v - rigid, np.asarray(J), np.asarray(W), method)
+
+
+def _batch_bounds(
+    name: str, value: ArrayLike | None, batch: int, k: int
+) -> NDArray[np.float64] | None:
+    """A bound for every instance, ``(B, k)``: numbers or ±inf."""
+    if value is None:
+        return None
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(name, value, f"({k},) or ({batch}, {k}) numbers (±inf allowed)") from None
+    if arr.shape == (k,):
+        arr = np.broadcast_to(arr, (batch, k))
+    if arr.shape != (batch, k):
+        raise InputError(name, f"array of shape {arr.shape}", f"shape ({k},) or ({batch}, {k})")
+    if np.any(np.isnan(arr)):
+        raise InputError(name, "array with NaN entries", "numbers or ±inf")
+    return np.array(arr)
+
+
+def _box_active_set(
+    P: NDArray[np.float64],
+    g: NDArray[np.float64],
+    x: NDArray[np.float64],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    max_iter: int | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """``min ½xᵀPx − gᵀx`` s.t. ``lo <= x <= hi`` for a stack, from the unconstrained ``x``.
+
+    Primal-dual active set (Hintermüller, Ito & Kunisch 2002), batched: with the multiplier
+    ``μ = g − Px`` (μ > 0 pushes up against ``hi``, μ < 0 down against ``lo``), a component
+    is active at ``hi`` where ``x + cμ > hi``, at ``lo`` where ``x + cμ < lo`` (``c = 1/P_ii``
+    makes both terms the same unit), and the free components solve their rows of
+    ``Px = g`` with the active ones fixed. The iteration stops when no active set changes;
+    it is a semismooth Newton method, which converges in a few steps here. Returns ``x`` and,
+    per instance, whether it passed its KKT check.
+    """
+    k = x.shape[-1]
+    c = 1.0 / np.maximum(np.einsum("bii->bi", P), 1e-300)
+    up = x > hi
+    down = x < lo
+    steps = 4 * k + 10 if max_iter is None else max_iter
+    eye = np.eye(k)
+    for _ in range(steps if np.any(up) or np.any(down) else 0):
+        free = ~(up | down)
+        fixed = np.where(up, hi, np.where(down, lo, 0.0))
+        m = free.astype(float)
+        # Free rows of P x = g with the fixed components moved to the right; the fixed rows
+        # become x_i = bound, so the matrix stays symmetric positive definite.
+        Pt = m[:, :, None] * P * m[:, None, :] + (1.0 - m)[:, :, None] * eye
+        rt = m * (g - np.einsum("bij,bj->bi", P, fixed)) + (1.0 - m) * fixed
+        x, _ = _cholesky_solve(Pt, rt)
+        mu = np.where(free, 0.0, g - np.einsum("bij,bj->bi", P, x))
+        trial = x + c * mu
+        new_up, new_down = trial > hi, trial < lo
+        if np.array_equal(new_up, up) and np.array_equal(new_down, down):
+            break
+        up, down = new_up, new_down
+    return x, _box_kkt(P, g, x, lo, hi)
+
+
+def _box_kkt(
+    P: NDArray[np.float64],
+    g: NDArray[np.float64],
+    x: NDArray[np.float64],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    rtol: float = 1e-9,
+) -> NDArray[np.bool_]:
+    """Per instance: ``x`` feasible, and ``μ = g − Px`` zero off the bounds, ≥ 0 at ``hi``,
+    ≤ 0 at ``lo`` (all to ``rtol`` relative to the data's scale)."""
+    mu = g - np.einsum("bij,bj->bi", P, x)
+    scale_x = 1.0 + np.abs(x)
+    scale_mu = np.abs(g) + np.einsum("bij,bj->bi", np.abs(P), np.abs(x)) + 1e-300
+    at_hi = np.abs(x - hi) <= rtol * scale_x
+    at_lo = np.abs(x - lo) <= rtol * scale_x
+    with np.errstate(invalid="ignore"):
+        feasible = (x >= lo - rtol * scale_x) & (x <= hi + rtol * scale_x)
+        tol = rtol * scale_mu
+        stationary = np.where(
+            at_hi & at_lo,
+            True,
+            np.where(at_hi, mu >= -tol, np.where(at_lo, mu <= tol, np.abs(mu) <= tol)),
+        )
+    return np.asarray(np.all(np.isfinite(x) & feasible & stationary, axis=-1))
 
 
 def pinned_point_constraint(

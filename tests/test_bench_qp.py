@@ -109,9 +109,12 @@ def test_closed_forms_and_tight_osqp_are_correct_on_every_unbounded_instance(run
         assert all(float(r["time_s"]) > 0 for r in picked), label
 
 
-def test_closed_forms_do_not_run_on_bounded_sets(run):
+def test_only_the_batch_runs_on_bounded_sets_and_is_correct_there(run):
+    # project() has no bounds; project_batch() takes them (active set, KKT-checked).
     _, rows, _ = run
-    assert not [r for r in rows if _label(r) in CLOSED_FORMS and r["set"].endswith("-bounded")]
+    bounded = [r for r in rows if _label(r) in CLOSED_FORMS and r["set"].endswith("-bounded")]
+    assert {_label(r) for r in bounded} == {"planner:project_batch [exact]"}
+    assert all(r["correct"] == "1" for r in bounded)
 
 
 def test_osqp_at_its_default_tolerance_is_not_correct_everywhere(run):

@@ -297,3 +297,82 @@ def test_an_iteration_limit_is_a_failure_not_a_solution(rng):
             ub=np.ones(3) * 1e-4,
         )
     assert "max" in str(info.value.status).lower() or "KKT" in str(info.value)
+
+
+def _bounded_stack(rng, make, n, batch=40):
+    """A stack of random grasps with box bounds drawn around the unconstrained optimum, so
+    that some bounds are active and some are not."""
+    Js, vs, Ws = zip(*(make(rng, n) for _ in range(batch)), strict=True)
+    J, v = np.stack(Js), np.stack(vs)
+    W = np.stack([np.diag(w) if np.ndim(w) == 2 else w for w in Ws])
+    free = project_batch(J, v, W).object_twist
+    span = np.abs(free) + 1e-4
+    lb = free - span * rng.uniform(-0.8, 1.5, free.shape)
+    ub = np.maximum(lb, free + span * rng.uniform(-0.8, 1.5, free.shape))
+    lb[rng.random(free.shape) < 0.2] = -np.inf
+    return J, v, W, lb, ub
+
+
+@pytest.mark.parametrize(
+    ("make", "n"),
+    [
+        (random_planar_grasp, 2),
+        (random_planar_grasp, 5),
+        (random_spatial_grasp, 3),
+        (random_spatial_grasp, 5),
+    ],
+)
+def test_bounded_batch_matches_the_qp_and_its_kkt(rng, make, n):
+    J, v, W, lb, ub = _bounded_stack(rng, make, n)
+    d = project_batch(J, v, W, lb=lb, ub=ub)
+    assert d.method == "batch"  # the active-set iteration settled every instance
+    active = 0
+    for i in range(len(v)):
+        ref = solve_decomposition(J[i], v[i], W[i], lb=lb[i], ub=ub[i])
+        scale = max(1.0, float(np.linalg.norm(ref.object_twist)))
+        assert np.linalg.norm(d.object_twist[i] - ref.object_twist) <= 1e-8 * scale
+        x = d.object_twist[i]
+        assert np.all(x >= lb[i] - 1e-15)
+        assert np.all(x <= ub[i] + 1e-15)
+        # KKT by hand: the gradient of ½|v − Jx|²_W vanishes along every free component
+        # and points out of the box at every active one.
+        Wi = np.diag(W[i]) if W.ndim == 2 else W[i]
+        grad = J[i].T @ Wi @ (J[i] @ x - v[i])
+        tol = 1e-9 * (np.abs(J[i].T @ Wi @ v[i]) + 1e-12)
+        at_ub, at_lb = np.isclose(x, ub[i], rtol=1e-12), np.isclose(x, lb[i], rtol=1e-12)
+        assert np.all(np.abs(grad[~(at_ub | at_lb)]) <= tol[~(at_ub | at_lb)])
+        assert np.all(grad[at_ub & ~at_lb] <= tol[at_ub & ~at_lb])
+        assert np.all(grad[at_lb & ~at_ub] >= -tol[at_lb & ~at_ub])
+        active += int(np.sum(at_ub | at_lb))
+    assert active > 0  # the draw really exercised the bounds
+
+
+def test_bounded_batch_hands_unsettled_instances_to_the_qp(rng, monkeypatch):
+    import planner.decomposition as dec
+
+    J, v, W, lb, ub = _bounded_stack(rng, random_planar_grasp, 3, batch=10)
+    exact = project_batch(J, v, W, lb=lb, ub=ub)
+    original = dec._box_active_set
+    # An iteration allowed no step leaves every instance with an active bound unsettled.
+    monkeypatch.setattr(dec, "_box_active_set", lambda *a: original(*a, max_iter=0))
+    handed = project_batch(J, v, W, lb=lb, ub=ub)
+    assert handed.method == "batch+qp:osqp"
+    np.testing.assert_allclose(handed.object_twist, exact.object_twist, atol=1e-9)
+
+
+def test_bounded_batch_bad_bounds_are_named(rng):
+    J, v, W, lb, ub = _bounded_stack(rng, random_planar_grasp, 3, batch=4)
+    with pytest.raises(InputError, match="lb"):
+        project_batch(J, v, W, lb=ub + 1.0, ub=ub)
+    with pytest.raises(InputError, match="ub"):
+        project_batch(J, v, W, ub=np.ones(5))
+    with pytest.raises(InputError, match="lb"):
+        project_batch(J, v, W, lb=np.full(3, np.nan))
+    # Bounds shared by every instance broadcast.
+    shared = project_batch(J, v, W, lb=np.full(3, -1e-3), ub=np.full(3, 1e-3))
+    assert np.all(np.abs(shared.object_twist) <= 1e-3 + 1e-15)
+    # A rank-deficient instance has no unique bounded answer: refused, not guessed.
+    J_bad = J.copy()
+    J_bad[0] = 0.0
+    with pytest.raises(InputError, match="jacobian"):
+        project_batch(J_bad, v, W, lb=lb, ub=ub)

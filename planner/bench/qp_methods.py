@@ -156,9 +156,8 @@ def default_methods() -> list[QPMethod]:
             "planner:project_batch",
             "exact",
             _closed_form_batch,
-            bounded=False,
-            note="closed form over every instance of a set at once (grouped by finger "
-            "count); time = total / instances",
+            note="every instance of a set at once (grouped by finger count): closed form, "
+            "with bounds a batched active-set solve, KKT-checked; time = total / instances",
         ),
     ]
     return methods
@@ -338,12 +337,19 @@ def _closed_form_batch(qpset: QPSet) -> Prepared:
     groups: dict[int, list[int]] = {}
     for i, d in enumerate(qpset.instances):
         groups.setdefault(d.twists.size, []).append(i)
+
+    def bounds(idx: list[int], name: str) -> NDArray[np.float64] | None:
+        values = [getattr(qpset.instances[i], name) for i in idx]
+        return None if values[0] is None else np.stack(values)
+
     stacks = [
         (
             idx,
             np.stack([qpset.instances[i].jacobian for i in idx]),
             np.stack([qpset.instances[i].twists for i in idx]),
             np.stack([qpset.instances[i].weights for i in idx]),
+            bounds(idx, "lb"),
+            bounds(idx, "ub"),
         )
         for idx in groups.values()
     ]
@@ -351,8 +357,8 @@ def _closed_form_batch(qpset: QPSet) -> Prepared:
 
     def call(_: int) -> NDArray[np.float64]:
         out = np.empty((len(qpset.instances), k))
-        for idx, J, v, W in stacks:
-            out[idx] = project_batch(J, v, W).object_twist
+        for idx, J, v, W, lb, ub in stacks:
+            out[idx] = project_batch(J, v, W, lb=lb, ub=ub).object_twist
         return out
 
     return Prepared(call, lambda i, x: x[i], batched=True)

@@ -87,9 +87,9 @@ def headline(rows: Sequence[Row], preset: QPBenchSettings) -> dict[str, float | 
     - ``osqp_over_batch``: a qpsolvers call of OSQP (tight) over the batched closed form,
       per step, on the unbounded sets.
     - ``<group>_default_over_fastest``: the library's default per-step path over the
-      fastest method that is correct on every instance of the group (``unbounded``:
-      ``project_batch``, what ``PlanarTrajectory.decomposition`` uses; ``bounded``:
-      ``solve_decomposition``, the only library path that takes bounds).
+      fastest method that is correct on every instance of the group: ``project_batch``,
+      what ``PlanarTrajectory.decomposition`` uses, with the bounds where the set has them;
+      ``bounded_single_*`` the same for ``solve_decomposition``, the one-instance QP path.
     """
     names = {r[0] for r in rows}
     groups = {
@@ -103,8 +103,12 @@ def headline(rows: Sequence[Row], preset: QPBenchSettings) -> dict[str, float | 
         out["batch_s"] = batch["sgm_correct_s"]
         out["qpsolvers_osqp_s"] = osqp["sgm_correct_s"]
         out["osqp_over_batch"] = osqp["sgm_correct_s"] / batch["sgm_correct_s"]
-    for tag, default in (("unbounded", BATCH), ("bounded", LIBRARY_QP)):
-        group = groups[tag]
+    for tag, default, key in (
+        ("unbounded", BATCH, "unbounded"),
+        ("bounded", BATCH, "bounded"),
+        ("bounded_single", LIBRARY_QP, "bounded"),
+    ):
+        group = groups[key]
         if not group:
             continue
         candidates = {}
@@ -329,16 +333,19 @@ def _headline_lines(head: dict[str, float | str]) -> list[str]:
         "QP: force-direction control (`simulate_card`) fixes the object's translation with "
         "its own weighted least squares (`np.linalg.lstsq`, spin fixed) inside "
         "`solve_force_direction`, and motion control (`simulate_planar_motion`) solves "
-        "minimum dissipation instead. One instance with bounds can only go through "
-        "`solve_decomposition` (OSQP, tight, KKT-checked)."
+        "minimum dissipation instead. With bounds on the object twist `project_batch` runs "
+        "a batched primal-dual active-set solve, checks every instance's KKT conditions and "
+        "hands any that fails to `solve_decomposition`; `solve_decomposition` is the "
+        "one-instance QP path (OSQP, tight, KKT-checked; general constraints too)."
     )
-    for tag in ("unbounded", "bounded"):
+    for tag in ("unbounded", "bounded", "bounded_single"):
         if f"{tag}_default_over_fastest" not in head:
             continue
         ratio = float(head[f"{tag}_default_over_fastest"])
         verdict = "no slower" if ratio <= 1.0 else f"{ratio:.3g}× slower"
+        label = "bounded sets, one instance per call" if tag == "bounded_single" else f"{tag} sets"
         lines.append(
-            f"  - {tag} sets: `{head[f'{tag}_default']}` {_us(float(head[f'{tag}_default_s']))} µs "
+            f"  - {label}: `{head[f'{tag}_default']}` {_us(float(head[f'{tag}_default_s']))} µs "
             f"(correct {_pct(float(head[f'{tag}_default_correct_rate']))}) vs the fastest "
             f"method correct on every instance, `{head[f'{tag}_fastest']}`, "
             f"{_us(float(head[f'{tag}_fastest_s']))} µs: **{verdict}**."
