@@ -148,14 +148,19 @@ def _parser() -> argparse.ArgumentParser:
     verify.add_argument("file", help="a planner.plan/1 JSON file")
     verify.set_defaults(run=_run_verify, csv=None)
     replay = commands.add_parser(
-        "replay", help="replay a card plan in MuJoCo (extra planner[mujoco]); exit 0 if it holds"
+        "replay",
+        help="replay a plan (card or hemi-ellipsoid) in MuJoCo (extra planner[mujoco]); "
+        "exit 0 if it holds",
     )
-    replay.add_argument("file", help="a planner.plan/1 JSON file of a planar plan")
+    replay.add_argument("file", help="a planner.plan/1 JSON file")
     replay.add_argument("--out", metavar="FILE", help="the replay at the plan's knots (.csv)")
     replay.add_argument("--plot", metavar="FILE", help="plan against replay (.png/.pdf/.svg)")
+    replay.add_argument(
+        "--video", metavar="FILE", help="an offscreen rendering, a frame per knot (.gif)"
+    )
     replay.set_defaults(run=_run_replay, csv=None)
     export = commands.add_parser("export-mjcf", help="write a plan's MuJoCo model (MJCF)")
-    export.add_argument("file", help="a planner.plan/1 JSON file of a planar plan")
+    export.add_argument("file", help="a planner.plan/1 JSON file (card or hemi-ellipsoid)")
     export.add_argument("model", help="the model file to write (.xml)")
     export.set_defaults(run=_run_export_mjcf, csv=None)
 
@@ -573,62 +578,139 @@ def _run_verify(args: argparse.Namespace) -> int:
     return 0 if check.ok else 1
 
 
-def _planar_plan(path: str) -> Any:
-    """A planar plan from a file (MuJoCo replays planar plans only, so far)."""
-    from .plan import Plan, load_plan
-
-    plan = load_plan(path)
-    if not isinstance(plan, Plan):
-        raise InputError(path, "a hemi-ellipsoid plan", "a planar (card) plan")
-    return plan
+#: Agreement the replay command asks of MuJoCo: the issue's 0.5° on the final rotation and the
+#: plans' own 0.2 mm on the contacts (hemi-ellipsoid: of the contact's place on the object).
+REPLAY_ROTATION_TOL_DEG = 0.5
+REPLAY_CONTACT_TOL = 0.2e-3  # [m]
 
 
 def _run_replay(args: argparse.Namespace) -> int:
-    from .mujoco_replay import replay_plan_in_mujoco
+    from .plan import load_plan
+    from .spatial_plan import SpatialPlan
 
     _check_outputs(args, out=(".csv",))
-    plan = _planar_plan(args.file)
+    if args.video:
+        check_writable(args.video, "--video")
+        if Path(args.video).suffix.lower() != ".gif":
+            raise InputError("--video", args.video, "a file ending in .gif")
+        from .mujoco_render import choose_gl
+
+        choose_gl()  # before MuJoCo is imported: it picks its OpenGL context then
+    from .mujoco_replay import replay_plan_in_mujoco
+
+    plan = load_plan(args.file)
     replay = replay_plan_in_mujoco(plan)
-    holds = np.degrees(replay.rotation_error) < 0.5 and replay.worst_contact_deviation < 0.2e-3
-    print(
-        f"{args.file}: MuJoCo {'agrees' if holds else 'DISAGREES'}: final rotation "
-        f"{np.degrees(replay.pose[-1, 2]):.3f}° (plan {np.degrees(plan.pose[-1, 2]):.3f}°, off "
-        f"by {np.degrees(replay.rotation_error):.3f}°; worst along the way "
-        f"{np.degrees(replay.worst_rotation_deviation):.3f}°), contacts off the plan by up to "
-        f"{replay.worst_contact_deviation * 1e3:.3f} mm, fingertips sank "
-        f"{replay.penetration * 1e6:.0f} µm"
-    )
+    hemi = isinstance(plan, SpatialPlan)
+    if hemi:
+        holds = (
+            np.degrees(replay.yaw_error) < REPLAY_ROTATION_TOL_DEG
+            and replay.worst_contact_deviation < REPLAY_CONTACT_TOL
+        )
+        print(
+            f"{args.file}: MuJoCo {'agrees' if holds else 'DISAGREES'}: final yaw "
+            f"{np.degrees(replay.pose[-1, 2]):.3f}° (plan {np.degrees(plan.pose[-1, 2]):.3f}°, "
+            f"off by {np.degrees(replay.yaw_error):.3f}°; worst along the way "
+            f"{np.degrees(replay.worst_yaw_deviation):.3f}°), contacts off the plan by up to "
+            f"{replay.worst_contact_deviation * 1e3:.3f} mm (final heights off the goal by "
+            f"{replay.height_error * 1e3:.3f} mm), limit-surface gauges of the fingertips "
+            f"{np.nanmin(replay.gauge):.3f}..{np.nanmax(replay.gauge):.3f}, fingertips sank "
+            f"{replay.penetration * 1e6:.0f} µm (fingertip radius "
+            f"{replay.fingertip_radius * 1e3:.2f} mm)"
+        )
+    else:
+        holds = (
+            np.degrees(replay.rotation_error) < REPLAY_ROTATION_TOL_DEG
+            and replay.worst_contact_deviation < REPLAY_CONTACT_TOL
+        )
+        print(
+            f"{args.file}: MuJoCo {'agrees' if holds else 'DISAGREES'}: final rotation "
+            f"{np.degrees(replay.pose[-1, 2]):.3f}° (plan {np.degrees(plan.pose[-1, 2]):.3f}°, "
+            f"off by {np.degrees(replay.rotation_error):.3f}°; worst along the way "
+            f"{np.degrees(replay.worst_rotation_deviation):.3f}°), contacts off the plan by up "
+            f"to {replay.worst_contact_deviation * 1e3:.3f} mm, fingertips sank "
+            f"{replay.penetration * 1e6:.0f} µm"
+        )
     if args.out:
-        n = plan.velocity.shape[1]
-        header = ["t", "theta_plan", "theta_replay", "x_replay", "y_replay"]
-        header += [f"{a}{i + 1}_{w}" for i in range(n) for w in ("plan", "replay") for a in "xy"]
-        header += [f"gauge{i + 1}" for i in range(n)]
-        cols = [plan.t, plan.pose[:, 2], replay.pose[:, 2], replay.pose[:, 0], replay.pose[:, 1]]
-        for i in range(n):
-            for source in (plan.contacts_body, replay.contacts_body):
-                cols += [source[:, i, 0], source[:, i, 1]]
-        cols += [replay.gauge[:, i] for i in range(n)]
+        columns = _hemi_replay_columns if hemi else _card_replay_columns
+        header, cols = columns(plan, replay)
         write_csv(args.out, header, np.nan_to_num(np.stack(cols, 1), nan=-1.0))
         print(f"wrote {args.out}")
     if args.plot:
         import matplotlib
 
         matplotlib.use("Agg")  # files only: never open a window
-        from .plotting import plot_replay, save_figure
+        from .plotting import plot_hemi_replay, plot_replay, save_figure
 
-        save_figure(plot_replay(plan, replay), args.plot)
+        if isinstance(plan, SpatialPlan):
+            save_figure(plot_hemi_replay(plan, replay), args.plot)
+        else:
+            save_figure(plot_replay(plan, replay), args.plot)
         print(f"wrote {args.plot}")
+    if args.video:
+        from .mujoco_render import render_replay
+
+        render_replay(plan, replay, args.video)
+        print(f"wrote {args.video}")
     return 0 if holds else 1
+
+
+def _card_replay_columns(plan: Any, replay: Any) -> tuple[list[str], list[Any]]:
+    n = plan.velocity.shape[1]
+    header = ["t", "theta_plan", "theta_replay", "x_replay", "y_replay"]
+    header += [f"{a}{i + 1}_{w}" for i in range(n) for w in ("plan", "replay") for a in "xy"]
+    header += [f"gauge{i + 1}" for i in range(n)]
+    cols = [plan.t, plan.pose[:, 2], replay.pose[:, 2], replay.pose[:, 0], replay.pose[:, 1]]
+    for i in range(n):
+        for source in (plan.contacts_body, replay.contacts_body):
+            cols += [source[:, i, 0], source[:, i, 1]]
+    cols += [replay.gauge[:, i] for i in range(n)]
+    return header, cols
+
+
+def _hemi_replay_columns(plan: Any, replay: Any) -> tuple[list[str], list[Any]]:
+    """At the knots: yaw [rad], base height [m], contact heights [m] and azimuths [rad], plan
+    and replay; then the mid-interval gauges and forces of the interval each knot starts
+    (NaN, written -1, at the last knot)."""
+    n = plan.velocity.shape[1]
+
+    def padded(x: Any) -> Any:
+        return np.concatenate([x, [np.nan]])
+
+    header = ["t", "yaw_plan", "yaw_replay", "x_replay", "y_replay", "base_plan", "base_replay"]
+    cols = [
+        plan.t,
+        plan.pose[:, 2],
+        replay.pose[:, 2],
+        replay.pose[:, 0],
+        replay.pose[:, 1],
+        plan.base_height,
+        replay.base_height,
+    ]
+    for i in range(n):
+        header += [f"z{i + 1}_plan", f"z{i + 1}_replay", f"psi{i + 1}_plan", f"psi{i + 1}_replay"]
+        cols += [plan.heights[:, i], replay.heights[:, i]]
+        cols += [plan.azimuths[:, i], replay.azimuths[:, i]]
+    for i in range(n):
+        header += [f"gauge{i + 1}", f"fn{i + 1}"]
+        cols += [padded(replay.gauge[:, i]), padded(replay.normal_force[:, i])]
+    header += ["support_gauge", "support_force_plan", "support_force_replay"]
+    cols += [
+        padded(replay.support_gauge),
+        padded(plan.support_force),
+        padded(replay.support_force),
+    ]
+    return header, cols
 
 
 def _run_export_mjcf(args: argparse.Namespace) -> int:
     from .io import atomic_write_text
     from .mujoco_replay import plan_mjcf
+    from .plan import load_plan
 
     check_writable(args.model, "model")
     if Path(args.model).suffix.lower() != ".xml":
         raise InputError("model", args.model, "a file ending in .xml")
-    atomic_write_text(args.model, plan_mjcf(_planar_plan(args.file)))
+    atomic_write_text(args.model, plan_mjcf(load_plan(args.file)))
     print(f"wrote {args.model}")
     return 0
 

@@ -32,17 +32,26 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._validation import positive_scalar
-from .exceptions import InputError, PlannerError
+from .exceptions import InputError, PlannerError, UnknownNameError
 
 __all__ = [
+    "FINGERTIP_MASS",
+    "SERVO_STIFFNESS",
     "MujocoCardRun",
     "MujocoPlanReplay",
     "MujocoSettings",
     "card_force_direction_mjcf",
+    "contact_wrenches",
+    "limit_surface_gauge",
+    "option_xml",
     "plan_mjcf",
     "replay_plan_in_mujoco",
     "run_card_in_mujoco",
+    "soft_pair_xml",
 ]
+
+
+CONES = ("elliptic", "pyramidal")
 
 
 def _mujoco() -> Any:
@@ -53,6 +62,62 @@ def _mujoco() -> Any:
             'MuJoCo is not installed: pip install "planner[mujoco]" (or pip install mujoco)'
         ) from exc
     return mujoco
+
+
+# --- shared by every model: the options, the soft contact, the wrenches it transmits ----------
+
+
+def option_xml(settings: MujocoSettings, gravity: float = 0.0) -> str:
+    """The ``<option>`` element: step, gravity along −z [m/s²], elliptic cone, ``impratio``
+    and the Newton solver with its tolerance (see :class:`MujocoSettings`)."""
+    s = settings
+    return (
+        f'<option timestep="{s.timestep}" gravity="0 0 {-gravity}" cone="{s.cone}" '
+        f'impratio="{s.impratio}"\n          solver="Newton" tolerance="{s.tolerance}" '
+        'iterations="100"/>'
+    )
+
+
+def soft_pair_xml(
+    geom1: str, geom2: str, mu: float, torsion: float, settings: MujocoSettings
+) -> str:
+    """An explicit contact pair with the soft-finger limit surface: ``condim=4``, tangential
+    coefficient ``mu`` [-], torsional coefficient ``torsion = m_max/f_n = μλ`` [m], the
+    settings' contact time constant (critically damped). Named ``"geom1-geom2"``."""
+    return f"""
+    <pair name="{geom1}-{geom2}" geom1="{geom1}" geom2="{geom2}" condim="4"
+          friction="{mu} {mu} {torsion} 0 0"
+          solref="{settings.time_constant} 1"/>"""
+
+
+def contact_wrenches(
+    mujoco: Any, model: Any, data: Any, geoms: list[int]
+) -> list[tuple[NDArray[np.float64], NDArray[np.float64] | None, float]]:
+    """For each geom id, the contact it is in: ``(f_n [N], f_1 [N], f_2 [N], m_n [N·m])`` in
+    MuJoCo's contact frame, the contact point in the world [m] and the signed distance [m]
+    (negative: penetrating); zeros, ``None`` and 0 where it touches nothing."""
+    out: list[tuple[NDArray[np.float64], NDArray[np.float64] | None, float]] = [
+        (np.zeros(4), None, 0.0) for _ in geoms
+    ]
+    force = np.zeros(6)
+    for j in range(data.ncon):
+        contact = data.contact[j]
+        for i, geom in enumerate(geoms):
+            if geom in (contact.geom1, contact.geom2):
+                mujoco.mj_contactForce(model, data, j, force)
+                out[i] = (force[:4].copy(), np.array(contact.pos), float(contact.dist))
+    return out
+
+
+def limit_surface_gauge(wrench: Any, mu: Any, lam: Any) -> NDArray[np.float64]:
+    """``sqrt(f_1² + f_2² + (m_n/λ)²) / (μ f_n)`` [-] of wrenches ``(..., 4)`` as
+    :func:`contact_wrenches` gives them, with ``μ`` [-] and ``λ`` [m]: 1 on the elliptic limit
+    surface (sliding), below 1 inside it (sticking); NaN where the contact carries no load."""
+    w = np.asarray(wrench, dtype=float)
+    fn, f1, f2, m = np.moveaxis(w, -1, 0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        g = np.sqrt(f1**2 + f2**2 + (m / np.asarray(lam)) ** 2) / (np.asarray(mu) * fn)
+    return np.asarray(np.where(fn > 0.0, g, np.nan))
 
 
 @dataclass(frozen=True)
@@ -70,6 +135,8 @@ class MujocoSettings:
             ``(push − f_t)/damping``.
         card_half_size: Half side of the (square, large) card [m], so the fingers align
             before reaching an edge; half thickness ``card_half_thickness`` [m].
+        cone: ``"elliptic"`` (the soft-finger limit surface) or ``"pyramidal"`` (MuJoCo's
+            default: a different surface, kept for comparison only).
     """
 
     timestep: float = 1e-5
@@ -81,10 +148,14 @@ class MujocoSettings:
     damping: float = 70.0
     card_half_size: float = 0.06
     card_half_thickness: float = 0.001
+    cone: str = "elliptic"
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
-            positive_scalar(name, getattr(self, name))
+            if name != "cone":
+                positive_scalar(name, getattr(self, name))
+        if self.cone not in CONES:
+            raise UnknownNameError("cone", self.cone, CONES)
 
 
 def card_force_direction_mjcf(card: Any = None, settings: MujocoSettings | None = None) -> str:
@@ -101,7 +172,6 @@ def card_force_direction_mjcf(card: Any = None, settings: MujocoSettings | None 
     if s.push <= c.mu * c.fn:
         raise InputError("push", s.push, f"a force > μ f_n = {c.mu * c.fn:g} N (so it slides)")
     h, r, torsion = s.card_half_thickness, s.fingertip_radius, c.mn_max / c.fn
-    friction = f"{c.mu} {c.mu} {torsion} 0 0"
     fingers = "".join(
         f"""
     <body name="f{i}" pos="0 {sign * c.y0} {h + r}">
@@ -112,15 +182,9 @@ def card_force_direction_mjcf(card: Any = None, settings: MujocoSettings | None 
     </body>"""
         for i, sign in ((1, 1), (2, -1))
     )
-    pairs = "".join(
-        f"""
-    <pair geom1="tip{i}" geom2="card" condim="4" friction="{friction}"
-          solref="{s.time_constant} 1"/>"""
-        for i in (1, 2)
-    )
+    pairs = "".join(soft_pair_xml(f"tip{i}", "card", c.mu, torsion, s) for i in (1, 2))
     return f"""<mujoco model="thesis-card">
-  <option timestep="{s.timestep}" gravity="0 0 0" cone="elliptic" impratio="{s.impratio}"
-          solver="Newton" tolerance="{s.tolerance}" iterations="100"/>
+  {option_xml(s)}
   <worldbody>
     <body name="card">
       <joint name="cx" type="slide" axis="1 0 0"/>
@@ -173,10 +237,7 @@ class MujocoCardRun:
         """``(K, 2)`` each contact's ``sqrt(f_1² + f_2² + (m/λ)²) / (μ f_n)`` [-]: 1 while
         it slides on the limit surface."""
         p = self.parameters
-        lam = p["mn_max"] / (p["mu"] * p["fn"])
-        fn, f1, f2, m = np.moveaxis(self.contact, -1, 0)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            return np.sqrt(f1**2 + f2**2 + (m / lam) ** 2) / (p["mu"] * fn)
+        return limit_surface_gauge(self.contact, p["mu"], p["mn_max"] / (p["mu"] * p["fn"]))
 
 
 def run_card_in_mujoco(
@@ -214,16 +275,9 @@ def run_card_in_mujoco(
     steps = round(duration / s.timestep)
     record = set(np.linspace(0, steps, samples).astype(int).tolist())
     rows: list[list[float]] = []
-    force = np.zeros(6)
     for k in range(steps + 1):
         if k in record:
-            per_finger = np.zeros((2, 4))
-            for j in range(data.ncon):
-                contact = data.contact[j]
-                for i, tip in enumerate(tips):
-                    if tip in (contact.geom1, contact.geom2):
-                        mujoco.mj_contactForce(model, data, j, force)
-                        per_finger[i] = force[[0, 1, 2, 3]]
+            per_finger = np.array([w for w, _, _ in contact_wrenches(mujoco, model, data, tips)])
             rows.append(
                 [
                     data.time,
@@ -283,7 +337,16 @@ def plan_mjcf(plan: Any, settings: MujocoSettings | None = None) -> str:
     Contacts use the elliptic cone with torsional friction ``μ_t = μ λ`` per finger, as
     :func:`card_force_direction_mjcf`. The card's size comes from the plan's problem
     parameters (``width``, ``height`` [m]).
+
+    A hemi-ellipsoid plan (:class:`planner.spatial_plan.SpatialPlan`) gets
+    :func:`planner.mujoco_hemi.hemi_plan_mjcf`'s model.
     """
+    from .spatial_plan import SpatialPlan
+
+    if isinstance(plan, SpatialPlan):
+        from .mujoco_hemi import hemi_plan_mjcf
+
+        return hemi_plan_mjcf(plan, settings)
     s = MujocoSettings() if settings is None else settings
     params = plan.problem.get("parameters", {}) if isinstance(plan.problem, dict) else {}
     half = (float(params.get("width", 0.036)) / 2, float(params.get("height", 0.048)) / 2)
@@ -306,11 +369,7 @@ def plan_mjcf(plan: Any, settings: MujocoSettings | None = None) -> str:
       <geom name="tip{i}" type="sphere" size="{r}" contype="2" conaffinity="2"/>
     </body>"""
         )
-        pairs.append(
-            f"""
-    <pair geom1="tip{i}" geom2="card" condim="4" friction="{mu} {mu} {mu * lam} 0 0"
-          solref="{s.time_constant} 1"/>"""
-        )
+        pairs.append(soft_pair_xml(f"tip{i}", "card", mu, mu * lam, s))
         servos += [
             f"""
     <position joint="f{i}{axis}" kp="{SERVO_STIFFNESS}" kv="{damping}"/>"""
@@ -327,9 +386,11 @@ def plan_mjcf(plan: Any, settings: MujocoSettings | None = None) -> str:
     )
     x0, y0, th0 = (float(v) for v in plan.pose[0])
     return f"""<mujoco model="plan-replay">
-  <option timestep="{s.timestep}" gravity="0 0 0" cone="elliptic" impratio="{s.impratio}"
-          solver="Newton" tolerance="{s.tolerance}" iterations="100"/>
+  {option_xml(s)}
+  <visual><global offwidth="640" offheight="480"/></visual>
   <worldbody>
+    <light pos="0 0 0.3" dir="0 0 -1" directional="true"/>
+    <camera name="view" pos="0 {-2.5 * half[1]} {3 * half[1]}" xyaxes="1 0 0 0 0.77 0.64"/>
     <body name="card" pos="{x0} {y0} 0" euler="0 0 {th0}">
       <joint name="cx" type="slide" axis="1 0 0"/>
       <joint name="cy" type="slide" axis="0 1 0"/>
@@ -359,6 +420,8 @@ class MujocoPlanReplay:
         worst_contact_deviation: Largest distance of a replayed contact from the plan's [m].
         gauge: ``(N+1, n)`` each contact's wrench against its limit surface (1: sliding on it).
         penetration: Deepest fingertip sink into the card [m].
+        qpos: ``(N+1, nq)`` MuJoCo's positions at the knots (for rendering).
+        seconds: Wall time of the MuJoCo run [s].
     """
 
     pose: NDArray[np.float64]
@@ -369,19 +432,38 @@ class MujocoPlanReplay:
     worst_contact_deviation: float
     gauge: NDArray[np.float64]
     penetration: float
+    qpos: NDArray[np.float64]
+    seconds: float
 
 
-def replay_plan_in_mujoco(plan: Any, settings: MujocoSettings | None = None) -> MujocoPlanReplay:
-    """Drive MuJoCo's fingertips through a planar plan and record what the card does.
+def replay_plan_in_mujoco(plan: Any, settings: MujocoSettings | None = None) -> Any:
+    """Drive MuJoCo's fingertips through a plan and record what the object does.
 
-    Each fingertip's servo follows the plan's positions (its velocities integrated, linear over
-    each interval) and spin angle; it presses with the interval's normal force.
+    A planar (card) plan, :class:`planner.plan.Plan`, gives a :class:`MujocoPlanReplay`: each
+    fingertip's servo follows the plan's positions (its velocities integrated, linear over each
+    interval) and spin angle; it presses with the interval's normal force. A hemi-ellipsoid
+    plan, :class:`planner.spatial_plan.SpatialPlan`, is replayed by
+    :func:`planner.mujoco_hemi.replay_hemi_plan_in_mujoco` (a
+    :class:`planner.mujoco_hemi.MujocoHemiReplay`).
 
     Raises:
         PlannerError: MuJoCo is not installed, or its run went non-finite.
+        InputError: Not a plan.
     """
+    import time
+
+    from .plan import Plan
+    from .spatial_plan import SpatialPlan
+
+    if isinstance(plan, SpatialPlan):
+        from .mujoco_hemi import replay_hemi_plan_in_mujoco
+
+        return replay_hemi_plan_in_mujoco(plan, settings)
+    if not isinstance(plan, Plan):
+        raise InputError("plan", type(plan).__name__, "a Plan or a SpatialPlan")
     mujoco = _mujoco()
     s = MujocoSettings() if settings is None else settings
+    start_time = time.perf_counter()
     model = mujoco.MjModel.from_xml_string(plan_mjcf(plan, s))
     data = mujoco.MjData(model)
     n = plan.velocity.shape[1]
@@ -390,9 +472,8 @@ def replay_plan_in_mujoco(plan: Any, settings: MujocoSettings | None = None) -> 
     tips = [model.geom(f"tip{i}").id for i in range(n)]
     start = plan.contacts_world()[0]
     angle = np.zeros(n)
-    poses, contacts, gauges = [], [], []
+    poses, contacts, gauges, knots_qpos = [], [], [], []
     deepest = 0.0
-    force = np.zeros(6)
 
     def sample() -> None:
         x0, y0 = data.qpos[qpos["cx"]] + plan.pose[0, 0], data.qpos[qpos["cy"]] + plan.pose[0, 1]
@@ -409,19 +490,9 @@ def replay_plan_in_mujoco(plan: Any, settings: MujocoSettings | None = None) -> 
         contacts.append(
             np.column_stack([c * rel[:, 0] + s_ * rel[:, 1], -s_ * rel[:, 0] + c * rel[:, 1]])
         )
-        g = np.full(n, np.nan)
-        for j in range(data.ncon):
-            con = data.contact[j]
-            for i, tip in enumerate(tips):
-                if tip in (con.geom1, con.geom2):
-                    mujoco.mj_contactForce(model, data, j, force)
-                    if force[0] <= 0.0:  # touching without load: no surface to be on
-                        continue
-                    mu, lam = float(plan.mu[i]), float(plan.lam[i])
-                    g[i] = np.sqrt(force[1] ** 2 + force[2] ** 2 + (force[3] / lam) ** 2) / (
-                        mu * force[0]
-                    )
-        gauges.append(g)
+        wrenches = np.array([w for w, _, _ in contact_wrenches(mujoco, model, data, tips)])
+        gauges.append(limit_surface_gauge(wrenches, plan.mu, plan.lam))
+        knots_qpos.append(data.qpos.copy())
 
     sample()
     position = np.zeros((n, 2))
@@ -452,4 +523,6 @@ def replay_plan_in_mujoco(plan: Any, settings: MujocoSettings | None = None) -> 
         worst_contact_deviation=float(np.max(np.linalg.norm(cb - plan.contacts_body, axis=-1))),
         gauge=np.asarray(gauges),
         penetration=deepest,
+        qpos=np.asarray(knots_qpos),
+        seconds=time.perf_counter() - start_time,
     )

@@ -530,6 +530,37 @@ def plot_replay(plan: Plan, replay: Any) -> Figure:
     return fig
 
 
+def plot_hemi_replay(plan: Any, replay: Any) -> Figure:
+    """A hemi-ellipsoid plan against its MuJoCo replay
+    (:class:`planner.mujoco_hemi.MujocoHemiReplay`): the object's yaw, the contacts' heights
+    on the surface, and each contact's wrench against its limit surface mid-interval
+    (fingertips and the lifter; 1: sliding on it)."""
+    fig, (turn, heights, gauge) = plt.subplots(1, 3, figsize=(13, 4))
+    turn.plot(plan.t, np.degrees(plan.pose[:, 2]), "k-", lw=1.5, label="plan")
+    turn.plot(plan.t, np.degrees(replay.pose[:, 2]), "o", color="tab:red", ms=3, label="MuJoCo")
+    turn.set_xlabel("t [s]")
+    turn.set_ylabel("object yaw [°]")
+    turn.set_title("Rotation")
+    turn.legend(fontsize=8)
+    middle = 0.5 * (plan.t[1:] + plan.t[:-1])
+    for i in range(plan.heights.shape[1]):
+        (line,) = heights.plot(plan.t, plan.heights[:, i] * MM, lw=1.5, label=f"finger {i + 1}")
+        heights.plot(plan.t, replay.heights[:, i] * MM, "o", color=line.get_color(), ms=3)
+        gauge.plot(middle, replay.gauge[:, i], "o-", color=line.get_color(), ms=3, lw=0.8)
+    gauge.plot(middle, replay.support_gauge, "s--", color="k", ms=3, lw=0.8, label="lifter")
+    heights.set_xlabel("t [s]")
+    heights.set_ylabel("contact height z [mm]")
+    heights.set_title("Contacts (lines: plan, dots: MuJoCo)")
+    heights.legend(fontsize=8)
+    gauge.axhline(1.0, color="k", ls=":", lw=1.0)
+    gauge.set_xlabel("t [s]")
+    gauge.set_ylabel("|w| / limit surface [-]")
+    gauge.set_title("Contact wrenches (1: sliding)")
+    gauge.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
 def make_figure(name: str) -> Figure:
     """Regenerate a named figure (:data:`FIGURES`) from the built-in problems."""
     from .exceptions import UnknownNameError

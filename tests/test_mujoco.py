@@ -6,7 +6,10 @@ import numpy as np
 import pytest
 
 from planner.exceptions import InputError
+from planner.mujoco_render import choose_gl
 from planner.mujoco_replay import MujocoSettings, card_force_direction_mjcf, run_card_in_mujoco
+
+choose_gl()  # MUJOCO_GL for offscreen rendering, before MuJoCo picks its OpenGL context
 
 mujoco = pytest.importorskip("mujoco", reason='MuJoCo is an optional extra: "planner[mujoco]"')
 
