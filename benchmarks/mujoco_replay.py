@@ -239,7 +239,7 @@ def main() -> None:
         rows.append(hemi_row(name, plan))
     radius_rows = []
     assert minus20 is not None
-    for radius in (0.5e-3, 1e-3):
+    for radius in (0.25e-3, 0.5e-3, 1e-3):
         print("radius", radius, flush=True)
         radius_rows.append(hemi_row("hemi −20°, z 25 mm", minus20, radius, resim=False))
     cones = cone_rows()
@@ -304,13 +304,15 @@ def main() -> None:
     )
     lines += [
         "",
-        "The last two rows replay the hemi-ellipsoid's −20° plan with larger fingertips: the",
+        "The last three rows replay the hemi-ellipsoid's −20° plan with larger fingertips: the",
         "model's fingertip is a point, MuJoCo's a sphere (default r = "
         f"{HEMI_FINGERTIP_RADIUS * 1e3:g} mm), whose",
-        "slip differs from the point's by `r ṅ`; the replay's yaw error grows with r. Fingertip",
-        "gauges below 1 on the hemi-ellipsoid fall in intervals where a fingertip's slip is",
-        "mostly spin (its translational slip a few tenths of a mm/s): MuJoCo's soft friction",
-        "then does not reach the limit surface fully (measured, not corrected).",
+        "slip differs from the point's by `r ṅ`, a relative error of order r/ρ (ρ, the",
+        "surface's radius of curvature, 1.8 to 8.3 cm): the replay's yaw error grows with r.",
+        "The hemi-ellipsoid's contacts use `impratio` 1000 (at 100 a fingertip whose slip is",
+        "mostly spin sat at 0.95 of its limit surface), 5 g fingertips (the sink under f_n",
+        "scales with f_n/mass: 6 µm) and targets refreshed every step (refreshed every 0.1 ms",
+        "the fingertips chattered and pressed 1% short).",
         "",
         "## The card under force-direction control: elliptic against pyramidal cone",
         "",

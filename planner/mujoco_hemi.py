@@ -30,16 +30,26 @@ whose settings, contact translation and gauges this module shares.
   knots the contact's place on the surface ``(z, ψ)`` and the object's pose are interpolated
   linearly (the controls are held constant over each interval).
 - *Contacts*: elliptic cone, ``condim=4``, ``μ`` and ``μ λ`` per fingertip pair, the stiff
-  contact and small step of :class:`~planner.mujoco_replay.MujocoSettings`.
+  contact and small step of :class:`~planner.mujoco_replay.MujocoSettings`, with ``impratio``
+  1000 (:func:`hemi_settings`; at the card's 100 a fingertip whose slip is mostly spin sat at
+  0.95 of its limit surface, at 1000 every sliding contact sits on it).
+- *Driving it*: the targets are refreshed at every step (refreshed every 0.1 ms, their small
+  jumps made the fingertips chatter and press 1% short); 5 g fingertips (MuJoCo's contact
+  sinks by an amount that scales with force over mass: 6 µm here, 57 µm at 0.5 g); 20 ms of
+  settling at the first targets before the plan starts.
 
 **What MuJoCo cannot reproduce exactly: the fingertip's size.** The model's fingertip is a
 point (a soft contact with a limit surface but no radius). A sphere of radius ``r`` whose
 centre follows the contact point offset by ``r n`` slides over the object with the velocity of
 its centre, which differs from the contact point's by ``r ṅ`` (the normal turns as the object
 turns and as the contact moves over the curved surface): a relative error of order ``r/ρ`` in
-the slip (ρ the surface's radius of curvature, about 2–5 cm here), which the flow rule turns
-into an error of the same order in the object's rate. It vanishes as ``r → 0``; the replay
-table (``benchmarks/mujoco_replay.py``) measures it at two radii.
+the slip (ρ the surface's radius of curvature, 1.8–8.3 cm here), which the flow rule turns
+into an error of the same order in the object's rate. It vanishes as ``r → 0``: on the −20°
+plan's turning part the yaw error is linear in ``r`` (−0.84°/mm); the default ``r = 0.1 mm``
+replays the whole plan within 0.004° of its final yaw (0.03° at worst along the way), the
+contacts within 0.03 mm, every sliding contact on its limit surface (to 1e-15) and the
+lifter's normal force within 0.5% of the plan's. The replay table
+(``benchmarks/results/mujoco_replay.md``) has every plan and the radius series.
 """
 
 from __future__ import annotations
@@ -53,7 +63,6 @@ from numpy.typing import NDArray
 from ._validation import positive_scalar
 from .exceptions import InputError, PlannerError
 from .mujoco_replay import (
-    FINGERTIP_MASS,
     SERVO_STIFFNESS,
     MujocoSettings,
     _mujoco,
@@ -67,16 +76,22 @@ __all__ = [
     "HEMI_FINGERTIP_RADIUS",
     "MujocoHemiReplay",
     "hemi_plan_mjcf",
+    "hemi_settings",
     "replay_hemi_plan_in_mujoco",
 ]
 
 #: Default fingertip radius for the hemi-ellipsoid [m]: small against the surface's radii of
 #: curvature (1.8–8.3 cm), the model's point fingertip being the limit ``r → 0``. Measured on
-#: the −20° plan: final yaw off the plan by 0.68° at r = 1 mm, 0.26° at 0.5 mm, 0.06° at 0.25 mm.
-HEMI_FINGERTIP_RADIUS = 0.25e-3
+#: the first 12 intervals of the −20° plan (5 g fingertips): yaw off the plan by −0.33° at
+#: r = 0.5 mm, −0.12° at 0.25 mm, +0.008° at 0.1 mm, linear in r (−0.84°/mm).
+HEMI_FINGERTIP_RADIUS = 0.1e-3
 #: The object's mass when the problem gives none (``setup.mass = 0``, no gravity) [kg]: only
 #: its inertia matters then, and slow motion keeps inertial forces negligible.
 NOMINAL_OBJECT_MASS = 0.02
+#: Fingertip mass [kg]. The contact's steady sink under f_n scales with f_n/mass (MuJoCo's
+#: impedance is relative to the effective mass): 57 µm at the card's 0.5 g, 6 µm at 5 g.
+#: The sink shifts where the sphere touches, so it matters once r is small.
+FINGERTIP_MASS = 5e-3
 LIFTER_MASS = 0.1  # [kg]
 #: The lifter's servo [N/m]: it lags its reference by F_b/kp (a few µm under ~4 N).
 LIFTER_STIFFNESS = 1e6
@@ -86,8 +101,21 @@ BASE_SPHERE_RADIUS = 0.002
 SETTLE_TIME = 0.02
 #: Radius of the sphere drawn at each fingertip, for the eye only [m] (no mass, no contact).
 MARKER_RADIUS = 0.002
-#: Control updates: targets are refreshed every this many steps (MuJoCo steps in between).
-CONTROL_STEPS = 10
+#: ``impratio`` of the hemi-ellipsoid's contacts: at the card's 100, a fingertip whose slip is
+#: mostly spin (translational slip ~0.3 mm/s) sits at 0.95 of its limit surface; at 1000 every
+#: sliding contact sits on it (measured to 1e-15).
+HEMI_IMPRATIO = 1000.0
+#: Control updates: the targets are refreshed every this many steps. Every step: refreshed
+#: every 10 steps (0.1 ms) the targets' jumps (0.5 µm at 5 mm/s, 0.05 N through the servo)
+#: made the fingertips chatter, their normal force 1% low and the lifter's 1.7% low;
+#: refreshed every step, both within 0.1%.
+CONTROL_STEPS = 1
+
+
+def hemi_settings() -> MujocoSettings:
+    """The default settings of the hemi-ellipsoid's replay: :class:`MujocoSettings` with
+    ``impratio`` :data:`HEMI_IMPRATIO`."""
+    return MujocoSettings(impratio=HEMI_IMPRATIO)
 
 
 def _check_plan(plan: Any) -> tuple[Any, Any]:
@@ -162,14 +190,14 @@ def hemi_plan_mjcf(
 
     Args:
         plan: The plan.
-        settings: MuJoCo's settings (default :class:`~planner.mujoco_replay.MujocoSettings`;
-            its ``fingertip_radius`` is the card's, not used here).
+        settings: MuJoCo's settings (default :func:`hemi_settings`; the card's
+            ``fingertip_radius``, ``push``, ``damping`` and card sizes are not used here).
         fingertip_radius: Fingertip sphere radius [m] (default :data:`HEMI_FINGERTIP_RADIUS`).
 
     Raises:
         InputError: The plan spins its fingertips, or was made for a fixed lifter force.
     """
-    s = MujocoSettings() if settings is None else settings
+    s = hemi_settings() if settings is None else settings
     r = HEMI_FINGERTIP_RADIUS
     if fingertip_radius is not None:
         r = positive_scalar("fingertip_radius", fingertip_radius)
@@ -298,7 +326,10 @@ class MujocoHemiReplay:
         worst_yaw_deviation: Largest |replayed − planned| yaw over the knots [rad].
         worst_contact_deviation: Largest distance of a replayed contact from the plan's on the
             object over the knots [m].
-        penetration: Deepest fingertip sink into the object [m].
+        penetration: Deepest fingertip sink into the object [m] (at the knots).
+        normal_error: Largest angle between MuJoCo's fingertip contact normal and the
+            surface's normal at the contact point, at the knots [rad] (its convex collision
+            of the sphere with the ellipsoid is iterative).
         qpos: ``(N+1, nq)`` MuJoCo's positions at the knots (for rendering).
         fingertip_radius: The fingertip spheres' radius [m].
         seconds: Wall time of the MuJoCo run [s].
@@ -319,6 +350,7 @@ class MujocoHemiReplay:
     worst_yaw_deviation: float
     worst_contact_deviation: float
     penetration: float
+    normal_error: float
     qpos: NDArray[np.float64]
     fingertip_radius: float
     seconds: float
@@ -332,7 +364,7 @@ def replay_hemi_plan_in_mujoco(
 
     Args:
         plan: A :class:`planner.spatial_plan.SpatialPlan`.
-        settings: MuJoCo's settings (default :class:`~planner.mujoco_replay.MujocoSettings`).
+        settings: MuJoCo's settings (default :func:`hemi_settings`).
         fingertip_radius: Fingertip sphere radius [m] (default :data:`HEMI_FINGERTIP_RADIUS`).
 
     Raises:
@@ -342,7 +374,7 @@ def replay_hemi_plan_in_mujoco(
     import time
 
     mujoco = _mujoco()
-    s = MujocoSettings() if settings is None else settings
+    s = hemi_settings() if settings is None else settings
     r = HEMI_FINGERTIP_RADIUS if fingertip_radius is None else float(fingertip_radius)
     xml = hemi_plan_mjcf(plan, s, fingertip_radius=r)
     problem, setup = plan.problem_and_setup()
@@ -369,36 +401,34 @@ def replay_hemi_plan_in_mujoco(
             zb0 + float(data.qpos[qadr["oz"]]),
         )
 
-    def contacts() -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
-        """Contact heights and azimuths on the object, and the deepest penetration."""
+    def contacts() -> tuple[NDArray[np.float64], NDArray[np.float64], float, float]:
+        """Contact heights and azimuths on the object, the deepest penetration [m] and the
+        largest angle between MuJoCo's contact normal and the surface's there [rad]."""
         p, zb = pose()
         c, s_ = np.cos(p[2]), np.sin(p[2])
-        found = contact_wrenches(mujoco, model, data, tips)
+        rot = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
         z, psi = np.full(n, np.nan), np.full(n, np.nan)
-        deepest = 0.0
-        for i, (_, where, dist) in enumerate(found):
+        deepest = worst_normal = 0.0
+        for i, (_, where, normal, dist) in enumerate(contact_wrenches(mujoco, model, data, tips)):
             if where is None:
                 continue
-            rel = where - np.array([p[0], p[1], zb])
-            local = np.array([c * rel[0] + s_ * rel[1], -s_ * rel[0] + c * rel[1], rel[2]])
+            local = rot.T @ (where - np.array([p[0], p[1], zb]))
             # Onto the surface (the contact point lies mid-way through the penetration).
-            scale = np.sqrt(
-                (local[0] / surface.a) ** 2
-                + (local[1] / surface.b) ** 2
-                + (local[2] / surface.c) ** 2
-            )
-            local = local / scale
+            local = local / np.sqrt(np.sum((local / [surface.a, surface.b, surface.c]) ** 2))
             z[i], psi[i] = local[2], np.arctan2(local[0] / surface.a, local[1] / surface.b)
             deepest = max(deepest, -dist)
-        return z, psi, deepest
+            exact = rot @ surface.normal(local)
+            cosine = min(1.0, abs(float(np.dot(exact, normal))))
+            worst_normal = max(worst_normal, float(np.arccos(cosine)))
+        return z, psi, deepest, worst_normal
 
     poses, bases, heights, azimuths = [], [], [], []
     normal, support, gauge, support_gauge, qpos = [], [], [], [], []
-    deepest = 0.0
+    deepest = worst_normal = 0.0
 
     def knot() -> None:
         p, zb = pose()
-        z, psi, _ = contacts()
+        z, psi, *_ = contacts()
         poses.append(p)
         bases.append(zb)
         heights.append(z)
@@ -407,7 +437,7 @@ def replay_hemi_plan_in_mujoco(
 
     def middle() -> None:
         found = contact_wrenches(mujoco, model, data, [*tips, base])
-        w = np.array([f for f, _, _ in found])
+        w = np.array([f for f, *_ in found])
         normal.append(w[:n, 0])
         support.append(w[n, 0])
         gauge.append(limit_surface_gauge(w[:n], setup.mu, problem.lam))
@@ -448,7 +478,8 @@ def replay_hemi_plan_in_mujoco(
         centres, frames, zb = _targets(plan, problem, times, r)
         half = int(np.searchsorted(ends, total // 2))
         run(steps, centres, _quaternion(frames), zb, plan.normal_force[k], middle_at=half)
-        deepest = max(deepest, contacts()[2])
+        _, _, sink, angle = contacts()
+        deepest, worst_normal = max(deepest, sink), max(worst_normal, angle)
         knot()
     seconds = time.perf_counter() - start
     pose_a = np.asarray(poses)
@@ -477,6 +508,7 @@ def replay_hemi_plan_in_mujoco(
         worst_yaw_deviation=float(np.max(np.abs(pose_a[:, 2] - plan.pose[:, 2]))),
         worst_contact_deviation=float(np.max(np.linalg.norm(replayed - planned, axis=-1))),
         penetration=deepest,
+        normal_error=worst_normal,
         qpos=np.asarray(qpos),
         fingertip_radius=r,
         seconds=seconds,

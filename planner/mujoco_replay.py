@@ -92,20 +92,21 @@ def soft_pair_xml(
 
 def contact_wrenches(
     mujoco: Any, model: Any, data: Any, geoms: list[int]
-) -> list[tuple[NDArray[np.float64], NDArray[np.float64] | None, float]]:
+) -> list[tuple[NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.float64], float]]:
     """For each geom id, the contact it is in: ``(f_n [N], f_1 [N], f_2 [N], m_n [N·m])`` in
-    MuJoCo's contact frame, the contact point in the world [m] and the signed distance [m]
-    (negative: penetrating); zeros, ``None`` and 0 where it touches nothing."""
-    out: list[tuple[NDArray[np.float64], NDArray[np.float64] | None, float]] = [
-        (np.zeros(4), None, 0.0) for _ in geoms
-    ]
+    MuJoCo's contact frame, the contact point in the world [m], the contact normal (world,
+    from the pair's first geom to its second) and the signed distance [m] (negative:
+    penetrating); zeros, ``None``, zeros and 0 where it touches nothing."""
+    out: list[tuple[NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.float64], float]]
+    out = [(np.zeros(4), None, np.zeros(3), 0.0) for _ in geoms]
     force = np.zeros(6)
     for j in range(data.ncon):
         contact = data.contact[j]
         for i, geom in enumerate(geoms):
             if geom in (contact.geom1, contact.geom2):
                 mujoco.mj_contactForce(model, data, j, force)
-                out[i] = (force[:4].copy(), np.array(contact.pos), float(contact.dist))
+                normal = np.array(contact.frame[:3])
+                out[i] = (force[:4].copy(), np.array(contact.pos), normal, float(contact.dist))
     return out
 
 
@@ -277,7 +278,7 @@ def run_card_in_mujoco(
     rows: list[list[float]] = []
     for k in range(steps + 1):
         if k in record:
-            per_finger = np.array([w for w, _, _ in contact_wrenches(mujoco, model, data, tips)])
+            per_finger = np.array([w for w, *_ in contact_wrenches(mujoco, model, data, tips)])
             rows.append(
                 [
                     data.time,
@@ -490,7 +491,7 @@ def replay_plan_in_mujoco(plan: Any, settings: MujocoSettings | None = None) -> 
         contacts.append(
             np.column_stack([c * rel[:, 0] + s_ * rel[:, 1], -s_ * rel[:, 0] + c * rel[:, 1]])
         )
-        wrenches = np.array([w for w, _, _ in contact_wrenches(mujoco, model, data, tips)])
+        wrenches = np.array([w for w, *_ in contact_wrenches(mujoco, model, data, tips)])
         gauges.append(limit_surface_gauge(wrenches, plan.mu, plan.lam))
         knots_qpos.append(data.qpos.copy())
 

@@ -101,3 +101,33 @@ def test_replay_and_export_on_the_command_line(card_plan, tmp_path, capsys):
     mujoco.MjModel.from_xml_path(str(tmp_path / "model.xml"))
     assert main(["export-mjcf", str(plan_file), str(tmp_path / "model.txt")]) == 2
     assert "model" in capsys.readouterr().err
+
+
+def test_the_card_model_renders_offscreen(card_plan):
+    from planner.mujoco_render import RenderingUnavailableError, render_frames
+    from planner.mujoco_replay import plan_mjcf
+
+    xml = plan_mjcf(card_plan)
+    model = mujoco.MjModel.from_xml_string(xml)
+    turned = np.zeros((2, model.nq))
+    turned[1, 2] = np.radians(-60.0)  # the card's hinge
+    try:
+        first, last = render_frames(xml, turned, width=160, height=120)
+    except RenderingUnavailableError as exc:
+        pytest.skip(f"no offscreen OpenGL context here: {exc}")
+    assert first.shape == (120, 160, 3)
+    assert first.std() > 1.0  # not a blank frame
+    assert np.abs(first.astype(float) - last).max() > 50  # the card turned in view
+
+
+def test_without_an_opengl_context_rendering_says_what_it_needs(card_plan, monkeypatch):
+    from planner.mujoco_render import RenderingUnavailableError, render_frames
+    from planner.mujoco_replay import plan_mjcf
+
+    def no_context(*args, **kwargs):
+        raise RuntimeError("no display")
+
+    monkeypatch.setattr(mujoco, "Renderer", no_context)
+    with pytest.raises(RenderingUnavailableError, match="MUJOCO_GL=egl") as info:
+        render_frames(plan_mjcf(card_plan), np.zeros((1, 11)))  # card 3, fingertips 2 × 4
+    assert "\n" not in str(info.value)  # one line, as the command line prints it

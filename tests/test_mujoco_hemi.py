@@ -45,40 +45,41 @@ def test_the_object_turns_as_planned(plan, replay):
     problem, _ = plan.problem_and_setup()
     # The model's fingertip is a point, MuJoCo's a sphere of radius r: its slip differs by
     # r ṅ, a relative error of at most r/ρ with ρ >= a²/c (1.8 cm) the smallest radius of
-    # curvature of the surface. The yaw may be off by that fraction of the turn (measured
-    # 0.06° of 20° at r = 0.25 mm, against a bound of 0.28°).
+    # curvature of the surface. The yaw may be off by that fraction of the turn (bound 0.11°
+    # at r = 0.1 mm for this 20° turn; measured 0.003°, 0.03° at worst along the way).
     turn = abs(plan.pose[-1, 2] - plan.pose[0, 2])
     bound = replay.fingertip_radius / (problem.a**2 / problem.c) * turn
     assert replay.yaw_error < bound
     assert replay.worst_yaw_deviation < bound
-    # Contacts within the plans' own 0.2 mm; the heights, which the servos hold, within the
-    # fingertip's sink into the surface (the contact point is mid-way through it) plus the
-    # servo's lag (f/kp = 1 N / 1e5 N/m = 10 µm).
+    # The lifter follows v_b within its servo's lag (F_b/kp = 4 N / 1e6 N/m) and its
+    # contact's sink.
+    base_lag = np.max(np.abs(replay.base_height - plan.base_height))
+    assert base_lag < 20e-6
+    # Contacts within the plans' own 0.2 mm; the heights, which the servos hold in the world,
+    # within the fingertip's sink into the surface (the contact point is mid-way through it),
+    # the servo's lag (f/kp = 1 N / 1e5 N/m = 10 µm) and the lifter's.
     assert replay.worst_contact_deviation < 0.2e-3
-    assert replay.height_error < replay.penetration + 10e-6
-    assert replay.penetration < 0.1e-3
-    # The lifter follows v_b within its servo's lag (F_b/kp = 4 N / 1e6 N/m) and its contact's.
-    np.testing.assert_allclose(replay.base_height, plan.base_height, atol=20e-6)
+    assert replay.height_error < replay.penetration + 10e-6 + base_lag
+    assert replay.penetration < 20e-6
+    # MuJoCo's convex collision of sphere and ellipsoid finds the surface's normal.
+    assert replay.normal_error < np.radians(0.1)
 
 
 def test_contacts_sit_on_their_limit_surfaces(plan, replay):
-    # The plan's fingertips slide throughout: MuJoCo's wrenches cannot leave the cone and sit
-    # on it in most intervals (dips to 0.95 where a fingertip's slip is mostly spin).
+    # The plan's fingertips slide throughout: MuJoCo holds their wrenches on the surface.
     problem, setup = plan.problem_and_setup()
     load = np.sqrt(np.sum(plan.force**2, -1) + (plan.moment / problem.lam) ** 2)
     planned = load / (setup.mu * plan.normal_force)
     assert np.all(planned > 0.999)
-    assert np.all(replay.gauge <= 1.0 + 1e-6)
-    assert np.median(replay.gauge) > 0.999
-    assert np.min(replay.gauge) > 0.9
-    # The fingertips press with the planned normal force.
-    np.testing.assert_allclose(replay.normal_force, plan.normal_force, rtol=0.01)
+    np.testing.assert_allclose(replay.gauge, 1.0, atol=1e-6)
+    # The fingertips press with the planned normal force (measured within 1%).
+    np.testing.assert_allclose(replay.normal_force, plan.normal_force, rtol=0.02)
 
 
 def test_the_lifter_sticks_and_slides_where_the_plan_says(plan, replay):
     planned = _lifter_gauge(plan)
     sliding, sticking = planned > 0.999, planned < 0.1
-    assert sliding.sum() >= 5
+    assert sliding.sum() >= 5  # the plan has both
     assert sticking.sum() >= 5
     np.testing.assert_allclose(replay.support_gauge[sliding], 1.0, atol=1e-3)
     assert np.all(replay.support_gauge[sticking] < 0.1)
@@ -87,9 +88,8 @@ def test_the_lifter_sticks_and_slides_where_the_plan_says(plan, replay):
     held = held[held >= held.max() - 5]
     creep = np.abs(replay.pose[held[-1] + 1, 2] - replay.pose[held[0], 2])
     assert np.degrees(creep) < 0.01
-    # Its normal force is what vertical equilibrium needs, as planned (within 3%: it sums
-    # the fingertips' friction, whose direction carries the O(r/ρ) slip error).
-    np.testing.assert_allclose(replay.support_force, plan.support_force, rtol=0.03)
+    # Its normal force is what vertical equilibrium needs, as planned (measured within 0.5%).
+    np.testing.assert_allclose(replay.support_force, plan.support_force, rtol=0.01)
 
 
 def test_the_model_translates_the_contacts(plan):
