@@ -39,12 +39,35 @@ from numpy.typing import NDArray
 from . import physics
 from ._validation import positive_scalar
 from .exceptions import InputError, SolverError, UnknownNameError
-from .transcription import Constraints, Variables, nlp_solver_options, run_nlp_solver
+from .transcription import (
+    WARM_START_OPTIONS,
+    Constraints,
+    Variables,
+    nlp_solver_options,
+    run_nlp_solver,
+)
 
 __all__ = ["OBJECTIVES", "PlanNLP", "PlanarPlanProblem", "build_plan_nlp"]
 
 OBJECTIVES = ("effort", "nrb", "slip", "time")
 MM = 1e3
+
+#: IPOPT's options for a loose solve (``loose=True``: a homotopy stage that only guides the
+#: next one, or a final one whose plan the caller verifies), over
+#: :func:`~planner.transcription.nlp_solver_options`: feasibility held tight, optimality to
+#: 1e-5, or accepted at 1e-2 once two iterates in a row are that close and feasible to 1e-7.
+#: The smoothed stick/slip makes the optimum flat: at 1e-8 IPOPT crept along it for hundreds
+#: of iterations (contact goals: 10 to 30 s at N = 50) for changes in the fifth digit.
+IPOPT_LOOSE_OPTIONS: dict[str, Any] = {
+    "ipopt.tol": 1e-5,
+    "ipopt.acceptable_tol": 1e-2,
+    "ipopt.acceptable_iter": 2,
+    "ipopt.acceptable_constr_viol_tol": 1e-7,
+}
+
+#: IPOPT's options for a solve started at (primal and dual) a solution nearby: its warm-start
+#: options, and an early stop (60 iterations; the caller then starts again another way).
+IPOPT_WARM_OPTIONS: dict[str, Any] = {**WARM_START_OPTIONS["ipopt"], "ipopt.max_iter": 60}
 
 
 @dataclass(frozen=True)
@@ -129,6 +152,7 @@ class PlanNLP:
     contact_goal: bool
     translation_goal: bool = False
     solves: int = 0
+    _variants: dict[tuple[bool, bool], Any] = field(default_factory=dict)
 
     def split_controls(self, U: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
         """The ``(nu, N)`` control array (scaled) as ``velocity`` ``(2n, N)`` [mm/s, world],
@@ -159,6 +183,8 @@ class PlanNLP:
         initial: dict[str, NDArray[np.float64]] | None = None,
         multipliers: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
         smoothing: float = 3e-6,
+        warm_start: bool = False,
+        loose: bool = False,
     ) -> dict[str, Any]:
         """Solve for a goal; returns the raw solution (scaled arrays, stats).
 
@@ -173,6 +199,9 @@ class PlanNLP:
             multipliers: ``(lam_x, lam_g)`` of a previous solve, for a warm start.
             smoothing: ``ε`` of the contacts' smoothed dissipation [m/s]: a relaxation of the
                 stick/slide complementarity, driven down by the caller's homotopy.
+            warm_start: With ``multipliers``: the solver's warm-start options (IPOPT: starts
+                at the given point with a small barrier, stops after 60 iterations), for a
+                start at or next to a solution.
         """
         p = self.problem
         n = p.n_contacts
@@ -196,7 +225,8 @@ class PlanNLP:
         args: dict[str, Any] = {"x0": x0, "p": params}
         if multipliers is not None:
             args["lam_x0"], args["lam_g0"] = multipliers
-        raw = run_nlp_solver(self._solver, self.solver_name, args, self.variables, self.constraints)
+        solver = self._variants.get((warm_start and multipliers is not None, loose), self._solver)
+        raw = run_nlp_solver(solver, self.solver_name, args, self.variables, self.constraints)
         self.solves += 1
         return raw
 
@@ -306,38 +336,53 @@ def build_plan_nlp(
         nrb = nrb + d[0] ** 2 + d[1] ** 2 + r_char[i] ** 2 * d[2] ** 2
     nrb_fn = ca.Function("nrb", [xs, us, hs], [0.5 * nrb])
 
-    duration = T if objective == "time" else T_param
-    h = duration / N
+    # One RK4 interval as one SX function of its local variables w = (x_k, u_k, its four stage
+    # twists, its NRB helper, x_{k+1}), mapped over the N intervals: the NLP's graph stays
+    # small (quick to build) and its derivatives are those of the interval, evaluated by the
+    # SX virtual machine and scattered into the NLP's sparse Jacobian and Hessian.
+    nw = nx + nu + 12 + 3 + nx
+    w = ca.SX.sym("w", nw)
+    xk, uk = w[:nx], w[nx : nx + nu]
+    v4 = ca.reshape(w[nx + nu : nx + nu + 12], 3, 4)
+    hk, x_next = w[nx + nu + 12 : nx + nu + 15], w[nx + nu + 15 :]
+    Ts = ca.SX.sym("T")
+    hsym = Ts / N
+    k1, e1, s1 = physics_fn(xk, uk, v4[:, 0], eps)
+    k2, e2, _ = physics_fn(xk + hsym / 2 * k1, uk, v4[:, 1], eps)
+    k3, e3, _ = physics_fn(xk + hsym / 2 * k2, uk, v4[:, 2], eps)
+    k4, e4, _ = physics_fn(xk + hsym * k3, uk, v4[:, 3], eps)
+    step = xk + hsym / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    speed2 = ca.vertcat(*[uk[2 * i] ** 2 + uk[2 * i + 1] ** 2 for i in range(n)])
+    # Per interval, in order: its equilibrium, its continuity, its fingertips' speeds.
+    local_g = ca.vertcat(e1, e2, e3, e4, x_next - step, speed2)
+    m = int(local_g.numel())
+    if objective == "nrb":
+        local_f = hsym * nrb_fn(xk, uk, hk)
+    elif objective == "slip":
+        local_f = hsym * s1
+    elif objective == "effort":
+        local_f = hsym * ca.sumsqr(uk[: 2 * n])
+    else:
+        local_f = ca.SX(0)
+    timed = objective == "time"
+    wt = ca.vertcat(w, Ts) if timed else w  # the interval's variables (T when it is one)
+    interval = ca.Function("interval", [w, Ts, eps], [local_g, local_f])
+
+    duration = T if timed else T_param
+    W = ca.vertcat(X[:, :N], U, ca.reshape(V, 12, N), Hh, X[:, 1:])
+    G, F = interval.map(N)(W, duration, eps_param)
     con = Constraints()
     add = con.add
     add("initial_state", X[:, 0] - ca.vertcat(pose0, c0), 0, 0)
-    cost: Any = 0
-    for k in range(N):
-        xk, uk = X[:, k], U[:, k]
-        k1, e1, s1 = physics_fn(xk, uk, V[:, 4 * k], eps_param)
-        x2 = xk + h / 2 * k1
-        k2, e2, _ = physics_fn(x2, uk, V[:, 4 * k + 1], eps_param)
-        x3 = xk + h / 2 * k2
-        k3, e3, _ = physics_fn(x3, uk, V[:, 4 * k + 2], eps_param)
-        x4 = xk + h * k3
-        k4, e4, _ = physics_fn(x4, uk, V[:, 4 * k + 3], eps_param)
-        add(f"equilibrium[{k}]", ca.vertcat(e1, e2, e3, e4), 0, 0)
-        add(f"continuity[{k}]", X[:, k + 1] - (xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)), 0, 0)
-        for i in range(n):
-            add(
-                f"speed[{k},{i}]",
-                uk[2 * i] ** 2 + uk[2 * i + 1] ** 2,
-                -np.inf,
-                (p.max_speed * MM) ** 2,
-            )
-        if objective == "nrb":
-            cost = cost + h * nrb_fn(xk, uk, Hh[:, k])
-        elif objective == "slip":
-            cost = cost + h * s1
-        elif objective == "effort":
-            cost = cost + h * ca.sumsqr(uk[: 2 * n])
-    if objective == "time":
-        cost = T
+    con.add_columns(
+        G,
+        [
+            ("equilibrium[{k}]", 12, 0.0, 0.0),
+            ("continuity[{k}]", nx, 0.0, 0.0),
+            *[(f"speed[{{k}},{i}]", 1, -np.inf, (p.max_speed * MM) ** 2) for i in range(n)],
+        ],
+    )
+    cost: Any = T if timed else ca.sum2(F)
     add("goal_rotation", X[2, N] - theta_goal, 0, 0)
     if contact_goal:
         add("goal_contacts", X[3:, N] - cg, 0, 0)
@@ -351,9 +396,45 @@ def build_plan_nlp(
     if p.fn_bounds is not None:
         var.bound("U", slice(2 * n + p.n_spin, nu), *p.fn_bounds)
     var.bound("T", slice(0, 1), *((1e-2, 1e4) if objective == "time" else (0.0, 0.0)))
-    nlp = {"x": var.vector(), "p": P, "f": cost, "g": con.vector()}
+    x_all, g_all = var.vector(), con.vector()
+    nlp = {"x": x_all, "p": P, "f": cost, "g": g_all}
+    variants: dict[tuple[bool, bool], dict[str, Any]] = {}
+    if solver == "ipopt":
+        # The Jacobian and Hessian from the interval's own derivatives (see above).
+        cols = _interval_columns(var, N, nx, nu, timed)
+        derivatives = _interval_derivatives(
+            interval,
+            wt,
+            w,
+            Ts,
+            eps,
+            cols,
+            x_all,
+            P,
+            cost,
+            g_all,
+            duration,
+            eps_param,
+            W,
+            first_row=nx,
+            rows=m,
+        )
+        # (warm start, loose): the solver's options (all share the derivative functions).
+        for warm_start in (False, True):
+            for loose in (False, True):
+                variants[warm_start, loose] = {
+                    **derivatives,
+                    **(IPOPT_LOOSE_OPTIONS if loose else {}),
+                    **(IPOPT_WARM_OPTIONS if warm_start else {}),
+                    **(solver_options or {}),
+                }
+    else:
+        variants[False, False] = {"expand": True, **(solver_options or {})}
     try:
-        built = ca.nlpsol("plan", solver, nlp, nlp_solver_options(solver, solver_options))
+        built = {
+            key: ca.nlpsol(f"plan_{i}", solver, nlp, nlp_solver_options(solver, options))
+            for i, (key, options) in enumerate(variants.items())
+        }
     except RuntimeError as exc:
         raise SolverError(solver, "build failed", str(exc)) from exc
     return PlanNLP(
@@ -361,10 +442,132 @@ def build_plan_nlp(
         knots=N,
         objective=objective,
         solver_name=solver,
-        _solver=built,
+        _solver=built[False, False],
         variables=var,
         constraints=con,
         build_time_s=time.perf_counter() - t_build,
         contact_goal=contact_goal,
         translation_goal=translation_goal,
+        _variants=built,
     )
+
+
+def _interval_columns(var: Variables, N: int, nx: int, nu: int, timed: bool) -> NDArray[np.int64]:
+    """``(N, nw[+1])``: the NLP's variable index of each interval's local variable."""
+
+    def index(name: str) -> NDArray[np.int64]:
+        start, shape = var.layout[name]
+        return start + np.arange(int(np.prod(shape))).reshape(shape, order="F")
+
+    X, U, V, H = index("X"), index("U"), index("V"), index("H")
+    blocks = [X[:, :N], U, V.reshape(12, N, order="F"), H, X[:, 1:]]
+    if timed:
+        blocks.append(index("T").reshape(1, 1).repeat(N, axis=1))
+    return np.vstack(blocks).T
+
+
+def _scatter(
+    local: ca.Sparsity,
+    rows: NDArray[np.int64],
+    cols: NDArray[np.int64],
+    shape: tuple[int, int],
+    upper: bool = False,
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """Where the nonzeros of N local matrices (sparsity ``local``) go in one global matrix.
+
+    ``rows``/``cols`` ``(N, ·)`` give each local row's/column's global index. Returns the
+    global (row, column) of each kept nonzero (only the upper triangle with ``upper``) and
+    its index among the local nonzeros, interval by interval.
+    """
+    lr, lc = (np.asarray(a, dtype=np.int64) for a in local.get_triplet())
+    N, nnz = rows.shape[0], lr.size
+    R, C = rows[:, lr].reshape(-1), cols[:, lc].reshape(-1)
+    source = np.arange(N * nnz)
+    if upper:
+        keep = R <= C
+        R, C, source = R[keep], C[keep], source[keep]
+    return R, C, source
+
+
+def _pattern(
+    R: NDArray[np.int64],
+    C: NDArray[np.int64],
+    shape: tuple[int, int],
+    source: NDArray[np.int64],
+    n_source: int,
+) -> tuple[ca.Sparsity, ca.DM]:
+    """The sparsity of a matrix with entries at (``R``, ``C``), and ``A`` with ``nonzeros =
+    A @ values`` where entry ``t`` is ``values[source[t]]`` (entries that meet add up)."""
+    key = C * shape[0] + R  # column-major: CasADi's nonzero order
+    unique, where = np.unique(key, return_inverse=True)
+    ur, uc = unique % shape[0], unique // shape[0]
+    colind = np.searchsorted(uc, np.arange(shape[1] + 1))
+    sp = ca.Sparsity(shape[0], shape[1], colind.tolist(), ur.tolist())
+    A = ca.DM.triplet(
+        where.tolist(), source.tolist(), ca.DM.ones(len(where)), unique.size, n_source
+    )
+    return sp, A
+
+
+def _interval_derivatives(
+    interval: ca.Function,
+    wt: Any,
+    w: Any,
+    Ts: Any,
+    eps: Any,
+    cols: NDArray[np.int64],
+    x_all: Any,
+    P: Any,
+    cost: Any,
+    g_all: Any,
+    duration: Any,
+    eps_param: Any,
+    W: Any,
+    *,
+    first_row: int,
+    rows: int,
+) -> dict[str, Any]:
+    """``jac_g`` and ``hess_lag`` for ``nlpsol``: the intervals' blocks, mapped and scattered,
+    plus the constant Jacobian of the linear constraints (initial state, goals)."""
+    N = cols.shape[0]
+    nv, ng = int(x_all.numel()), int(g_all.numel())
+    local_g, local_f = interval(w, Ts, eps)
+    jac = ca.jacobian(local_g, wt)
+    sigma = ca.SX.sym("sigma")
+    lam = ca.SX.sym("lam", rows)
+    hess = ca.hessian(sigma * local_f + ca.dot(lam, local_g), wt)[0]
+    local_jac = ca.Function("interval_jac", [w, Ts, eps], [jac])
+    local_hess = ca.Function("interval_hess", [w, Ts, eps, sigma, lam], [hess])
+
+    def nonzeros(M: Any) -> Any:
+        return ca.sparsity_cast(M, ca.Sparsity.dense(M.nnz(), 1))
+
+    # Jacobian: the intervals' blocks, then the linear rows (their constant Jacobian).
+    row_index = first_row + rows * np.arange(N)[:, None] + np.arange(rows)[None, :]
+    R_i, C_i, src_i = _scatter(jac.sparsity(), row_index, cols, (ng, nv))
+    is_interval = np.zeros(ng, dtype=bool)
+    is_interval[first_row : first_row + rows * N] = True
+    linear_rows = np.flatnonzero(~is_interval)
+    J_lin = ca.Function("jl", [x_all, P], [ca.jacobian(g_all[linear_rows.tolist()], x_all)])
+    J_lin_value = ca.DM(J_lin(np.zeros(nv), np.zeros(int(P.numel()))))
+    lr, lc = (np.asarray(a, dtype=np.int64) for a in J_lin_value.sparsity().get_triplet())
+    R = np.r_[R_i, linear_rows[lr]]
+    C = np.r_[C_i, lc]
+    n_int = N * jac.nnz()
+    source = np.r_[src_i, n_int + np.arange(lr.size)]
+    sp_J, A_J = _pattern(R, C, (ng, nv), source, n_int + lr.size)
+    jac_nz = nonzeros(local_jac.map(N)(W, duration, eps_param))
+    lin_nz = ca.DM(np.asarray(J_lin_value.nonzeros(), dtype=float))
+    J = ca.sparsity_cast(ca.mtimes(A_J, ca.vertcat(jac_nz, lin_nz)), sp_J)
+
+    lam_f = ca.MX.sym("lam_f")
+    lam_g = ca.MX.sym("lam_g", ng)
+    lam_int = ca.reshape(lam_g[first_row : first_row + rows * N], rows, N)
+    R_h, C_h, src_h = _scatter(hess.sparsity(), cols, cols, (nv, nv), upper=True)
+    sp_H, A_H = _pattern(R_h, C_h, (nv, nv), src_h, N * hess.nnz())
+    hess_nz = nonzeros(local_hess.map(N)(W, duration, eps_param, lam_f, lam_int))
+    H = ca.sparsity_cast(ca.mtimes(A_H, hess_nz), sp_H)
+    return {
+        "jac_g": ca.Function("nlp_jac_g", [x_all, P], [g_all, J]),
+        "hess_lag": ca.Function("nlp_hess_l", [x_all, P, lam_f, lam_g], [H]),
+    }

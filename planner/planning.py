@@ -21,7 +21,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import physics
 from ._validation import finite_array, finite_scalar
 from .exceptions import InputError
 from .kinematics import rotation_2d
@@ -90,6 +89,11 @@ class CardPlanner:
         )
         self.nlp: PlanNLP = self._build(objective, knots, solver, contact_goal, translation_goal)
         self._last: dict[str, Any] | None = None
+        # The final stage's optimality tolerance: loose (the plan is verified, and at 1e-8
+        # contact goals crept for hundreds of iterations along a flat optimum), but tight
+        # for spinning fingertips, whose optimum is a rigid motion: re-simulating a plan
+        # left with slips of 1e-5 took the converged simulator minutes instead of seconds.
+        self._tight = allow_spin
         self._effort: PlanNLP | None = None
         self._guesses: dict[int, PlanarTrajectory] = {}
 
@@ -135,14 +139,22 @@ class CardPlanner:
         """
         goal = self._goal(theta, contacts, position)
         guesses = self._initial_guesses(goal, duration)
-        guess, T = guesses[0]()
         if warm and self._last is not None:
             # The new goal's own duration (the thesis' time to turn that far): reusing the
-            # previous plan's would make the solver waste motion over too long a time.
+            # previous plan's would make the solver waste motion over too long a time. The
+            # guess itself (a simulation) is made only if the warm start fails.
+            T = self._duration(goal, duration)
             initial, multipliers = self._last["arrays"], (self._last["lam_x"], self._last["lam_g"])
         else:
-            initial, multipliers = guess, None
-        raw = self._solve(goal, T, initial, multipliers)
+            initial, T = guesses[0]()
+            multipliers = None
+        # A rotation's guess is the thesis' own motion (exact physics, near the goal): solve
+        # at the final smoothing at once, down the homotopy only if that fails.
+        direct = self.DIRECT and multipliers is None and goal.contacts is None
+        direct = direct and goal.position is None
+        raw = self._solve(goal, T, initial, multipliers, direct=direct)
+        if direct and not raw["success"]:
+            raw = self._solve(goal, T, initial, None)
         # Retry cold from every guess not yet tried cold.
         for make in guesses if multipliers is not None else guesses[1:]:
             if raw["success"]:
@@ -203,12 +215,25 @@ class CardPlanner:
     #: gentle stick-slip transitions), then sharpened to the value the plan is made with.
     SMOOTHING = (3e-4, 3e-5, 3e-6)
 
+    #: Relative tolerance of the simulations behind the initial guesses (a guess only starts
+    #: the NLP, which holds the physics exactly; at 1e-12 the thesis' motion took 0.25 s).
+    GUESS_RTOL = 1e-6
+
+    #: Whether a rotation goal is first solved directly at the final smoothing (see :meth:`plan`).
+    DIRECT = True
+
+    #: Later homotopy stages start at the previous stage's solution and multipliers with the
+    #: solver's warm-start options (:attr:`~planner.nlp.PlanNLP.solve`'s ``warm_start``).
+    WARM_STAGES = True
+
     def _solve(
         self,
         goal: _Goal,
         T: float,
         initial: dict[str, NDArray[np.float64]],
         multipliers: Any,
+        *,
+        direct: bool = False,
     ) -> dict[str, Any]:
         """Solve along the smoothing homotopy (:attr:`SMOOTHING`), from ``initial``.
 
@@ -217,16 +242,21 @@ class CardPlanner:
         of 10 lose some contact goals (e.g. −45° or −75° with the contacts moved) between
         stages, smaller steps everywhere slow down sticking motions (spinning fingertips)
         several times over.
+
+        With ``multipliers`` (a warm start from a neighbouring plan) or ``direct`` (a guess
+        that is already a physical motion to the goal) only the final stage is solved.
         """
-        # A warm start (multipliers given) is already near a sharp solution: finish there.
-        pending = list(self.SMOOTHING[-1:] if multipliers is not None else self.SMOOTHING)
+        start = multipliers is not None or direct
+        pending = list(self.SMOOTHING[-1:] if start else self.SMOOTHING)
         raw: dict[str, Any] = {}
         solved: tuple[float, dict[str, Any]] | None = None  # the last successful stage
         retried: set[float] = set()  # each stage is retried through a halfway one once
         total, iterations = 0.0, 0
+        warm = multipliers is not None
         while pending:
             eps = pending.pop(0)
-            raw = self._stage(goal, T, eps, initial, multipliers)
+            loose = eps != self.SMOOTHING[-1] or not self._tight  # see _tight
+            raw = self._stage(goal, T, eps, initial, multipliers, warm, loose)
             total += raw["solve_time_s"]
             iterations += max(raw["iterations"], 0)
             if not raw["success"] and solved is not None and eps not in retried:
@@ -237,6 +267,7 @@ class CardPlanner:
                 solved = (eps, raw)
             # An intermediate stage only guides: go on from wherever it stopped.
             initial, multipliers = raw["arrays"], (raw["lam_x"], raw["lam_g"])
+            warm = self.WARM_STAGES and raw["success"]
         raw = dict(raw, solve_time_s=total, iterations=iterations)
         return raw
 
@@ -247,6 +278,8 @@ class CardPlanner:
         eps: float,
         initial: dict[str, NDArray[np.float64]],
         multipliers: Any,
+        warm: bool = False,
+        loose: bool = False,
     ) -> dict[str, Any]:
         """One solve of the NLP for ``goal`` with the dissipation smoothed by ``eps`` [m/s]."""
         return self.nlp.solve(
@@ -257,6 +290,8 @@ class CardPlanner:
             initial=initial,
             multipliers=multipliers,
             smoothing=eps,
+            warm_start=warm,
+            loose=loose,
         )
 
     def _via_effort(self, goal: _Goal, guess: Any) -> tuple[dict[str, Any], float]:
@@ -284,6 +319,11 @@ class CardPlanner:
     def _guess(
         self, theta: float, duration: float | None
     ) -> tuple[dict[str, NDArray[np.float64]], float]:
+        T = self._thesis_duration(theta, duration)
+        return self._knot_guess(self._thesis_motion(theta), T), T
+
+    def _thesis_motion(self, theta: float) -> PlanarTrajectory:
+        """The thesis' motion turning the card the way of ``theta`` (simulated once)."""
         sense = -1 if theta <= 0 else 1
         if sense not in self._guesses:
             c = self.card
@@ -296,8 +336,13 @@ class CardPlanner:
                 lam=self.problem.lam,
                 speed=c.v,
                 half_extent=(c.width / 2, c.height / 2),
+                rtol=self.GUESS_RTOL,
             )
-        tr = self._guesses[sense]
+        return self._guesses[sense]
+
+    def _thesis_duration(self, theta: float, duration: float | None) -> float:
+        """``duration``, or the time the thesis' motion takes to turn the card to ``theta``."""
+        tr = self._thesis_motion(theta)
         turned = np.abs(tr.rotation)
         if duration is not None:
             T = finite_scalar("duration", duration)
@@ -305,8 +350,18 @@ class CardPlanner:
             T = float(np.interp(abs(theta), turned, tr.t))
         else:
             T = float(tr.t[-1])
-        T = max(T, 1e-3)
-        return self._knot_guess(tr, T), T
+        return max(T, 1e-3)
+
+    def _duration(self, goal: _Goal, duration: float | None) -> float:
+        """The motion's length for ``goal``: that of its first initial guess, not simulated."""
+        if goal.contacts is None and goal.position is None:
+            return self._thesis_duration(goal.theta, duration)
+        return self._straight_duration(goal.theta, duration)
+
+    def _straight_duration(self, theta: float, duration: float | None) -> float:
+        if duration is not None:
+            return finite_scalar("duration", duration)
+        return max(self._thesis_duration(theta, None), 2.0)
 
     def _straight_guess(
         self,
@@ -325,8 +380,7 @@ class CardPlanner:
         from .simulate import simulate_planar_motion
 
         p = self.problem
-        _, T_thesis = self._guess(theta, None)
-        T = finite_scalar("duration", duration) if duration is not None else max(T_thesis, 2.0)
+        T = self._straight_duration(theta, duration)
         target = np.asarray(p.contacts_body if contacts is None else contacts)
         centre = np.asarray(p.pose[:2] if position is None else position)
         start = np.asarray(p.contacts_body) @ rotation_2d(p.pose[2]).T + np.asarray(p.pose[:2])
@@ -389,21 +443,29 @@ class CardPlanner:
         spin = controls["spin"].T if p.allow_spin else np.zeros((N, n))
         fn = controls["fn"].T if p.fn_bounds is not None else np.tile(p.fn, (N, 1))
         V1 = V[:, ::4].T  # stage-1 twists: at each interval's start
-        force = np.zeros((N, n, 2))
-        moment = np.zeros((N, n))
-        for k in range(N):
-            R = rotation_2d(pose[k, 2])
-            for i in range(n):
-                ub = R.T @ U[2 * i : 2 * i + 2, k]
-                cx, cy = X[3 + 2 * i, k], X[4 + 2 * i, k]
-                s = np.r_[ub, spin[k, i]] - np.array(
-                    [V1[k, 0] - V1[k, 2] * cy, V1[k, 1] + V1[k, 2] * cx, V1[k, 2]]
-                )
-                eps = self.SMOOTHING[-1] * MM
-                F = p.mu[i] * fn[k, i]
-                w = np.asarray(physics.flow_wrench(s, F, p.lam[i] * MM, eps)).reshape(-1)
-                force[k, i] = R @ w[:2]
-                moment[k, i] = w[2] / MM
+        # The wrenches the plan's smoothed physics transmits (physics.flow_wrench, vectorised).
+        th = pose[:N, 2]
+        c, s = np.cos(th)[:, None], np.sin(th)[:, None]
+        uw = U.T.reshape(N, n, 2)  # [mm/s, world]
+        ub = np.stack([c * uw[..., 0] + s * uw[..., 1], -s * uw[..., 0] + c * uw[..., 1]], -1)
+        cx, cy = X[3:-1:2, :N].T, X[4::2, :N].T  # [mm]
+        slip = np.stack(
+            [
+                ub[..., 0] - (V1[:, 0:1] - V1[:, 2:3] * cy),
+                ub[..., 1] - (V1[:, 1:2] + V1[:, 2:3] * cx),
+                spin - V1[:, 2:3],
+            ],
+            -1,
+        )
+        lam_mm = np.asarray(p.lam, float) * MM
+        eps = self.SMOOTHING[-1] * MM
+        norm = np.sqrt(
+            slip[..., 0] ** 2 + slip[..., 1] ** 2 + (lam_mm * slip[..., 2]) ** 2 + eps**2
+        )
+        F = np.asarray(p.mu, float) * fn / norm
+        wx, wy, wm = F * slip[..., 0], F * slip[..., 1], F * lam_mm**2 * slip[..., 2]
+        force = np.stack([c * wx - s * wy, s * wx + c * wy], -1)
+        moment = wm / MM
         return Plan(
             t=np.linspace(0.0, T, N + 1),
             pose=pose,

@@ -95,8 +95,13 @@ def nlp_solver_options(solver: str, extra: dict[str, Any] | None = None) -> dict
 
 @dataclass
 class Variables:
-    """Decision variables as named matrices, with their bounds (scaled units)."""
+    """Decision variables as named matrices, with their bounds (scaled units).
 
+    ``symbolic`` is the CasADi symbol type (``ca.MX``, the default, or ``ca.SX``: an NLP
+    written in SX is quicker to build and to evaluate than an MX one expanded later).
+    """
+
+    symbolic: Any = ca.MX
     layout: dict[str, tuple[int, tuple[int, ...]]] = field(default_factory=dict)
     symbols: list[Any] = field(default_factory=list)
     size: int = 0
@@ -104,8 +109,8 @@ class Variables:
     upper: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
     def add(self, name: str, rows: int, cols: int) -> Any:
-        """A new ``rows × cols`` MX matrix of variables, unbounded."""
-        symbol = ca.MX.sym(name, rows, cols)
+        """A new ``rows × cols`` matrix of variables (of :attr:`symbolic`), unbounded."""
+        symbol = self.symbolic.sym(name, rows, cols)
         self.layout[name] = (self.size, (rows, cols))
         self.symbols.append(symbol)
         self.size += rows * cols
@@ -164,6 +169,30 @@ class Constraints:
         self.upper.append(np.broadcast_to(np.asarray(high, dtype=float), (n,)))
         self.blocks.append((name, self.size, self.size + n))
         self.size += n
+
+    def add_columns(self, expr: Any, blocks: list[tuple[str, int, Any, Any]]) -> None:
+        """Add a matrix ``expr`` whose columns are alike, one set of named blocks per column.
+
+        ``blocks`` split each column's rows: ``(name, rows, low, high)``, with ``{k}`` in the
+        name replaced by the column's index. The rows go in column by column, as if each
+        column's blocks were added in turn, but as one expression (a small graph).
+        """
+        rows, cols = int(expr.size1()), int(expr.size2())
+        if sum(b[1] for b in blocks) != rows:
+            raise ValueError("the blocks do not add up to the expression's rows")
+        self.exprs.append(ca.vec(expr))
+        low = np.concatenate(
+            [np.broadcast_to(np.asarray(lo, float), (r,)) for _, r, lo, _ in blocks]
+        )
+        high = np.concatenate(
+            [np.broadcast_to(np.asarray(hi, float), (r,)) for _, r, _, hi in blocks]
+        )
+        self.lower.append(np.tile(low, cols))
+        self.upper.append(np.tile(high, cols))
+        for k in range(cols):
+            for name, r, _, _ in blocks:
+                self.blocks.append((name.format(k=k), self.size, self.size + r))
+                self.size += r
 
     def vector(self) -> Any:
         """All constraint expressions as one column."""
