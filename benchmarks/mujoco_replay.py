@@ -244,7 +244,34 @@ def main() -> None:
         radius_rows.append(hemi_row("hemi −20°, z 25 mm", minus20, radius, resim=False))
     cones = cone_rows()
     RESULTS.mkdir(parents=True, exist_ok=True)
-    write_table_csv(RESULTS / "mujoco_replay.csv", HEADER, rows + radius_rows)
+    nan = float("nan")
+    cone_csv = [
+        [
+            f"card force-direction, {c[0]} cone",
+            "card-force-direction",
+            0,
+            6.5,
+            nan,
+            nan,
+            c[1],
+            nan,
+            nan,
+            nan,
+            c[2],
+            nan,
+            nan,
+            c[3],
+            c[4],
+            nan,
+            nan,
+            nan,
+            nan,
+            2.0,
+            c[5],
+        ]
+        for c in cones
+    ]
+    write_table_csv(RESULTS / "mujoco_replay.csv", HEADER, rows + radius_rows + cone_csv)
     lines = [
         "# MuJoCo replay against plan",
         "",
@@ -252,7 +279,8 @@ def main() -> None:
         "",
         "Every plan the test suite makes, replayed in MuJoCo (`planner.mujoco_replay`,",
         "`planner.mujoco_hemi`): elliptic cone, `condim=4`, torsional coefficient `μλ`, step",
-        "10 µs, contact time constant 0.5 ms, `impratio` 100, Newton tolerance 1e-12. Rotation:",
+        "10 µs, contact time constant 0.5 ms, `impratio` 100 (card) or 1000 (hemi-ellipsoid),",
+        "Newton tolerance 1e-12. Rotation:",
         "the card's θ or the hemi-ellipsoid's yaw [°], counter-clockwise. *MuJoCo − plan*: final",
         "rotation; *re-sim − goal*: our own converged re-simulation of the same controls",
         "(`verify`); *worst*: largest |MuJoCo − plan| rotation over the knots; *contacts*: largest",
@@ -304,11 +332,18 @@ def main() -> None:
     )
     lines += [
         "",
+        "The spinning-fingertips plan turns the card rigidly with its fingertips (nothing",
+        "slides, so its gauges sit inside the limit surface, as they must). The −30° contact-goal",
+        "plan's contacts come out 0.26 mm off the plan's, beyond the plans' own 0.2 mm, with the",
+        "rotation within 0.001°: `planner replay` reports it as a disagreement.",
+        "",
         "The last three rows replay the hemi-ellipsoid's −20° plan with larger fingertips: the",
         "model's fingertip is a point, MuJoCo's a sphere (default r = "
         f"{HEMI_FINGERTIP_RADIUS * 1e3:g} mm), whose",
         "slip differs from the point's by `r ṅ`, a relative error of order r/ρ (ρ, the",
-        "surface's radius of curvature, 1.8 to 8.3 cm): the replay's yaw error grows with r.",
+        "surface's radius of curvature, 1.8 to 8.3 cm): the replay's yaw error grows linearly",
+        "with r (about −0.83°/mm on this 20° turn: 4.2% of the turn per mm, r/ρ with ρ ≈ 2.4",
+        "cm), on top of about +0.08° that does not depend on r.",
         "The hemi-ellipsoid's contacts use `impratio` 1000 (at 100 a fingertip whose slip is",
         "mostly spin sat at 0.95 of its limit surface), 5 g fingertips (the sink under f_n",
         "scales with f_n/mass: 6 µm) and targets refreshed every step (refreshed every 0.1 ms",

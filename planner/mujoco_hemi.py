@@ -45,8 +45,9 @@ its centre, which differs from the contact point's by ``r ṅ`` (the normal turn
 turns and as the contact moves over the curved surface): a relative error of order ``r/ρ`` in
 the slip (ρ the surface's radius of curvature, 1.8–8.3 cm here), which the flow rule turns
 into an error of the same order in the object's rate. It vanishes as ``r → 0``: on the −20°
-plan's turning part the yaw error is linear in ``r`` (−0.84°/mm); the default ``r = 0.1 mm``
-replays the whole plan within 0.004° of its final yaw (0.03° at worst along the way), the
+plan the yaw error is linear in ``r`` (−0.83°/mm) plus +0.08° that does not depend on it (the
+linear interpolation of the targets between knots, the servos' lags); the default
+``r = 0.1 mm`` replays the plan within 0.004° of its final yaw (0.03° at worst along the way), the
 contacts within 0.03 mm, every sliding contact on its limit surface (to 1e-15) and the
 lifter's normal force within 0.5% of the plan's. The replay table
 (``benchmarks/results/mujoco_replay.md``) has every plan and the radius series.
@@ -82,8 +83,9 @@ __all__ = [
 
 #: Default fingertip radius for the hemi-ellipsoid [m]: small against the surface's radii of
 #: curvature (1.8–8.3 cm), the model's point fingertip being the limit ``r → 0``. Measured on
-#: the first 12 intervals of the −20° plan (5 g fingertips): yaw off the plan by −0.33° at
-#: r = 0.5 mm, −0.12° at 0.25 mm, +0.008° at 0.1 mm, linear in r (−0.84°/mm).
+#: the −20° plan: final yaw off the plan by −0.75° at r = 1 mm, −0.34° at 0.5 mm, −0.13° at
+#: 0.25 mm, −0.004° at 0.1 mm: linear in r (−0.83°/mm, 4.2% of the turn per mm: r/ρ with
+#: ρ ≈ 2.4 cm), plus +0.08° that does not depend on r.
 HEMI_FINGERTIP_RADIUS = 0.1e-3
 #: The object's mass when the problem gives none (``setup.mass = 0``, no gravity) [kg]: only
 #: its inertia matters then, and slow motion keeps inertial forces negligible.
