@@ -19,22 +19,26 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import inspect
 import io
 import json
 import sys
 import tempfile
+import time
 from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import matplotlib
 import numpy as np
 
+matplotlib.use("Agg")  # files only: never open a window
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _report import stamp, write
 
-from planner import cli
+from planner import cli, plotting
 from planner.decomposition import project, project_batch, solve_decomposition
 from planner.exceptions import PlannerError
 from planner.friction import EllipticLimitSurface, PowerLawPressure
@@ -44,13 +48,41 @@ from planner.kinematics import (
     planar_grasp_jacobian,
     spatial_grasp_jacobian,
 )
+from planner.nlp import PlanarPlanProblem, build_plan_nlp
 from planner.plan import load_plan
 from planner.problems import card, hemi_ellipsoid
-from planner.spatial import FingertipSchedule, load_spatial_trajectory
+from planner.simulate import simulate_card, simulate_planar_motion
+from planner.spatial import (
+    FingertipSchedule,
+    HemiEllipsoidSetup,
+    load_spatial_trajectory,
+    simulate_hemi_ellipsoid,
+)
+from planner.spatial_nlp import HemiPlanProblem, build_hemi_plan_nlp, objective_weights
 from planner.surfaces import Ellipsoid
 from planner.trajectory import PlanarTrajectory
 
 OUTCOMES = ("refused", "returned", "crash", "nan")
+
+#: Faults the fuzz found in code others own at the time of writing (planner/nlp.py,
+#: planner/planning.py), left out of the generated inputs until fixed there.
+DEFERRED = (
+    "CardPlanner(card=...) of the wrong kind (a dict, a str, a HemiEllipsoid): AttributeError "
+    "in planner/planning.py, CardPlanner.__init__ (no type check)",
+    "CardPlanner(max_speed=...) is not checked: NaN gives a plan problem holding NaN, a list "
+    "a TypeError, 1e300 an OverflowError, all in planner/nlp.py build_plan_nlp",
+    "PlanarPlanProblem's contacts_body, mu, fn, lam, half_extent, pose, margin, max_speed and "
+    "max_spin are not checked by build_plan_nlp (planner/nlp.py): NaN/inf are built into the "
+    "NLP, wrong shapes or types raise IndexError, TypeError or CasADi's RuntimeError",
+    "CardPlanner.plan(duration=...) <= 0 is not refused before the solve (finite_scalar in "
+    "planner/planning.py): it ends in PlanningError 'Infeasible_Problem_Detected' after IPOPT",
+    "PlanNLP.solve(theta_goal=...) takes float(theta_goal): NaN passes, a str raises ValueError "
+    "(planner/nlp.py)",
+    "CardPlanner's contact_goal, translation_goal and allow_spin are not checked to be booleans: "
+    "allow_spin=NaN is stored in the plan problem (planner/planning.py, planner/nlp.py)",
+    "CardPlanner.plan: contact or position goals off the card (finite) are refused by the solver "
+    "(PlanningError after IPOPT), not before it (planner/planning.py)",
+)
 TARGETS = (
     "cli",
     "decomposition",
@@ -61,6 +93,14 @@ TARGETS = (
     "limit surface",
     "pressure model",
     "problems",
+    "card simulator",
+    "planar simulator",
+    "hemi simulator",
+    "card planner",
+    "card goals",
+    "hemi planner",
+    "nlp builders",
+    "plotting",
 )
 
 
@@ -207,29 +247,109 @@ def _schedule(rng: np.random.Generator) -> Callable[[], Any]:
     return lambda: FingertipSchedule(t, v)
 
 
-def _cli(rng: np.random.Generator, folder: Path) -> Callable[[], Any]:
-    """A command whose bad option must be refused before any long computation."""
-    junk = str(rng.choice(["nan", "-1", "abc", "inf", "1e400", "", "0", "3deg", "x=1"]))
-    options = [
-        ["thesis", "card", "--set", f"{rng.choice(['y0', 'mu', 'fn', 'v', 'dtau', 'zz'])}={junk}"],
-        ["thesis", "hemi-ellipsoid", "--set", f"{rng.choice(['a', 'z0', 'dt', 'q'])}={junk}"],
-        ["simulate", "card", "--set", f"{rng.choice(['y0', 'mu', 'width', 'w'])}={junk}"],
-        ["simulate", "card", "--dt", junk, "--mode", "thesis"],
-        ["plan", "card", "--goal", f"theta={junk}", "--out", str(folder / "p.json")],
-        ["plan", "card", "--goal", "theta=-10deg", "--goal", f"contact1={junk}"],
-        ["plan", "hemi-ellipsoid", "--goal", f"yaw={junk}", "--goal", "heights=0.02"],
-        ["plan", "hemi-ellipsoid", "--goal", "yaw=-1deg", "--goal", f"heights={junk}"],
-        ["plan", "card", "--goal", "theta=-1deg", "--out", str(folder / f"no/{junk}.json")],
+JUNK = ("nan", "-1", "abc", "inf", "-inf", "1e400", "", "0", "3deg", "x=1", "--", "1,2", "é")
+
+
+def _cli(rng: np.random.Generator, folder: Path, paths: dict[str, Path]) -> Callable[[], Any]:
+    """Every command and option of the CLI, one given junk, the rest valid and cheap.
+
+    Whatever could start a long computation is paired with an argument that is refused
+    before it (``--knots 1``, an unknown ``--set``), so a junk value that happens to be
+    valid is still checked and then stops; a few cheap commands run for real.
+    """
+    junk = str(rng.choice(JUNK))
+    out = str(folder / "p.json")
+    missing = str(folder / "none" / f"x{junk}")
+    path = [str(folder / f"o{junk}"), missing, str(folder), str(folder / f"o{junk}.txt")][
+        int(rng.integers(0, 4))
+    ]
+    plan_file = str(rng.choice([str(paths["plan"]), str(paths["hemi-plan"])]))
+    stop = ["--knots", "1"]  # refused by the NLP build, after the goal and the outputs
+    card_goal = ["--goal", "theta=-10deg"]
+    hemi_goal = ["--goal", "yaw=-5deg", "--goal", "heights=0.035"]
+    card_names = ["y0", "mu", "fn", "v", "dtau", "zz", "width", "mn_max", "n_max", "rate"]
+    hemi_names = ["a", "z0", "dt", "q", "n_fingers", "mu", "support_force", "mass", "t_end"]
+    sim_card = ["simulate", "card"]
+    sim_hemi = ["simulate", "hemi-ellipsoid"]
+    spoil = ["--set", "zz=1"]  # refused after the output paths were checked
+    options: list[list[str]] = [
+        # top level
+        [str(rng.choice(["--help", "--version", "-h", "--nope", "nope", "-x", junk]))],
+        [],
+        [str(rng.choice(["thesis", "simulate", "plan"]))],
+        # thesis
+        ["thesis", "card", "--set", f"{rng.choice(card_names)}={junk}"],
+        ["thesis", "card", "--set", str(rng.choice(["y0", "=1", "y0=", junk]))],
+        ["thesis", "card", "--rate", junk],
+        ["thesis", "card", "--csv", path],
+        ["thesis", "hemi-ellipsoid", "--set", f"{rng.choice(hemi_names)}={junk}"],
+        ["thesis", "hemi-ellipsoid", "--csv", path],
+        ["thesis", str(rng.choice(["square", junk]))],
+        # simulate
+        [*sim_card, "--set", f"{rng.choice(card_names)}={junk}"],
+        [*sim_card, "--dt", junk, "--mode", "thesis"],
+        [*sim_card, "--mode", junk, *spoil],
+        [*sim_card, str(rng.choice(["--csv", "--json", "--plot", "--animate"])), path, *spoil],
+        [*sim_hemi, "--set", f"{rng.choice(hemi_names)}={junk}", "--set", "zz=1"],
+        [*sim_hemi, "--set", f"{rng.choice(hemi_names)}={junk}", "--dt", "-1"],
+        [*sim_hemi, "--dt", junk, "--mode", "thesis"],
+        [*sim_hemi, "--mode", junk, *spoil],
+        [*sim_hemi, str(rng.choice(["--csv", "--json", "--plot", "--animate"])), path, *spoil],
+        # plan card
+        ["plan", "card", "--goal", f"theta={junk}", *stop],
+        ["plan", "card", *card_goal, "--goal", f"{rng.choice(['contact1', 'contact2'])}={junk}"],
+        ["plan", "card", *card_goal, "--goal", f"{rng.choice(['x', 'y', 'z'])}={junk}", *stop],
+        ["plan", "card", "--goal", str(rng.choice(["theta", "=1", junk])), *stop],
+        ["plan", "card", *card_goal, "--knots", str(rng.choice([*JUNK, "1", "-5", "2.5"]))],
+        ["plan", "card", *card_goal, "--objective", junk, *stop],
+        ["plan", "card", *card_goal, "--duration", junk, *stop],
+        ["plan", "card", *card_goal, "--spin", junk, *stop],
+        ["plan", "card", *card_goal, "--set", f"{rng.choice(card_names)}={junk}", *stop],
+        ["plan", "card", *card_goal, str(rng.choice(["--out", "--plot", "--animate"])), path],
+        ["plan", "card", *card_goal, "--knots", "1", "NO-OUT"],  # argparse refuses
+        # plan hemi-ellipsoid
+        ["plan", "hemi-ellipsoid", "--goal", f"yaw={junk}", "--goal", "heights=0.03", *stop],
+        ["plan", "hemi-ellipsoid", "--goal", "yaw=-1deg", "--goal", f"heights={junk}", *stop],
+        ["plan", "hemi-ellipsoid", "--goal", f"{rng.choice(['pitch', 'yaw'])}={junk}", *stop],
+        ["plan", "hemi-ellipsoid", *hemi_goal, "--knots", str(rng.choice([*JUNK, "1", "-2"]))],
+        ["plan", "hemi-ellipsoid", *hemi_goal, "--objective", junk, *stop],
+        ["plan", "hemi-ellipsoid", *hemi_goal, "--duration", junk, *stop],
+        ["plan", "hemi-ellipsoid", *hemi_goal, "--spin", junk, *stop],
+        ["plan", "hemi-ellipsoid", *hemi_goal, "--set", f"{rng.choice(hemi_names)}={junk}", *stop],
+        [
+            "plan",
+            "hemi-ellipsoid",
+            *hemi_goal,
+            str(rng.choice(["--out", "--plot", "--animate"])),
+            path,
+        ],
+        # verify, replay, export-mjcf: bad files and bad outputs
+        ["verify", str(rng.choice([path, missing, str(folder)]))],
+        ["verify", str(paths[str(rng.choice(["trajectory", "spatial"]))])],
+        ["verify", plan_file, junk],
+        ["replay", str(rng.choice([path, missing, str(paths["hemi-plan"])]))],
+        ["replay", str(paths["hemi-plan"]), str(rng.choice(["--out", "--plot"])), path],
+        [
+            "export-mjcf",
+            str(rng.choice([path, missing, str(paths["hemi-plan"])])),
+            str(folder / "m.xml"),
+        ],
+        ["export-mjcf", str(paths["plan"]), path],
+        # figure
         ["figure", str(rng.choice(["4.4", "9.9", junk])), "--out", str(folder / f"f{junk}.jpg")],
-        ["verify", str(folder / f"missing{junk}.json")],
+        ["figure", str(rng.choice(["4.1", "2.5"])), "--out", path],
+        ["figure", str(rng.choice(["4.1", junk]))],
+        ["figure", "--list", junk],
+        # bench: never started (a bad choice, a bad preset, or --out an existing file)
+        ["bench", junk],
+        ["bench", "qp", "--settings", junk],
+        ["bench", str(rng.choice(["qp", "nlp", "all"])), "--out", str(paths["plan"])],
     ]
     argv = options[int(rng.integers(0, len(options)))]
-    if argv[0] == "plan":
-        # One knot is refused when the NLP is built, after the goal is parsed: a junk value
-        # that happens to be a valid goal does not start a solve.
-        argv = [*argv, "--knots", "1"]
-        if "--out" not in argv:
-            argv = [*argv, "--out", str(folder / "p.json")]
+    if argv[-1:] == ["NO-OUT"]:
+        argv = argv[:-1]
+    elif argv[:1] == ["plan"] and len(argv) > 2 and "--out" not in argv:
+        argv = [*argv, "--out", out]
 
     def call() -> Any:
         err = io.StringIO()
@@ -238,12 +358,13 @@ def _cli(rng: np.random.Generator, folder: Path) -> Callable[[], Any]:
                 code = cli.main(argv)
             except SystemExit as exc:  # argparse's own usage errors: exit 2, one message
                 code = exc.code if isinstance(exc.code, int) else 2
-        lines = [line for line in err.getvalue().splitlines() if line.strip()]
-        if code == 0:
+        text = err.getvalue()
+        lines = [line for line in text.splitlines() if line.strip()]
+        if code == 0 and "Traceback" not in text:
             return None
-        if code in (1, 2) and "Traceback" not in err.getvalue() and lines:
+        if code in (1, 2) and "Traceback" not in text and lines:
             raise PlannerError(lines[-1])  # counted as refused: a clear one-line answer
-        raise RuntimeError(f"exit {code}: {err.getvalue()[:200]}")
+        raise RuntimeError(f"exit {code} {argv}: {text[-200:]}")
 
     return call
 
@@ -283,6 +404,491 @@ def _files(rng: np.random.Generator, folder: Path, seeds: dict[str, str]) -> Cal
     return lambda: loader(path)
 
 
+# --- the expensive targets: simulators, planners, NLP builders, plots, every CLI option --------
+#
+# Each draws one argument to spoil and leaves the others valid and cheap (short motions, few
+# knots), so that most inputs are refused by the validation layer before any integration or
+# solve; a few valid-but-odd inputs run a real, cheap one.
+
+
+def bad_scalar(rng: np.random.Generator, good: Any, valid: float = 0.05) -> Any:
+    """A scalar argument of a kind users get wrong; ``good`` itself with probability ``valid``."""
+    if rng.random() < valid:
+        return good
+    kinds: list[Any] = [
+        np.nan,
+        np.inf,
+        -np.inf,
+        0.0,
+        -1.0,
+        "abc",
+        None,
+        [1.0, 2.0],
+        {"a": 1},
+        1e300,
+        -1e-300,
+        np.array([np.nan]),
+        "1",
+        1 + 2j,
+    ]
+    return kinds[int(rng.integers(0, len(kinds)))]
+
+
+#: Values that are not real numbers at all (for arguments whose every number starts a solve).
+NOT_NUMBERS: tuple[Any, ...] = (np.nan, np.inf, -np.inf, "abc", None, [1.0, 2.0], {"a": 1}, "1")
+NOT_NUMBERS += (np.array([np.nan]), 1 + 2j, True)
+
+
+def _not_finite(rng: np.random.Generator, value: Any) -> Any:
+    """``value``, with a NaN put in if it is an array of finite numbers (which would be a goal
+    that starts a solve: the solver, not a check, refuses a goal off the card; see DEFERRED)."""
+    if isinstance(value, np.ndarray) and value.size and np.all(np.isfinite(value)):
+        value = value.copy()
+        value.flat[int(rng.integers(0, value.size))] = np.nan
+    return value
+
+
+class Context:
+    """What the expensive targets share: a scratch folder, valid objects, built planners."""
+
+    def __init__(self, folder: Path, seeds: dict[str, str]) -> None:
+        self.folder = folder
+        paths = {}
+        for kind, text in seeds.items():
+            paths[kind] = folder / f"seed-{kind}.json"
+            paths[kind].write_text(text, encoding="utf-8")
+        self.paths = paths
+        self.plan = load_plan(paths["plan"])
+        self.hemi_plan = load_plan(paths["hemi-plan"])
+        self.trajectory = PlanarTrajectory.from_json(paths["trajectory"])
+        self.spatial = load_spatial_trajectory(paths["spatial"])
+        self._planners: dict[str, Any] = {}
+
+    def planner(self, which: str) -> Any:
+        """A small planner, built once per fuzz run (its warm starts are part of the run)."""
+        from planner.planning import CardPlanner
+        from planner.spatial_planning import HemiEllipsoidPlanner
+
+        if which not in self._planners:
+            self._planners[which] = {
+                "card": lambda: CardPlanner(knots=4),
+                "card-contacts": lambda: CardPlanner(knots=4, contact_goal=True),
+                "card-position": lambda: CardPlanner(knots=4, translation_goal=True),
+                "hemi": lambda: HemiEllipsoidPlanner(knots=4),
+            }[which]()
+        return self._planners[which]
+
+
+def _dict(obj: Any) -> dict[str, Any]:
+    """A dataclass' fields by name."""
+    import dataclasses
+
+    return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
+
+
+def _fields(obj: Any) -> list[Any]:
+    """The values of a dataclass' fields (what a built object was built from)."""
+    import dataclasses
+
+    return [getattr(obj, f.name) for f in dataclasses.fields(obj)]
+
+
+def _card_simulator(rng: np.random.Generator) -> Callable[[], Any]:
+    # Thesis mode over 2 s: two Euler steps when every argument is valid.
+    kwargs: dict[str, Any] = {"mode": "thesis", "dt": 1.0, "t_max": 2.0}
+    slot = str(rng.choice(["card", "mode", "dt", "t_max", "stop_edge", "rtol"]))
+    if slot == "card":
+        options: list[Any] = ["abc", None, {"y0": 0.01}, 3.0, hemi_ellipsoid.make(), [0.01]]
+        options.append(card.make(y0=0.0239, mn_max=1e-9))  # valid, odd: near the edge, hard
+        value = options[int(rng.integers(0, len(options)))]
+        return lambda: simulate_card(value, **kwargs)
+    if slot == "mode":
+        kwargs["mode"] = ["nope", "", None, 3, "THESIS", "converged", ["thesis"]][
+            int(rng.integers(0, 7))
+        ]
+    else:
+        good = {"dt": 1.0, "t_max": 2.0, "stop_edge": False, "rtol": 1e-6}[slot]
+        kwargs[slot] = bad_scalar(rng, good)
+    return lambda: simulate_card(**kwargs)
+
+
+def _planar_simulator(rng: np.random.Generator) -> Callable[[], Any]:
+    """Motion control: fingertip velocities given, 0.2 s of motion."""
+    n = int(rng.integers(1, 4))
+    kwargs: dict[str, Any] = {
+        "contacts_body": rng.uniform(-0.01, 0.01, (n, 2)),
+        "fingertip_velocity": rng.normal(0, 3e-3, (n, 2)),
+        "mu": np.full(n, 0.5),
+        "fn": np.full(n, 1.0),
+        "lam": np.full(n, 0.005),
+        "duration": 0.2,
+        "mode": "thesis",
+        "dt": 0.1,
+        "half_extent": (0.02, 0.02),
+    }
+    slot = str(rng.choice([*kwargs, "pose", "fingertip_spin", "external_wrench_world", "support"]))
+    if slot in ("duration", "dt"):
+        kwargs[slot] = bad_scalar(rng, kwargs[slot])
+    elif slot == "mode":
+        kwargs[slot] = ["nope", None, 1, "converged"][int(rng.integers(0, 4))]
+    elif slot == "fingertip_velocity" and rng.random() < 0.3:
+        bad = bad_value(rng, (n, 2))
+        kwargs[slot] = lambda t: bad  # a function that returns junk
+    elif slot == "half_extent":
+        kwargs[slot] = bad_value(rng, (2,))
+    elif slot == "support":
+        kwargs[slot] = [bad_scalar(rng, 0.3, 0.5), bad_scalar(rng, 1.0, 0.5), 0.01]
+    else:
+        shape = {"pose": (3,), "fingertip_spin": (n,), "external_wrench_world": (3,)}
+        kwargs[slot] = bad_value(rng, shape.get(slot, np.shape(kwargs.get(slot))))
+    return lambda: simulate_planar_motion(**kwargs)
+
+
+_SETUP_GOOD = {
+    "mu": 1.0,
+    "support_mu": 0.5,
+    "support_force": 2.0,
+    "support_radius": 0.02,
+    "z_stop": 0.01,
+    "t_end": 0.3,
+    "mass": 0.01,
+    "gravity": 9.81,
+}
+
+
+def _hemi_simulator(rng: np.random.Generator) -> Callable[[], Any]:
+    # 0.3 s of the thesis' motion in one Euler step, when every argument is valid.
+    kwargs: dict[str, Any] = {"mode": "thesis", "dt": 0.5}
+    setup: dict[str, Any] = {"t_end": 0.3}
+    problem: Any = None
+    slot = str(rng.choice(["problem", "setup", "setup", "mode", "dt", "rtol", "schedule"]))
+    if slot == "problem":
+        options: list[Any] = ["abc", 3.0, card.make(), {"a": 0.03}]
+        options.append(hemi_ellipsoid.make(n_fingers=4, z0=0.045))  # valid, odd: 4 fingers
+        problem = options[int(rng.integers(0, len(options)))]
+    elif slot == "setup":
+        name = str(rng.choice(list(_SETUP_GOOD)))
+        setup[name] = bad_scalar(rng, _SETUP_GOOD[name])
+        if rng.random() < 0.1:
+            setup = {"__bad__": "abc"}  # not a setup at all
+    elif slot == "mode":
+        kwargs["mode"] = ["nope", None, 2, "converged"][int(rng.integers(0, 4))]
+    elif slot in ("dt", "rtol"):
+        kwargs[slot] = bad_scalar(rng, {"dt": 0.5, "rtol": 1e-6}[slot])
+    else:
+        kwargs["mode"], kwargs["rtol"] = "converged", 1e-6
+        n = 2 if rng.random() < 0.2 else 3  # a schedule for the wrong number of fingers
+        t = np.array([0.0, 0.05, 0.1])
+        velocity = rng.normal(0, 5e-3, (2, n, 2))
+        spin: Any = None
+        part = int(rng.integers(0, 4))
+        if part == 0:
+            t = bad_value(rng, (3,))
+        elif part == 1:
+            velocity = bad_value(rng, (2, n, 2))
+        elif part == 2:
+            spin = bad_value(rng, (2, n))
+        else:
+            velocity = velocity * 100  # valid, odd: contacts run off the object
+        schedule: list[Any] = []
+
+        def call() -> Any:
+            schedule.append(FingertipSchedule(t, velocity, spin))
+            return simulate_hemi_ellipsoid(schedule=schedule[-1], **kwargs)
+
+        return call
+
+    def run() -> Any:
+        made = setup.get("__bad__") or HemiEllipsoidSetup(**setup)
+        return simulate_hemi_ellipsoid(problem, made, **kwargs)
+
+    return run
+
+
+def _card_planner(rng: np.random.Generator) -> Callable[[], Any]:
+    """Building a card planner (an NLP build, no solve)."""
+    from planner.planning import CardPlanner
+
+    kwargs: dict[str, Any] = {"knots": 3}
+    # Not ``card`` (of the wrong kind) nor ``max_speed``: see DEFERRED.
+    slot = str(rng.choice(["card", "knots", "objective", "fn_bounds", "solver", "flags"]))
+    if slot == "card":
+        kwargs["card"] = card.make(y0=0.0239, v=1e-6)  # valid, odd
+    elif slot == "knots":
+        kwargs["knots"] = [0, 1, -3, 2.5, "4", None, True, np.nan, 2][int(rng.integers(0, 9))]
+    elif slot == "objective":
+        kwargs["objective"] = ["nope", "", None, 3, ["nrb"], "time"][int(rng.integers(0, 6))]
+    elif slot == "fn_bounds":
+        kwargs["fn_bounds"] = [bad_scalar(rng, 0.5, 0.5), bad_scalar(rng, 2.0, 0.5)]
+    elif slot == "solver":
+        kwargs["solver"] = ["nope", "", None, 3, "IPOPT", "sqpmethod"][int(rng.integers(0, 6))]
+    else:
+        name = str(rng.choice(["contact_goal", "translation_goal", "allow_spin"]))
+        kwargs[name] = ["yes", None, 2, True][int(rng.integers(0, 4))]
+
+    def call() -> Any:
+        built = CardPlanner(**kwargs)
+        return _fields(built.problem)
+
+    return call
+
+
+def _card_goals(rng: np.random.Generator, ctx: Context) -> Callable[[], Any]:
+    """Goals given to a built card planner: refused before the solve, or (rarely) planned."""
+    which = str(rng.choice(["card", "card-contacts", "card-position"]))
+    contacts: Any = [[0.002, 0.012], [-0.002, -0.012]] if which == "card-contacts" else None
+    position: Any = [0.001, 0.0] if which == "card-position" else None
+    theta: Any = np.radians(-10.0)
+    duration: Any = None
+    slot = int(rng.integers(0, 5))
+    if slot == 0:
+        theta = bad_scalar(rng, theta, 0.02 if which == "card" else 0.0)
+        if theta is None or (isinstance(theta, float) and theta in (0.0, -1.0, 1e300, -1e-300)):
+            theta = NOT_NUMBERS[int(rng.integers(0, len(NOT_NUMBERS)))]
+    elif slot == 1:
+        contacts = _not_finite(rng, bad_value(rng, (2, 2))) if rng.random() < 0.8 else [[0.0]]
+    elif slot == 2:
+        position = _not_finite(rng, bad_value(rng, (2,))) if rng.random() < 0.8 else [1.0, 2, 3]
+    elif slot == 3:
+        duration = bad_scalar(rng, 3.0, 0.0)
+        if duration is None or (
+            isinstance(duration, float) and duration in (0, -1, 1e300, -1e-300)
+        ):
+            duration = np.nan  # legal numbers here start solves: keep them to the CLI fuzz
+    else:
+        plan, tol = ctx.plan, str(rng.choice(["rotation_tol", "contact_tol", "position_tol"]))
+        value = bad_scalar(rng, 1e-3, 0.01)
+        return lambda: plan.verify(**{tol: value})
+    planner = ctx.planner(which)
+    return lambda: planner.plan(theta, contacts, position=position, duration=duration)
+
+
+def _hemi_planner(rng: np.random.Generator, ctx: Context) -> Callable[[], Any]:
+    """Building a hemi-ellipsoid planner, or goals given to a built one."""
+    from planner.spatial_planning import HemiEllipsoidPlanner
+
+    if rng.random() < 0.5:
+        planner = ctx.planner("hemi")
+        yaw: Any = np.radians(-5.0)
+        heights: Any = 0.035
+        duration: Any = None
+        slot = int(rng.integers(0, 4))
+        if slot == 0:
+            yaw = NOT_NUMBERS[int(rng.integers(0, len(NOT_NUMBERS)))]
+        elif slot == 1:
+            heights = bad_value(rng, (3,)) if rng.random() < 0.5 else bad_scalar(rng, 0.0, 0.0)
+            if isinstance(heights, np.ndarray) and np.all(np.isfinite(heights)):
+                heights = heights - 1.0  # finite: below the object's base
+        elif slot == 2:
+            duration = np.nan if rng.random() < 0.5 else "abc"
+        else:
+            plan, value = ctx.hemi_plan, bad_scalar(rng, 1e-3, 0.0)
+            value = np.nan if value == 1e300 else value  # valid: a 4 s replay
+            tol = str(rng.choice(["yaw_tol", "contact_tol", "rtol"]))
+            return lambda: plan.verify(**{tol: value})
+        return lambda: planner.plan(yaw, heights, duration=duration)
+    kwargs: dict[str, Any] = {"knots": 2}
+    slot = str(
+        rng.choice(["problem", "setup", "knots", "objective", "solver", "max_speed", "bounds"])
+    )
+    if slot == "problem":
+        kwargs["problem"] = ["abc", card.make(), 2.0][int(rng.integers(0, 3))]
+    elif slot == "setup":
+        name = str(rng.choice(list(_SETUP_GOOD)))
+        kwargs["setup"] = HemiEllipsoidSetup(**{name: bad_scalar(rng, _SETUP_GOOD[name])})
+    elif slot == "knots":
+        kwargs["knots"] = [0, 1, -3, 2.5, "4", None, False, np.inf][int(rng.integers(0, 8))]
+    elif slot == "objective":
+        kwargs["objective"] = [
+            "nope",
+            {},
+            {"nrb": np.nan},
+            {"nrb": -1.0},
+            {"time": 1.0, "nrb": 1.0},
+            {"zz": 1.0},
+            None,
+            3,
+            {"effort": 1.0, "slip": 1e-3},
+        ][int(rng.integers(0, 9))]
+    elif slot == "solver":
+        kwargs["solver"] = ["nope", None, 7, "Ipopt"][int(rng.integers(0, 4))]
+    elif slot == "max_speed":
+        kwargs["max_speed"] = bad_scalar(rng, 0.01)
+    else:
+        kwargs["height_bounds"] = [bad_scalar(rng, 0.01, 0.3), bad_scalar(rng, 0.045, 0.3)]
+
+    def call() -> Any:
+        built = HemiEllipsoidPlanner(**kwargs)
+        return _fields(built.problem)
+
+    return call
+
+
+def _nlp_builders(rng: np.random.Generator) -> Callable[[], Any]:
+    """The NLP builders themselves, on problems with one spoilt field."""
+    which = int(rng.integers(0, 3))
+    if which == 0:
+        # The arguments build_plan_nlp checks; not the problem's arrays (see DEFERRED).
+        problem = PlanarPlanProblem(
+            contacts_body=np.array([[0.0, 0.015], [0.0, -0.015]]),
+            mu=np.full(2, 0.38),
+            fn=np.full(2, 1.0),
+            lam=np.full(2, 0.0065),
+            half_extent=(0.018, 0.024),
+        )
+        kwargs: dict[str, Any] = {}
+        slot = str(rng.choice(["knots", "objective", "solver", "fn_bounds", "solver_options"]))
+        if slot == "knots":
+            kwargs["knots"] = [0, 1, -3, 2.5, "4", None, True, np.nan, 2][int(rng.integers(0, 9))]
+        elif slot == "objective":
+            kwargs["objective"] = ["nope", "", None, 3, "NRB", "slip"][int(rng.integers(0, 6))]
+        elif slot == "solver":
+            kwargs["solver"] = ["nope", "", None, 3, "fatrop!"][int(rng.integers(0, 5))]
+        elif slot == "solver_options":
+            kwargs["solver_options"] = ["abc", {"ipopt.nope": 1}, {"ipopt.max_iter": "x"}, 3][
+                int(rng.integers(0, 4))
+            ]
+        bounds = [bad_scalar(rng, 0.5, 0.5), bad_scalar(rng, 2.0, 0.5)]
+
+        def planar() -> Any:
+            p = (
+                PlanarPlanProblem(**{**_dict(problem), "fn_bounds": bounds})
+                if slot == "fn_bounds"
+                else problem
+            )
+            return _fields(build_plan_nlp(p, **{"knots": 3, **kwargs}).problem)
+
+        return planar
+    if which == 1:
+        hemi: dict[str, Any] = {
+            "problem": hemi_ellipsoid.make(),
+            "setup": HemiEllipsoidSetup(),
+            "height_bounds": None,
+            "max_speed": None,
+            "max_spin": 1.0,
+            "min_support_force": 0.5,
+        }
+        name = str(rng.choice([*hemi, "solver_options"]))
+        options: Any = None
+        if name == "solver_options":
+            options = ["abc", {"ipopt.nope": 1}, {"ipopt.max_iter": "x"}, 3][
+                int(rng.integers(0, 4))
+            ]
+        elif name in ("problem", "setup"):
+            hemi[name] = ["abc", None, 1.0][int(rng.integers(0, 3))]
+        elif name == "height_bounds":
+            hemi[name] = [bad_scalar(rng, 0.01, 0.4), bad_scalar(rng, 0.045, 0.4)]
+        else:
+            hemi[name] = bad_scalar(rng, 0.5)
+
+        def spatial() -> Any:
+            problem = HemiPlanProblem(**hemi)
+            return _fields(build_hemi_plan_nlp(problem, 2, solver_options=options).problem)
+
+        return spatial
+    objective = [
+        "nope",
+        {"nrb": np.inf},
+        {"slip": 0.0},
+        {"effort": "1"},
+        {3: 1.0},
+        [],
+        {"time": 1.0},
+        "effort",
+    ][int(rng.integers(0, 8))]
+    return lambda: list(objective_weights(objective).values())
+
+
+_PLOTS = (
+    "plot_fingertip_paths",
+    "plot_rate",
+    "plot_rb_nrb",
+    "plot_limit_surfaces",
+    "plot_summary",
+    "plot_plan",
+    "plot_hemi_path",
+    "plot_hemi_rates",
+    "plot_hemi_sliding_angle",
+    "plot_hemi_limit_surface",
+    "plot_hemi_ellipsoid",
+    "plot_spatial_plan",
+    "animate_planar",
+    "animate_plan",
+    "animate_spatial_plan",
+    "save_figure",
+    "make_figure",
+    "plot_replay",
+)
+
+
+def _plots(rng: np.random.Generator, ctx: Context) -> Callable[[], Any]:
+    """Plotting functions given the wrong objects, counts and paths (drawing nothing)."""
+    import matplotlib.pyplot as plt
+
+    name = str(rng.choice(_PLOTS))
+    function = getattr(plotting, name)
+    right = {
+        "plot_plan": ctx.plan,
+        "animate_plan": ctx.plan,
+        "plot_replay": ctx.plan,
+        "plot_spatial_plan": ctx.hemi_plan,
+        "animate_spatial_plan": ctx.hemi_plan,
+    }.get(name, ctx.spatial if "hemi" in name else ctx.trajectory)
+    wrong: list[Any] = [None, "abc", 3.0, {"t": [0.0]}, np.zeros(3)]
+    wrong += [o for o in (ctx.plan, ctx.hemi_plan, ctx.trajectory, ctx.spatial) if o is not right]
+    subject = wrong[int(rng.integers(0, len(wrong)))]
+    if name == "make_figure":
+        figure = ["nope", "", None, 4.1, "4.9", "2.5 "][int(rng.integers(0, 6))]
+        return lambda: function(figure)
+    if name == "save_figure":
+        folder = ctx.folder
+        target = [folder / "f.jpg", folder / "none" / "f.png", folder / "f", "abc", None, 3]
+        path = target[int(rng.integers(0, len(target)))]
+
+        def save() -> Any:
+            fig = plt.figure()
+            try:
+                return function(fig, path) and None
+            finally:
+                plt.close(fig)
+
+        return save
+    args: list[Any] = [subject]
+    kwargs: dict[str, Any] = {}
+    if name.startswith("animate"):
+        good_path = ctx.folder / "a.gif"
+        path: Any = good_path
+        slot = int(rng.integers(0, 4))
+        if slot == 1:
+            args[0] = right
+            path = [ctx.folder / "a.png", ctx.folder / "none" / "a.gif", None, 3][
+                int(rng.integers(0, 4))
+            ]
+        elif slot in (2, 3):
+            args[0] = right
+            kwargs["frames" if slot == 2 else "fps"] = [0, -2, np.nan, "abc", 2.5, None][
+                int(rng.integers(0, 6))
+            ]
+        args.append(path)
+    elif name == "plot_fingertip_paths" and rng.random() < 0.5:
+        args[0] = right
+        kwargs["n_outlines"] = [0, -1, np.nan, "abc", 2.5, None, 10**9][int(rng.integers(0, 7))]
+    elif name == "plot_replay":
+        args = [right, subject] if rng.random() < 0.5 else [subject, None]
+    elif rng.random() < 0.2 and "ax" in inspect.signature(function).parameters:
+        args = [right]
+        kwargs["ax"] = ["abc", 3, {"a": 1}][int(rng.integers(0, 3))]
+
+    def call() -> Any:
+        try:
+            out = function(*args, **kwargs)
+            return None if out is None else type(out).__name__
+        finally:
+            plt.close("all")
+
+    return call
+
+
 def seed_files(folder: Path) -> dict[str, str]:
     """Valid files of every kind, made once (small: a 6-knot plan, short simulations)."""
     from planner.planning import CardPlanner
@@ -302,18 +908,24 @@ def seed_files(folder: Path) -> dict[str, str]:
 
 
 def fuzz(
-    inputs: int, seed: int, seeds: dict[str, str] | None = None
+    inputs: int,
+    seed: int,
+    seeds: dict[str, str] | None = None,
+    seconds: dict[str, float] | None = None,
 ) -> tuple[Counter[tuple[str, str]], list[list[Any]]]:
     """Throw ``inputs`` generated inputs at the public surface; outcomes per target.
 
-    ``seeds``: the valid files to damage (default: made by :func:`seed_files`).
+    ``seeds``: the valid files to damage (default: made by :func:`seed_files`);
+    ``seconds``: filled with the time spent per target (not part of the deterministic result).
     """
+    seconds = {} if seconds is None else seconds
     rng = np.random.default_rng(seed)
     counts: Counter[tuple[str, str]] = Counter()
     faults: list[list[Any]] = []
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         seeds = seed_files(folder) if seeds is None else seeds
+        ctx = Context(folder, seeds)
         targets: dict[str, Callable[[np.random.Generator], Callable[[], Any]]] = {
             "limit surface": _surface,
             "pressure model": _pressure,
@@ -322,14 +934,24 @@ def fuzz(
             "problems": _problems,
             "ellipsoid": _surfaces,
             "fingertip schedule": _schedule,
-            "cli": lambda r: _cli(r, folder),
+            "cli": lambda r: _cli(r, folder, ctx.paths),
             "file loaders": lambda r: _files(r, folder, seeds),
+            "card simulator": _card_simulator,
+            "planar simulator": _planar_simulator,
+            "hemi simulator": _hemi_simulator,
+            "card planner": _card_planner,
+            "card goals": lambda r: _card_goals(r, ctx),
+            "hemi planner": lambda r: _hemi_planner(r, ctx),
+            "nlp builders": _nlp_builders,
+            "plotting": lambda r: _plots(r, ctx),
         }
         names = list(targets)
         with np.errstate(all="ignore"):
             for i in range(inputs):
                 name = names[i % len(names)]
+                start = time.perf_counter()
                 outcome, detail = run_one(targets[name](rng))
+                seconds[name] = seconds.get(name, 0.0) + time.perf_counter() - start
                 counts[(name, outcome)] += 1
                 if outcome in ("crash", "nan"):
                     faults.append([i, name, outcome, detail])
@@ -343,7 +965,10 @@ def main() -> None:
     parser.add_argument("--inputs", type=int, default=10_000)
     parser.add_argument("--seed", type=int, default=20261213)
     args = parser.parse_args()
-    counts, faults = fuzz(args.inputs, args.seed)
+    seconds: dict[str, float] = {}
+    start = time.perf_counter()
+    counts, faults = fuzz(args.inputs, args.seed, seconds=seconds)
+    wall = time.perf_counter() - start
     targets = sorted({name for name, _ in counts})
     rows = [[name, *(counts[(name, o)] for o in OUTCOMES)] for name in targets]
     total = [sum(counts[(n, o)] for n in targets) for o in OUTCOMES]
@@ -358,13 +983,34 @@ def main() -> None:
         "(or, for the CLI, exit 1/2 with one line on standard error); *returned*: a finite "
         "result; *crash*: another exception escaped; *nan*: a non-finite result.",
         "",
-        "| target (index in the CSV) | " + " | ".join(OUTCOMES) + " |",
-        "|" + "---|" * (len(OUTCOMES) + 1),
+        "| target (index in the CSV) | " + " | ".join(OUTCOMES) + " | time [s] |",
+        "|" + "---|" * (len(OUTCOMES) + 2),
         *[
-            f"| {r[0]} ({TARGETS.index(r[0])}) | " + " | ".join(str(v) for v in r[1:]) + " |"
+            f"| {r[0]} ({TARGETS.index(r[0])}) | "
+            + " | ".join(str(v) for v in r[1:])
+            + f" | {seconds.get(r[0], 0.0):.1f} |"
             for r in rows
         ],
-        "| **all** | " + " | ".join(str(v) for v in total) + " |",
+        "| **all** | " + " | ".join(str(v) for v in total) + f" | {wall:.0f} (wall) |",
+        "",
+        "What each target covers: *cli* every command and option of `planner` (each given one "
+        "junk value; whatever could start a long computation paired with a value refused "
+        "before it); *card simulator*, *planar simulator*, *hemi simulator* "
+        "`simulate_card`, `simulate_planar_motion`, `simulate_hemi_ellipsoid` (incl. "
+        "`schedule=` `FingertipSchedule` and `HemiEllipsoidSetup` fields); *card planner* "
+        "`CardPlanner(...)`; *card goals* `CardPlanner.plan` and `Plan.verify`; *hemi planner* "
+        "`HemiEllipsoidPlanner(...)`, its `plan` and `SpatialPlan.verify`; *nlp builders* "
+        "`build_plan_nlp`, `HemiPlanProblem`/`build_hemi_plan_nlp`, `objective_weights`; "
+        "*plotting* every public function of `planner.plotting` given the wrong objects, axes, "
+        "counts and paths. The expensive targets are fuzzed mostly at their validation layer: "
+        "a few valid-but-odd inputs run a real, short simulation or solve. The CSV holds the "
+        "counts only, and is the same run after run.",
+        "",
+        "## Known faults left out of the inputs",
+        "",
+        "Found by this fuzz in code owned by other work at the time (reported there):",
+        "",
+        *[f"- {d}" for d in DEFERRED],
         "",
     ]
     if faults:

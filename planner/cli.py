@@ -26,7 +26,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
     if not hasattr(args, "run"):
-        parser.print_help()
+        parser.print_usage(sys.stderr)
+        print("planner: error: a COMMAND is required (planner --help lists them)", file=sys.stderr)
         return 2
     try:
         if getattr(args, "csv", None):

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ._validation import positive_scalar
 from .decomposition import Decomposition, project_batch
 from .exceptions import InputError, PlannerError
 from .io import atomic_write_text
@@ -165,6 +166,12 @@ class Plan:
         """
         from .simulate import simulate_planar_motion
 
+        for name, tol in (
+            ("rotation_tol", rotation_tol),
+            ("contact_tol", contact_tol),
+            ("position_tol", position_tol),
+        ):
+            positive_scalar(name, tol)
         pose = self.pose[0].copy()
         contacts = self.contacts_body[0].copy()
         worst_c = worst_p = worst_r = 0.0

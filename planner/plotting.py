@@ -9,6 +9,7 @@ figure; :func:`save_figure` writes it atomically. Nothing is shown on screen.
 from __future__ import annotations
 
 import io
+import os
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -16,12 +17,15 @@ from typing import Any
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.animation import FuncAnimation, PillowWriter
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from .exceptions import InputError
 from .io import atomic_write_bytes
 from .plan import Plan
+from .spatial import SpatialTrajectory
+from .spatial_plan import SpatialPlan
 from .trajectory import PlanarTrajectory
 
 __all__ = [
@@ -46,6 +50,31 @@ __all__ = [
 MM = 1e3  # figures in mm
 
 
+def _check(name: str, value: Any, kinds: type | tuple[type, ...], what: str) -> None:
+    """Refuse an argument that is not one of ``kinds`` (``what``: their names for the user)."""
+    if not isinstance(value, kinds):
+        raise InputError(name, type(value).__name__, what)
+
+
+def _count(name: str, value: Any, most: int) -> int:
+    """A whole number in ``[1, most]`` (a number of outlines, frames, frames per second)."""
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, np.integer))
+        or not 1 <= value <= most
+    ):
+        raise InputError(name, value, f"an integer from 1 to {most}")
+    return int(value)
+
+
+def _file(path: Any, suffixes: tuple[str, ...]) -> Path:
+    """An output path ending in one of ``suffixes`` (``.gif``, ...)."""
+    if not isinstance(path, (str, os.PathLike)) or Path(path).suffix.lower() not in suffixes:
+        shown = path if isinstance(path, (str, os.PathLike)) else type(path).__name__
+        raise InputError("path", str(shown), "a " + " or ".join(suffixes) + " file")
+    return Path(path)
+
+
 def _card_outline(tr: PlanarTrajectory | Plan, k: int) -> np.ndarray:
     params = tr.problem.get("parameters", {})
     hx, hy = params.get("width", 0.036) / 2, params.get("height", 0.048) / 2
@@ -62,6 +91,8 @@ def _ellipse(ax: Any, force: float, moment: float, **style: Any) -> None:
 
 
 def _axes(ax: Any) -> tuple[Figure, Any]:
+    if ax is not None:
+        _check("ax", ax, Axes, "a matplotlib Axes, or None for a new figure")
     if ax is None:
         fig, ax = plt.subplots(figsize=(6, 5))
         return fig, ax
@@ -73,6 +104,8 @@ def plot_fingertip_paths(
 ) -> Figure:
     """Fig. 2.5: fingertip paths in the world [mm] with the object's outline at a few instants
     (of a trajectory, or at a few knots of a plan)."""
+    _check("tr", tr, (PlanarTrajectory, Plan), "a PlanarTrajectory or a planar Plan")
+    n_outlines = _count("n_outlines", n_outlines, 1000)
     fig, ax = _axes(ax)
     xw = tr.contacts_world() * MM
     for k in np.linspace(0, len(tr.t) - 1, n_outlines).astype(int):
@@ -92,6 +125,7 @@ def plot_fingertip_paths(
 
 def plot_rate(tr: PlanarTrajectory, ax: Any = None) -> Figure:
     """Fig. 4.1: the object's angular speed ``|ω|`` against time."""
+    _check("tr", tr, PlanarTrajectory, "a PlanarTrajectory")
     fig, ax = _axes(ax)
     ax.plot(tr.t, np.abs(tr.object_twist[:, 2]), lw=2)
     ax.set_xlabel("τ [s]")
@@ -103,6 +137,7 @@ def plot_rate(tr: PlanarTrajectory, ax: Any = None) -> Figure:
 
 def plot_rb_nrb(tr: PlanarTrajectory, ax: Any = None) -> Figure:
     """Fig. 4.2: weighted norms of finger 1's RB and NRB velocity components, and the index."""
+    _check("tr", tr, PlanarTrajectory, "a PlanarTrajectory")
     fig, ax = _axes(ax)
     _rb_nrb_panel(ax, tr.t, tr.decomposition())
     return fig
@@ -129,6 +164,7 @@ def _rb_nrb_panel(ax: Any, t: NDArray[np.float64], d: Any) -> None:
 
 def plot_limit_surfaces(tr: PlanarTrajectory, ax: Any = None) -> Figure:
     """Each contact's wrench along the motion on its (elliptic) limit surface."""
+    _check("tr", tr, PlanarTrajectory, "a PlanarTrajectory")
     fig, ax = _axes(ax)
     w = tr.wrenches
     force = np.broadcast_to(tr.mu * tr.fn, w.shape[:2])
@@ -180,6 +216,7 @@ def _limit_surface_panel(
 
 def plot_summary(tr: PlanarTrajectory) -> Figure:
     """The four panels above in one figure."""
+    _check("tr", tr, PlanarTrajectory, "a PlanarTrajectory")
     fig, axes = plt.subplots(2, 2, figsize=(11, 9))
     plot_fingertip_paths(tr, axes[0, 0])
     plot_rate(tr, axes[0, 1])
@@ -191,9 +228,8 @@ def plot_summary(tr: PlanarTrajectory) -> Figure:
 
 def save_figure(fig: Figure, path: str | Path, **kwargs: Any) -> Path:
     """Save ``fig`` atomically (format from the suffix: .png, .pdf, .svg) and close it."""
-    suffix = Path(path).suffix.lower().lstrip(".")
-    if suffix not in ("png", "pdf", "svg"):
-        raise InputError("path", str(path), "a .png, .pdf or .svg file")
+    _check("fig", fig, Figure, "a matplotlib Figure")
+    suffix = _file(path, (".png", ".pdf", ".svg")).suffix.lower().lstrip(".")
     buffer = io.BytesIO()
     fig.savefig(buffer, format=suffix, dpi=kwargs.pop("dpi", 120), **kwargs)
     plt.close(fig)
@@ -204,6 +240,7 @@ def plot_plan(plan: Plan) -> Figure:
     """A plan in three panels: the card at a few knots with the fingertip paths in the world,
     each finger's wrench on its limit surface over the intervals, and the RB/NRB split of the
     fingertip motion (finger 1's norms and the RB fraction) at each interval's start."""
+    _check("plan", plan, Plan, "a planar Plan")
     fig, axes = plt.subplots(1, 3, figsize=(16, 5))
     plot_fingertip_paths(plan, axes[0])
     force = plan.mu * plan.normal_force
@@ -221,6 +258,7 @@ def animate_planar(
     Left: the object and fingertips (paths so far); right: the current wrench of each
     contact on its limit surface.
     """
+    _check("tr", tr, PlanarTrajectory, "a PlanarTrajectory")
     w = tr.wrenches
     surface = _normalised_wrench(np.hypot(w[..., 0], w[..., 1]), w[..., 2], tr.mu * tr.fn, tr.lam)
     return _animate(tr, np.stack(surface, -1), path, frames=frames, fps=fps)
@@ -230,6 +268,7 @@ def animate_plan(plan: Plan, path: str | Path, *, frames: int = 60, fps: int = 1
     """GIF of a plan, as :func:`animate_planar`: the card at the knots, and each finger's
     wrench on its limit surface over the interval that starts there (the last knot shows the
     last interval's)."""
+    _check("plan", plan, Plan, "a planar Plan")
     ft = np.linalg.norm(plan.force, axis=-1)
     surface = _normalised_wrench(ft, plan.moment, plan.mu * plan.normal_force, plan.lam)
     held = np.stack(surface, -1)
@@ -246,8 +285,8 @@ def _animate(
 ) -> Path:
     """Write the GIF of ``tr``'s samples; ``surface`` ``(K, n, 2)`` is each contact's wrench
     on its limit surface at each sample, normalised (:func:`_normalised_wrench`)."""
-    if Path(path).suffix.lower() != ".gif":
-        raise InputError("path", str(path), "a .gif file")
+    _file(path, (".gif",))
+    frames, fps = _count("frames", frames, 10_000), _count("fps", fps, 1000)
     xw = tr.contacts_world() * MM
     n = xw.shape[1]
     idx = np.unique(np.linspace(0, len(tr.t) - 1, frames).astype(int))
@@ -303,8 +342,9 @@ def animate_spatial_plan(plan: Any, path: str | Path, *, frames: int = 40, fps: 
     Raises:
         InputError: If ``path`` is not a ``.gif`` file.
     """
-    if Path(path).suffix.lower() != ".gif":
-        raise InputError("path", str(path), "a .gif file")
+    _check("plan", plan, SpatialPlan, "a SpatialPlan")
+    _file(path, (".gif",))
+    frames, fps = _count("frames", frames, 10_000), _count("fps", fps, 1000)
     problem, _ = plan.problem_and_setup()
     xw = plan.contacts_world() * MM
     n = xw.shape[1]
@@ -353,6 +393,8 @@ def plot_hemi_path(tr: Any, thesis: Any = None, ax: Any = None) -> Figure:
         thesis: A :class:`planner.thesis.HemiEllipsoidProgramResult` (cm) to draw beside it.
         ax: Axes to draw on (default: a new figure).
     """
+    _check("tr", tr, SpatialTrajectory, "a SpatialTrajectory")
+    _thesis(thesis)
     fig, ax = _axes(ax)
     pts = tr.contact_points()[:, 0] * 100  # cm, as the thesis
     for j, name in enumerate("XYZ"):
@@ -375,6 +417,8 @@ def plot_hemi_path(tr: Any, thesis: Any = None, ax: Any = None) -> Figure:
 
 def plot_hemi_rates(tr: Any, thesis: Any = None, ax: Any = None) -> Figure:
     """Fig. 4.3: the object's ω_z and contact 1's spin slip ω_n; the thesis' ω_n beside."""
+    _check("tr", tr, SpatialTrajectory, "a SpatialTrajectory")
+    _thesis(thesis)
     fig, ax = _axes(ax)
     ax.plot(tr.t, tr.object_twist[:, 5], lw=2, label="object ω_z, general model")
     ax.plot(tr.t, tr.slips[:, 0, 2], lw=2, label="contact spin slip ω_n, general model")
@@ -389,6 +433,8 @@ def plot_hemi_rates(tr: Any, thesis: Any = None, ax: Any = None) -> Figure:
 
 def plot_hemi_sliding_angle(tr: Any, thesis: Any = None, ax: Any = None) -> Figure:
     """Fig. 4.4: elevation of contact 1's friction force above the horizontal tangent."""
+    _check("tr", tr, SpatialTrajectory, "a SpatialTrajectory")
+    _thesis(thesis)
     fig, ax = _axes(ax)
     f = tr.wrenches[:, 0]
     ax.plot(
@@ -408,6 +454,7 @@ def plot_hemi_sliding_angle(tr: Any, thesis: Any = None, ax: Any = None) -> Figu
 
 def plot_hemi_limit_surface(tr: Any, ax: Any = None) -> Figure:
     """Contact 1's wrench along the motion on its limit surface."""
+    _check("tr", tr, SpatialTrajectory, "a SpatialTrajectory")
     fig, ax = _axes(ax)
     f = tr.wrenches[:, 0]
     p = tr.parameters
@@ -424,6 +471,8 @@ def plot_hemi_limit_surface(tr: Any, ax: Any = None) -> Figure:
 
 def plot_hemi_ellipsoid(tr: Any, thesis: Any = None) -> Figure:
     """The four hemi-ellipsoid panels above in one figure (general model beside the thesis)."""
+    _check("tr", tr, SpatialTrajectory, "a SpatialTrajectory")
+    _thesis(thesis)
     fig, axes = plt.subplots(2, 2, figsize=(11, 9))
     plot_hemi_path(tr, thesis, axes[0, 0])
     plot_hemi_rates(tr, thesis, axes[0, 1])
@@ -452,6 +501,7 @@ def plot_spatial_plan(plan: Any) -> Figure:
     """A hemi-ellipsoid plan (:class:`planner.spatial_plan.SpatialPlan`): the object and the
     fingertip paths seen from above, the contact heights, the wrenches on their limit
     surfaces, and the object's turn with the lifter's load."""
+    _check("plan", plan, SpatialPlan, "a SpatialPlan")
     problem, setup = plan.problem_and_setup()
     fig, axes = plt.subplots(2, 2, figsize=(10, 8))
     top, heights, surface, turn = axes.ravel()
@@ -506,6 +556,9 @@ def plot_replay(plan: Plan, replay: Any) -> Figure:
     """A plan against its MuJoCo replay (:class:`planner.mujoco_replay.MujocoPlanReplay`):
     the card's rotation, the contacts in the card's frame, and each contact's wrench
     against its limit surface (1: sliding on it)."""
+    _check("plan", plan, Plan, "a planar Plan")
+    if not all(hasattr(replay, a) for a in ("pose", "contacts_body", "gauge")):
+        raise InputError("replay", type(replay).__name__, "a MujocoPlanReplay of the plan")
     fig, (turn, paths, gauge) = plt.subplots(1, 3, figsize=(13, 4))
     turn.plot(plan.t, np.degrees(plan.pose[:, 2]), "k-", lw=1.5, label="plan")
     turn.plot(plan.t, np.degrees(replay.pose[:, 2]), "o", color="tab:red", ms=3, label="MuJoCo")
@@ -559,6 +612,14 @@ def plot_hemi_replay(plan: Any, replay: Any) -> Figure:
     gauge.legend(fontsize=8)
     fig.tight_layout()
     return fig
+
+
+def _thesis(thesis: Any) -> None:
+    """Refuse a ``thesis`` argument that is neither ``None`` nor the thesis program's result."""
+    from .thesis import HemiEllipsoidProgramResult
+
+    if thesis is not None:
+        _check("thesis", thesis, HemiEllipsoidProgramResult, "a HemiEllipsoidProgramResult or None")
 
 
 def make_figure(name: str) -> Figure:

@@ -32,6 +32,7 @@ from .trajectory import PlanarTrajectory
 __all__ = ["MODES", "simulate_card", "simulate_force_direction", "simulate_planar_motion"]
 
 MODES = ("converged", "thesis")
+_MAX_EULER_STEPS = 1e7  # a motion-controlled motion runs its whole duration: more is a typo
 _ALIGNED = 1e-9  # |ω|·r0/v below this: the fingers have aligned, the object no longer turns
 
 
@@ -158,6 +159,8 @@ def simulate_card(
     from .problems import card as card_module
 
     card = card_module.make() if card is None else card
+    if not isinstance(card, card_module.Card):
+        raise InputError("card", type(card).__name__, "a planner.problems.card.Card or None")
     return simulate_force_direction(
         contacts_body=np.array([[0.0, card.y0], [0.0, -card.y0]]),
         directions_world=np.array([[1.0, 0.0], [-1.0, 0.0]]),
@@ -385,6 +388,13 @@ def simulate_planar_motion(
         raise UnknownNameError("mode", mode, MODES)
     duration = positive_scalar("duration", duration)
     dt = positive_scalar("dt", dt)
+    if mode == "thesis" and duration / dt > _MAX_EULER_STEPS:
+        raise InputError(
+            "dt",
+            dt,
+            f"a step covering duration = {duration:g} s in at most {_MAX_EULER_STEPS:.0e} "
+            "Euler steps",
+        )
     rtol = _tolerance(rtol)
     c0 = _contacts(contacts_body)
     n = c0.shape[0]

@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from ._validation import finite_array, positive_scalar
+from ._validation import finite_array, nonnegative_scalar, positive_scalar
 from .exceptions import InputError, LoadNotHeldError, SolverError, UnknownNameError
 from .friction import EllipticLimitSurface
 from .io import atomic_write_text, write_csv
@@ -312,6 +312,27 @@ def load_spatial_trajectory(path: str | Path) -> SpatialTrajectory:
     )
 
 
+def _check_setup(problem: Any, setup: Any) -> None:
+    """Refuse a problem that is not a hemi-ellipsoid, or a setup with a bad field (named).
+
+    Raises:
+        InputError: The wrong kind of object, or a field out of its range.
+    """
+    from .problems.hemi_ellipsoid import HemiEllipsoid
+
+    if not isinstance(problem, HemiEllipsoid):
+        raise InputError("problem", type(problem).__name__, "a hemi_ellipsoid.HemiEllipsoid")
+    if not isinstance(setup, HemiEllipsoidSetup):
+        raise InputError("setup", type(setup).__name__, "a HemiEllipsoidSetup")
+    for name in ("mu", "support_mu", "t_end"):
+        positive_scalar(name, getattr(setup, name))
+    for name in ("z_stop", "mass", "gravity"):
+        nonnegative_scalar(name, getattr(setup, name))
+    for name in ("support_force", "support_radius"):
+        if getattr(setup, name) is not None:
+            positive_scalar(name, getattr(setup, name))
+
+
 def simulate_hemi_ellipsoid(
     problem: Any = None,
     setup: HemiEllipsoidSetup | None = None,
@@ -344,11 +365,13 @@ def simulate_hemi_ellipsoid(
         raise UnknownNameError("mode", mode, MODES)
     problem = hemi_module.make() if problem is None else problem
     setup = HemiEllipsoidSetup() if setup is None else setup
+    _check_setup(problem, setup)
     dt = positive_scalar("dt", dt)
-    for name in ("mu", "support_mu", "t_end"):
-        positive_scalar(name, getattr(setup, name))
-    if setup.support_force is not None:
-        positive_scalar("support_force", setup.support_force)
+    rtol = positive_scalar("rtol", rtol)
+    if rtol >= 1.0:
+        raise InputError("rtol", rtol, "a relative tolerance in (0, 1)")
+    if schedule is not None and not isinstance(schedule, FingertipSchedule):
+        raise InputError("schedule", type(schedule).__name__, "a FingertipSchedule or None")
     if not 0 <= setup.z_stop < problem.z0:
         raise InputError("z_stop", setup.z_stop, f"a height in [0, z0 = {problem.z0:g})")
     params = {"problem": asdict(problem), "setup": asdict(setup)}

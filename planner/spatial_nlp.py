@@ -31,10 +31,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import physics
-from ._validation import finite_array, positive_scalar
+from ._validation import finite_array, finite_scalar, positive_scalar
 from .exceptions import InputError, SolverError, UnknownNameError
 from .kinematics import contact_frame
 from .nlp import MM, OBJECTIVES
+from .spatial import _check_setup
 from .transcription import (
     WARM_START_OPTIONS,
     Constraints,
@@ -206,7 +207,7 @@ class HemiPlanNLP:
             )
         params = np.concatenate(
             [
-                [float(yaw_goal), positive_scalar("duration", duration)],
+                [finite_scalar("yaw_goal", yaw_goal), positive_scalar("duration", duration)],
                 p.initial_state(),
                 hg * MM,
                 [positive_scalar("smoothing", smoothing) * MM],
@@ -345,6 +346,18 @@ def build_hemi_plan_nlp(
     if isinstance(knots, bool) or not isinstance(knots, int) or knots < 2:
         raise InputError("knots", knots, "an integer >= 2")
     nlp_solver_options(solver)  # refuses an unknown solver before any work
+    if not isinstance(problem, HemiPlanProblem):
+        raise InputError("problem", type(problem).__name__, "a HemiPlanProblem")
+    _check_setup(problem.problem, problem.setup)
+    if problem.height_bounds is not None:
+        bounds = problem.height_bounds
+        if not isinstance(bounds, (tuple, list)) or len(bounds) != 2:
+            raise InputError("height_bounds", bounds, "(lowest, highest) heights [m]")
+        for i, bound in enumerate(bounds):
+            finite_scalar(f"height_bounds[{i}]", bound)
+    if problem.max_speed is not None:
+        positive_scalar("max_speed", problem.max_speed)
+    positive_scalar("max_spin", problem.max_spin)
     lo, hi = problem.heights
     if not 0 < lo < hi < problem.problem.c:
         raise InputError(

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ._validation import positive_scalar
 from .exceptions import InputError, LoadNotHeldError, SolverError
 from .io import atomic_write_text
 from .plan import FORMAT
@@ -145,6 +146,11 @@ class SpatialPlan:
         """
         from .spatial import FingertipSchedule, simulate_hemi_ellipsoid
 
+        positive_scalar("yaw_tol", yaw_tol)
+        positive_scalar("contact_tol", contact_tol)
+        rtol = positive_scalar("rtol", rtol)
+        if rtol >= 1.0:
+            raise InputError("rtol", rtol, "a relative tolerance in (0, 1)")
         problem, setup = self.problem_and_setup()
         schedule = FingertipSchedule(self.t, self.velocity, self.spin)
         try:

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validation import finite_array, finite_scalar
+from ._validation import finite_array, finite_scalar, positive_scalar
 from .exceptions import InputError
 from .nlp import MM
 from .plan import PlanningError, solver_summary
@@ -105,6 +105,8 @@ class HemiEllipsoidPlanner:
             PlanningError: The solver failed or the plan failed its verification.
         """
         yaw = finite_scalar("yaw", yaw)
+        if duration is not None:
+            duration = positive_scalar("duration", duration)
         n = self.problem.n_contacts
         goal_heights = finite_array("heights", heights)
         if goal_heights.shape not in ((), (1,), (n,)):
@@ -186,7 +188,7 @@ class HemiEllipsoidPlanner:
         q = tr.quaternion
         turned = np.abs(2.0 * np.arctan2(q[:, 3], q[:, 0]))
         if duration is not None:
-            T = finite_scalar("duration", duration)
+            T = positive_scalar("duration", duration)
         elif abs(yaw) < turned[-1]:
             T = float(np.interp(abs(yaw), turned, tr.t))
         else:

@@ -6,6 +6,9 @@ numpy generator seeded by hypothesis, so every run tries the same inputs.
 
 from __future__ import annotations
 
+import tempfile
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -14,6 +17,8 @@ from hypothesis import strategies as st
 from planner.decomposition import project, project_batch, solve_decomposition
 from planner.friction import ContactState, EllipticLimitSurface
 from planner.kinematics import planar_grasp_jacobian, rotation_2d
+from planner.plan import load_plan
+from planner.planning import CardPlanner
 from planner.quasistatic import MotionInstant, solve_instant
 
 from .grasps import random_planar_grasp, random_spatial_grasp
@@ -168,3 +173,77 @@ def test_instants_are_frame_invariant(n, s, turn):
     np.testing.assert_array_equal(turned.states, base.states)
     sliding = base.states == ContactState.SLIDE
     np.testing.assert_allclose(turned.wrenches[sliding], base.wrenches[sliding], atol=1e-6)
+
+
+def _sticking(s: int, n: int, speed: float = 1.0, turn: float = 0.0):
+    """A motion-controlled instant in which contact 0 must stick, and the twist it forces.
+
+    Fingertip 0 moves exactly with a random rigid object twist ``V`` and presses a hundred
+    times harder than the others, whose fingertips move at random: its limit surface holds
+    every load the others can put on the object, so it sticks and the object moves with ``V``.
+    """
+    rng = np.random.default_rng(s)
+    points = rng.uniform(-0.03, 0.03, (n, 2))
+    angles = rng.uniform(-np.pi, np.pi, n)
+    V = np.r_[rng.normal(0, 3e-3, 2), rng.normal(0, 0.1)]  # object frame
+    J0 = planar_grasp_jacobian(points, angles)
+    u = np.concatenate(
+        [J0[:3] @ V, *[np.r_[rng.normal(0, 3e-3, 2), rng.normal(0, 0.1)] for _ in range(n - 1)]]
+    )
+    fn = np.r_[100.0 * rng.uniform(1, 2), rng.uniform(0.5, 1, n - 1)]
+    surfaces = EllipticLimitSurface(rng.uniform(0.5, 1, n), fn, rng.uniform(0.002, 0.01, n))
+    R = rotation_2d(turn)
+    J = planar_grasp_jacobian(points @ R.T, angles + turn)
+    return MotionInstant(J, speed * u, surfaces), speed * V
+
+
+@SLOW
+@given(st.integers(2, 4), seed, st.floats(0.1, 10.0), st.floats(-np.pi, np.pi))
+def test_forced_sticking_holds_rate_independent_and_frame_invariant(n, s, c, turn):
+    instant, V = _sticking(s, n)
+    base = solve_instant(instant)
+    assert base.states[0] == ContactState.STICK
+    # The sticking contact carries the object: no slip there, the object moves with it.
+    np.testing.assert_allclose(base.object_twist, V, atol=1e-9 * np.abs(V).max())
+    assert base.max_residual() < 1e-8
+    # Its wrench lies strictly inside its limit surface (it is what the others push with).
+    assert float(instant.surfaces.gauge(base.wrenches)[0]) < 1.0 - 1e-6
+    # Rate independence: c times faster fingertips, c times faster object, the same wrenches.
+    fast = solve_instant(_sticking(s, n, speed=c)[0])
+    np.testing.assert_array_equal(fast.states, base.states)
+    np.testing.assert_allclose(fast.object_twist, c * V, atol=1e-9 * c * np.abs(V).max())
+    np.testing.assert_allclose(fast.wrenches, base.wrenches, atol=1e-7)
+    assert fast.max_residual() < 1e-8
+    # Frame invariance: the turned problem's object velocity turns, the rest is unchanged.
+    turned = solve_instant(_sticking(s, n, turn=turn)[0])
+    R = rotation_2d(turn)
+    np.testing.assert_array_equal(turned.states, base.states)
+    scale = np.abs(V).max()
+    np.testing.assert_allclose(turned.object_twist[:2], R @ V[:2], atol=1e-9 * scale)
+    assert turned.object_twist[2] == pytest.approx(V[2], abs=1e-9 * scale)
+    np.testing.assert_allclose(turned.wrenches, base.wrenches, atol=1e-7)
+    assert turned.max_residual() < 1e-8
+
+
+_PLANNERS: dict[str, CardPlanner] = {}
+
+
+@settings(derandomize=True, max_examples=6, deadline=None)
+@given(st.floats(-60.0, -15.0), st.booleans())
+def test_every_plan_for_a_reachable_card_goal_passes_verify(degrees, warm):
+    # Rotations between 15° and 60° clockwise are within the thesis' 77° reach; 10 knots keep
+    # each solve short. The planner verifies before it returns: re-verify independently, with
+    # the file's round trip, so a plan that slipped through would show here.
+    planner = _PLANNERS.setdefault("card", CardPlanner(knots=10))
+    theta = np.radians(degrees)
+    plan = planner.plan(theta, warm=warm)
+    assert plan.pose[-1, 2] == pytest.approx(theta, abs=1e-8)
+    check = plan.verify()
+    assert check.ok, check
+    assert check.rotation_error < np.radians(0.1)
+    assert check.contact_error < 0.2e-3
+    assert np.all(np.abs(plan.contacts_body[..., 0]) <= planner.card.width / 2)
+    assert np.all(np.abs(plan.contacts_body[..., 1]) <= planner.card.height / 2)
+    with tempfile.TemporaryDirectory() as folder:
+        again = load_plan(plan.save(Path(folder) / "plan.json"))
+    assert again.verify().ok
