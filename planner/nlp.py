@@ -16,6 +16,15 @@ inside the integrator": the plan's motion is the physics' own, not a fit to it.
 **Units.** The NLP works in mm, s, N and rad (lengths in metres made IPOPT take 2–4× more
 iterations and stop in worse optima); the API is SI.
 
+**Derivatives.** One interval's RK4 step, equilibria, speed limits and cost are one SX
+function of its ~30 local variables, mapped over the ``N`` intervals; IPOPT gets the
+objective's gradient, the constraints' Jacobian and the Lagrangian's Hessian from that
+function's own (symbolic, once) derivatives, evaluated per interval and scattered into the
+NLP's sparse matrices by constant index maps. Building is then linear in ``N`` and quick
+(0.03 s at N = 50), and evaluating as fast as a fully expanded SX NLP (whose symbolic
+Hessian took seconds to build); CasADi's own MX derivatives of the same graph were 4–7×
+slower to evaluate.
+
 **Built once, solved many times.** The goal (final rotation, final contact points, final
 position), the initial state and the duration are parameters of the built NLP; a new goal is
 a re-solve, warm-started from any previous plan.
@@ -527,8 +536,9 @@ def _interval_derivatives(
     first_row: int,
     rows: int,
 ) -> dict[str, Any]:
-    """``jac_g`` and ``hess_lag`` for ``nlpsol``: the intervals' blocks, mapped and scattered,
-    plus the constant Jacobian of the linear constraints (initial state, goals)."""
+    """``grad_f``, ``jac_g`` and ``hess_lag`` for ``nlpsol``: the intervals' blocks, mapped
+    and scattered, plus the constant Jacobian of the linear constraints (initial state,
+    goals)."""
     N = cols.shape[0]
     nv, ng = int(x_all.numel()), int(g_all.numel())
     local_g, local_f = interval(w, Ts, eps)
@@ -567,7 +577,21 @@ def _interval_derivatives(
     sp_H, A_H = _pattern(R_h, C_h, (nv, nv), src_h, N * hess.nnz())
     hess_nz = nonzeros(local_hess.map(N)(W, duration, eps_param, lam_f, lam_int))
     H = ca.sparsity_cast(ca.mtimes(A_H, hess_nz), sp_H)
+    # Gradient of the objective: the intervals' (scattered), or constant (minimum time: T).
+    if int(wt.numel()) > int(w.numel()):
+        grad_value = ca.Function("gf", [x_all, P], [ca.gradient(cost, x_all)])
+        grad: Any = ca.MX(grad_value(np.zeros(nv), np.zeros(int(P.numel()))))
+    else:
+        local_grad = ca.gradient(local_f, wt)
+        gr, _, g_src = _scatter(
+            local_grad.sparsity(), cols, np.zeros((N, 1), dtype=np.int64), (nv, 1)
+        )
+        sp_g, A_g = _pattern(gr, np.zeros_like(gr), (nv, 1), g_src, N * local_grad.nnz())
+        grad_fn = ca.Function("interval_grad", [w, Ts, eps], [local_grad])
+        grad_nz = nonzeros(grad_fn.map(N)(W, duration, eps_param))
+        grad = ca.sparsity_cast(ca.mtimes(A_g, grad_nz), sp_g)
     return {
+        "grad_f": ca.Function("nlp_grad_f", [x_all, P], [cost, grad]),
         "jac_g": ca.Function("nlp_jac_g", [x_all, P], [g_all, J]),
         "hess_lag": ca.Function("nlp_hess_l", [x_all, P, lam_f, lam_g], [H]),
     }

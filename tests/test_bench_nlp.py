@@ -72,7 +72,10 @@ def test_the_library_default_plans_are_correct(run):
     mine = [r for r in rows if r["method"] == "ipopt"]
     assert all(r["success"] == "1" and r["correct"] == "1" for r in mine)
     assert all(float(r["solve_s"]) > 0 and float(r["build_s"]) > 0 for r in mine)
-    assert all(int(r["iterations"]) > 0 for r in mine)
+    # A hot start re-solves the goal's own plan: warm-started at its solution, IPOPT may need
+    # no iteration at all.
+    assert all(int(r["iterations"]) > 0 for r in mine if r["start"] != "hot")
+    assert all(int(r["iterations"]) >= 0 for r in mine)
 
 
 def test_correct_flags_agree_with_the_verification(run):
