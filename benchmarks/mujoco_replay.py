@@ -1,14 +1,15 @@
 """MuJoCo replay against plan for every plan the test suite makes, and the card's cone check.
 
-    python benchmarks/mujoco_replay.py
+    python benchmarks/mujoco_replay.py [--report]
 
-writes ``benchmarks/results/mujoco_replay.{csv,md}``: for each plan (card rotation goals −10°
-to −75°, card contact, translation, spin and force-bound goals, hemi-ellipsoid goals) the
-replayed final rotation against the plan's and the goal, our own re-simulation's against the
-goal, the worst deviation along the way, the contacts' deviation, the limit-surface gauges
-and the run time; the hemi-ellipsoid's −20° plan again at larger fingertip radii (what the
-fingertip's size does); and the thesis' card under force-direction control with MuJoCo's
-elliptic and pyramidal cones against the exact path (MODEL.md §4).
+writes ``benchmarks/results/mujoco_replay.{csv,md}`` (``--report``: only the Markdown, again,
+from the CSV): for each plan (card rotation goals −10° to −75°, card contact, translation,
+spin and force-bound goals, hemi-ellipsoid goals) the replayed final rotation against the
+plan's and the goal, our own re-simulation's against the goal, the worst deviation along the
+way, the contacts' deviation, the limit-surface gauges and the run time; the
+hemi-ellipsoid's −20° plan again at larger fingertip radii (what the fingertip's size does);
+and the thesis' card under force-direction control with MuJoCo's elliptic and pyramidal
+cones against the exact path (MODEL.md §4).
 """
 
 from __future__ import annotations
@@ -224,54 +225,55 @@ def _f(x: Any, spec: str) -> str:
     return format(x, spec)
 
 
-def main() -> None:
+def run() -> None:
+    """Replay every plan, write ``results/mujoco_replay.csv`` (then the report from it)."""
     rows: list[list[Any]] = []
     for name, make in card_plans():
         print(name, flush=True)
         rows.append(card_row(name, make()))
-    hemi = hemi_plans()
     minus20 = None
-    for name, make in hemi:
+    for name, make in hemi_plans():
         print(name, flush=True)
         plan = make()
         if "−20°" in name:
             minus20 = plan
         rows.append(hemi_row(name, plan))
-    radius_rows = []
     assert minus20 is not None
     for radius in (0.25e-3, 0.5e-3, 1e-3):
         print("radius", radius, flush=True)
-        radius_rows.append(hemi_row("hemi −20°, z 25 mm", minus20, radius, resim=False))
-    cones = cone_rows()
-    RESULTS.mkdir(parents=True, exist_ok=True)
+        rows.append(hemi_row("hemi −20°, z 25 mm", minus20, radius, resim=False))
     nan = float("nan")
-    cone_csv = [
-        [
-            f"card force-direction, {c[0]} cone",
-            "card-force-direction",
-            0,
-            6.5,
-            nan,
-            nan,
-            c[1],
-            nan,
-            nan,
-            nan,
-            c[2],
-            nan,
-            nan,
-            c[3],
-            c[4],
-            nan,
-            nan,
-            nan,
-            nan,
-            2.0,
-            c[5],
-        ]
-        for c in cones
-    ]
-    write_table_csv(RESULTS / "mujoco_replay.csv", HEADER, rows + radius_rows + cone_csv)
+    for cone, final, worst, g_min, g_max, seconds in cone_rows():
+        row: list[Any] = [f"card force-direction, {cone} cone", CONE_KIND, 0, 6.5, nan, nan]
+        row += [final, nan, nan, nan, worst, nan, nan, g_min, g_max, nan, nan, nan, nan]
+        rows.append([*row, 2.0, seconds])
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    write_table_csv(RESULTS / "mujoco_replay.csv", HEADER, rows)
+
+
+CONE_KIND = "card-force-direction"
+
+
+def read_rows() -> list[list[Any]]:
+    """The rows of ``results/mujoco_replay.csv`` (numbers as floats)."""
+    import csv
+
+    with open(RESULTS / "mujoco_replay.csv", newline="") as f:
+        table = list(csv.reader(f))
+    if table[0] != HEADER:
+        raise SystemExit("results/mujoco_replay.csv: unexpected header; rerun without --report")
+    return [[r[0], r[1], *(float(x) for x in r[2:])] for r in table[1:]]
+
+
+def report(rows: list[list[Any]]) -> str:
+    """``results/mujoco_replay.md`` from the CSV's rows."""
+    plans = [r for r in rows if r[1] != CONE_KIND]
+    cones = [r for r in rows if r[1] == CONE_KIND]
+    hemi = [r for r in plans if r[1] == "hemi-ellipsoid"]
+    default_r = HEMI_FINGERTIP_RADIUS * 1e3
+    series = sorted(
+        (r[19], r[7]) for r in hemi if r[0].startswith("hemi −20°") and np.isfinite(r[7])
+    )
     lines = [
         "# MuJoCo replay against plan",
         "",
@@ -280,37 +282,36 @@ def main() -> None:
         "Every plan the test suite makes, replayed in MuJoCo (`planner.mujoco_replay`,",
         "`planner.mujoco_hemi`): elliptic cone, `condim=4`, torsional coefficient `μλ`, step",
         "10 µs, contact time constant 0.5 ms, `impratio` 100 (card) or 1000 (hemi-ellipsoid),",
-        "Newton tolerance 1e-12. Rotation:",
-        "the card's θ or the hemi-ellipsoid's yaw [°], counter-clockwise. *MuJoCo − plan*: final",
-        "rotation; *re-sim − goal*: our own converged re-simulation of the same controls",
-        "(`verify`); *worst*: largest |MuJoCo − plan| rotation over the knots; *contacts*: largest",
-        "distance of a replayed contact from the plan's on the object [mm]; *gauge*: each",
-        "fingertip's `sqrt(|f|² + (m/λ)²)/(μ f_n)` (1: on the limit surface, sliding), at the",
-        "knots (card) or mid-interval (hemi-ellipsoid); *lifter*: the lifter's gauge where the",
-        "plan has it sliding (min) and sticking (max); *F_b*: largest relative error of the",
-        "lifter's normal force against the plan's. Run time is MuJoCo's alone, on this machine.",
+        "Newton tolerance 1e-12. Rotation: the card's θ or the hemi-ellipsoid's yaw [°],",
+        "counter-clockwise. *MuJoCo − plan*: final rotation; *re-sim − goal*: our own",
+        "converged re-simulation of the same controls (`verify`); *worst*: largest",
+        "|MuJoCo − plan| rotation over the knots; *contacts*: largest distance of a replayed",
+        "contact from the plan's on the object [mm]; *gauge*: each fingertip's",
+        "`sqrt(|f|² + (m/λ)²)/(μ f_n)` (1: on the limit surface, sliding), at the knots (card)",
+        "or mid-interval (hemi-ellipsoid); *lifter*: the lifter's gauge where the plan has it",
+        "sliding (min) and sticking (max); *F_b*: largest relative error of the lifter's normal",
+        "force against the plan's. Run time is MuJoCo's alone, on this machine (shared).",
         "",
     ]
-    table = []
-    for r in rows + radius_rows:
-        table.append(
-            [
-                r[0],
-                str(r[2]),
-                _f(r[3], ".2f"),
-                _f(r[4], ".2f"),
-                _f(r[7], "+.4f"),
-                _f(r[9], ".1e"),
-                _f(r[10], ".4f"),
-                _f(r[11], ".4f"),
-                f"{_f(r[13], '.4f')}..{_f(r[14], '.4f')}",
-                f"{_f(r[15], '.4f')} / {_f(r[16], '.4f')}",
-                _f(r[17], ".3f"),
-                _f(r[18], ".0f"),
-                _f(r[19], ".2f"),
-                _f(r[20], ".1f"),
-            ]
-        )
+    table = [
+        [
+            r[0],
+            f"{r[2]:.0f}",
+            _f(r[3], ".2f"),
+            _f(r[4], ".2f"),
+            _f(r[7], "+.4f"),
+            _f(r[9], ".1e"),
+            _f(r[10], ".4f"),
+            _f(r[11], ".4f"),
+            f"{_f(r[13], '.4f')}..{_f(r[14], '.4f')}",
+            f"{_f(r[15], '.4f')} / {_f(r[16], '.4f')}",
+            _f(r[17], ".3f"),
+            _f(r[18], ".0f"),
+            _f(r[19], ".2f"),
+            _f(r[20], ".1f"),
+        ]
+        for r in plans
+    ]
     lines += markdown_table(
         [
             "plan",
@@ -330,24 +331,38 @@ def main() -> None:
         ],
         table,
     )
+    # The summary: each plan at its default fingertip (not the radius series).
+    usual = [r for r in plans if r[1] != "hemi-ellipsoid" or abs(r[19] - default_r) < 1e-9]
+    worst_rot = max(usual, key=lambda r: abs(r[7]))
+    worst_contact = max(usual, key=lambda r: r[11])
+    over = [r[0] for r in usual if r[11] >= 0.2]
     lines += [
         "",
-        "The spinning-fingertips plan turns the card rigidly with its fingertips (nothing",
-        "slides, so its gauges sit inside the limit surface, as they must). The −30° contact-goal",
-        "plan's contacts come out 0.26 mm off the plan's, beyond the plans' own 0.2 mm, with the",
-        "rotation within 0.001°: `planner replay` reports it as a disagreement.",
-        "",
-        "The last three rows replay the hemi-ellipsoid's −20° plan with larger fingertips: the",
-        "model's fingertip is a point, MuJoCo's a sphere (default r = "
-        f"{HEMI_FINGERTIP_RADIUS * 1e3:g} mm), whose",
-        "slip differs from the point's by `r ṅ`, a relative error of order r/ρ (ρ, the",
-        "surface's radius of curvature, 1.8 to 8.3 cm): the replay's yaw error grows linearly",
-        "with r (about −0.83°/mm on this 20° turn: 4.2% of the turn per mm, r/ρ with ρ ≈ 2.4",
-        "cm), on top of about +0.08° that does not depend on r.",
-        "The hemi-ellipsoid's contacts use `impratio` 1000 (at 100 a fingertip whose slip is",
-        "mostly spin sat at 0.95 of its limit surface), 5 g fingertips (the sink under f_n",
-        "scales with f_n/mass: 6 µm) and targets refreshed every step (refreshed every 0.1 ms",
-        "the fingertips chattered and pressed 1% short).",
+        "Each plan at its default fingertip: largest final-rotation difference from the plan",
+        f"{abs(worst_rot[7]):.4f}° ({worst_rot[0]}); largest contact deviation",
+        f"{worst_contact[11]:.4f} mm ({worst_contact[0]}); plans whose contacts leave the",
+        "plans' own 0.2 mm (which `planner replay` reports as a disagreement):",
+        f"{', '.join(over) if over else 'none'}. A plan whose fingertips spin with the card",
+        "turns it rigidly: nothing slides, and its gauges sit inside the limit surface, as",
+        "they must.",
+    ]
+    if len(series) >= 2:
+        radii, errors = np.array(series).T
+        slope, offset = np.polyfit(radii, errors, 1)
+        lines += [
+            "",
+            "The hemi-ellipsoid's −20° plan at several fingertip radii (the last rows): the",
+            f"model's fingertip is a point, MuJoCo's a sphere (default r = {default_r:g} mm),",
+            "whose slip differs from the point's by `r ṅ`, a relative error of order r/ρ (ρ,",
+            "the surface's radius of curvature, 1.8 to 8.3 cm). Fitted over r =",
+            f"{', '.join(f'{x:g}' for x in radii)} mm: MuJoCo − plan ≈ {slope:+.3f}°/mm · r",
+            f"{offset:+.3f}° (the slope is {abs(slope) / 0.2:.1f}% of the 20° turn per mm).",
+            "The hemi-ellipsoid's contacts use `impratio` 1000 (at 100 a fingertip whose slip",
+            "is mostly spin sat at 0.95 of its limit surface), 5 g fingertips (MuJoCo's contact",
+            "sink scales with f_n/mass) and targets refreshed every step (refreshed every",
+            "0.1 ms, the fingertips chattered and pressed 1% short).",
+        ]
+    lines += [
         "",
         "## The card under force-direction control: elliptic against pyramidal cone",
         "",
@@ -356,16 +371,30 @@ def main() -> None:
         "",
     ]
     lines += markdown_table(
-        ["cone", "θ at 6.5 s [°]", "max |θ − exact| [°]", "gauge min", "gauge max", "run [s]"],
+        ["cone", "θ at 6.5 s [°]", "max abs(θ − exact) [°]", "gauge min", "gauge max", "run [s]"],
         [
-            [c[0], f"{c[1]:.3f}", f"{c[2]:.4f}", f"{c[3]:.4f}", f"{c[4]:.4f}", f"{c[5]:.1f}"]
-            for c in cones
+            [
+                r[0].split(", ")[1].removesuffix(" cone"),
+                f"{r[6]:.3f}",
+                f"{r[10]:.4f}",
+                f"{r[13]:.4f}",
+                f"{r[14]:.4f}",
+                f"{r[20]:.1f}",
+            ]
+            for r in cones
         ],
     )
     lines.append("")
-    atomic_write_text(RESULTS / "mujoco_replay.md", "\n".join(lines))
-    print("\n".join(lines))
+    return "\n".join(lines)
+
+
+def main(argv: list[str]) -> None:
+    if "--report" not in argv:  # --report: only the Markdown, from the CSV
+        run()
+    text = report(read_rows())
+    atomic_write_text(RESULTS / "mujoco_replay.md", text)
+    print(text)
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])
