@@ -588,6 +588,11 @@ def plot_hemi_replay(plan: Any, replay: Any) -> Figure:
     (:class:`planner.mujoco_hemi.MujocoHemiReplay`): the object's yaw, the contacts' heights
     on the surface, and each contact's wrench against its limit surface mid-interval
     (fingertips and the lifter; 1: sliding on it)."""
+    from .spatial_plan import SpatialPlan
+
+    _check("plan", plan, SpatialPlan, "a hemi-ellipsoid SpatialPlan")
+    if not all(hasattr(replay, a) for a in ("pose", "heights", "gauge", "support_gauge")):
+        raise InputError("replay", type(replay).__name__, "a MujocoHemiReplay of the plan")
     fig, (turn, heights, gauge) = plt.subplots(1, 3, figsize=(13, 4))
     turn.plot(plan.t, np.degrees(plan.pose[:, 2]), "k-", lw=1.5, label="plan")
     turn.plot(plan.t, np.degrees(replay.pose[:, 2]), "o", color="tab:red", ms=3, label="MuJoCo")

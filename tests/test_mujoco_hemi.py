@@ -185,3 +185,7 @@ def test_plans_the_model_cannot_replay_are_refused(plan):
         hemi_plan_mjcf(plan, fingertip_radius=0.0)
     with pytest.raises(UnknownNameError, match="cone"):
         MujocoSettings(cone="round")
+    from planner import plotting
+
+    with pytest.raises(InputError, match="replay"):
+        plotting.plot_hemi_replay(plan, None)
