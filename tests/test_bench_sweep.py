@@ -83,3 +83,16 @@ def test_unreachable_scheduler_is_an_input_error(monkeypatch: pytest.MonkeyPatch
     monkeypatch.setattr("planner.bench.sweep.CONNECT_TIMEOUT_S", 1.0)
     with pytest.raises(InputError, match="scheduler"):
         run_sweep(_square_and_pid, [1], scheduler="tcp://127.0.0.1:9")
+
+
+def _thread_setting(_: int) -> str | None:
+    return os.environ.get("OMP_NUM_THREADS")
+
+
+def test_workers_are_single_threaded_unless_told(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.syspath_prepend(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    assert run_sweep(_thread_setting, [0, 1], jobs=2) == ["1", "1"]
+    assert "OMP_NUM_THREADS" not in os.environ  # this process is left as it was
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")
+    assert run_sweep(_thread_setting, [0, 1], jobs=2) == ["3", "3"]

@@ -15,16 +15,19 @@ spent; the items not started are reported as ``None`` (the caller lists them as 
 
 Timing benchmarks measure each unit inside its worker, so concurrent units only share the
 machine: with at most one worker per core (the default) a unit's timings are those of one
-core. The report records the worker count.
+core, and the workers start with ``OMP_NUM_THREADS`` (and the BLAS thread counts) at 1 unless
+the user set them, so that a solver's own threads do not oversubscribe the cores. The report
+records the worker count.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import multiprocessing
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any, TypeVar
 
 from ..exceptions import InputError
@@ -147,7 +150,10 @@ def run_sweep(
                 client.close()
 
     context = multiprocessing.get_context("spawn")
-    with cf.ProcessPoolExecutor(max_workers=min(n_jobs, total), mp_context=context) as pool:
+    with (
+        _single_threaded_children(),
+        cf.ProcessPoolExecutor(max_workers=min(n_jobs, total), mp_context=context) as pool,
+    ):
         # Hand out at most one item per worker ahead, so a spent budget stops new work.
         pending: dict[cf.Future[R], int] = {}
         queue = list(range(total))
@@ -166,6 +172,23 @@ def run_sweep(
                 results[pending.pop(future)] = future.result()
                 tick()
     return results
+
+
+_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextlib.contextmanager
+def _single_threaded_children() -> Iterator[None]:
+    """Workers start with one thread per numerical library (unless the user set a count):
+    one worker per core, so threads inside a worker (MUMPS, BLAS) only oversubscribe."""
+    unset = [name for name in _THREAD_VARIABLES if name not in os.environ]
+    for name in unset:
+        os.environ[name] = "1"
+    try:
+        yield
+    finally:
+        for name in unset:
+            os.environ.pop(name, None)
 
 
 def _run_dask(
