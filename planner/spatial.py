@@ -328,9 +328,17 @@ def _check_setup(problem: Any, setup: Any) -> None:
         positive_scalar(name, getattr(setup, name))
     for name in ("z_stop", "mass", "gravity"):
         nonnegative_scalar(name, getattr(setup, name))
-    for name in ("support_force", "support_radius"):
-        if getattr(setup, name) is not None:
-            positive_scalar(name, getattr(setup, name))
+    if setup.support_force is not None:
+        positive_scalar("support_force", setup.support_force)
+    if setup.support_radius is not None:
+        radius, base = (
+            positive_scalar("support_radius", setup.support_radius),
+            max(problem.a, problem.b),
+        )
+        if radius > base:
+            raise InputError(
+                "support_radius", radius, f"a lifter disc within the base: (0, {base:g}] m"
+            )
 
 
 def simulate_hemi_ellipsoid(

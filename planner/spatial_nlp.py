@@ -311,6 +311,8 @@ def objective_weights(objective: str | dict[str, float]) -> dict[str, float]:
         UnknownNameError: An unknown term.
         InputError: A weight that is not positive and finite, or ``time`` combined.
     """
+    if not isinstance(objective, (str, dict)):
+        raise InputError("objective", objective, f"a name or weights of {OBJECTIVES}")
     weights = {objective: 1.0} if isinstance(objective, str) else dict(objective)
     if not weights:
         raise InputError("objective", objective, f"a name or weights of {OBJECTIVES}")
@@ -355,8 +357,10 @@ def build_hemi_plan_nlp(
             raise InputError("height_bounds", bounds, "(lowest, highest) heights [m]")
         for i, bound in enumerate(bounds):
             finite_scalar(f"height_bounds[{i}]", bound)
-    if problem.max_speed is not None:
-        positive_scalar("max_speed", problem.max_speed)
+    if problem.max_speed is not None and positive_scalar("max_speed", problem.max_speed) > 1e6:
+        raise InputError("max_speed", problem.max_speed, "a fingertip speed in (0, 1e6] m/s")
+    if solver_options is not None and not isinstance(solver_options, dict):
+        raise InputError("solver_options", solver_options, "a dict of solver options, or None")
     positive_scalar("max_spin", problem.max_spin)
     lo, hi = problem.heights
     if not 0 < lo < hi < problem.problem.c:

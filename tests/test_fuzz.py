@@ -88,6 +88,7 @@ def test_simulate_card_refuses_what_is_not_a_card(bad):
         ({"setup": HemiEllipsoidSetup(mass="abc")}, "mass"),
         ({"setup": HemiEllipsoidSetup(gravity=np.nan)}, "gravity"),
         ({"setup": HemiEllipsoidSetup(support_radius=[0.01])}, "support_radius"),
+        ({"setup": HemiEllipsoidSetup(support_radius=1e300)}, "support_radius"),
         ({"setup": HemiEllipsoidSetup(z_stop=1 + 2j)}, "z_stop"),
         ({"rtol": 2.0}, "rtol"),
         ({"rtol": "abc"}, "rtol"),
@@ -110,6 +111,8 @@ def test_simulate_hemi_ellipsoid_refuses_bad_setups_before_integrating(kwargs, a
         ({"max_speed": "1"}, "max_speed"),
         ({"height_bounds": ("a", 0.04)}, "height_bounds[0]"),
         ({"height_bounds": 0.04}, "height_bounds"),
+        ({"max_speed": 1e300}, "max_speed"),  # was an OverflowError
+        ({"setup": HemiEllipsoidSetup(support_radius=1e300)}, "support_radius"),  # also
     ],
 )
 def test_the_hemi_plan_nlp_refuses_bad_problems_before_building(fields, argument):
@@ -203,3 +206,20 @@ def test_the_hemi_planner_refuses_a_duration_not_above_zero():
             planner.plan(np.radians(-5.0), 0.035, duration=duration)
     with pytest.raises(InputError, match="yaw_goal"):
         planner.nlp.solve("abc", np.full(3, 0.035), 1.0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "argument"),
+    [
+        ({"objective": None}, "objective"),
+        ({"objective": 3}, "objective"),
+        ({"solver_options": "abc"}, "solver_options"),
+        ({"solver_options": 3}, "solver_options"),
+    ],
+)
+def test_the_hemi_plan_nlp_refuses_objectives_and_options_of_the_wrong_type(kwargs, argument):
+    # Found by the fuzz: TypeError / ValueError from dict() and {**options}.
+    problem = HemiPlanProblem(hemi_ellipsoid.make(), HemiEllipsoidSetup())
+    with pytest.raises(InputError) as info:
+        build_hemi_plan_nlp(problem, 2, **kwargs)
+    assert info.value.argument == argument
