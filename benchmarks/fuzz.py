@@ -64,27 +64,9 @@ from planner.trajectory import PlanarTrajectory
 
 OUTCOMES = ("refused", "returned", "crash", "nan")
 
-#: Faults the fuzz found in code others own at the time of writing (planner/nlp.py,
-#: planner/planning.py), left out of the generated inputs until fixed there.
-DEFERRED = (
-    "CardPlanner(card=...) of the wrong kind (a dict, a str, a HemiEllipsoid): AttributeError "
-    "in planner/planning.py, CardPlanner.__init__ (no type check)",
-    "CardPlanner(max_speed=...) is not checked: NaN gives a plan problem holding NaN, a list "
-    "a TypeError, 1e300 an OverflowError, all in planner/nlp.py build_plan_nlp",
-    "PlanarPlanProblem's contacts_body, mu, fn, lam, half_extent, pose, margin, max_speed and "
-    "max_spin are not checked by build_plan_nlp (planner/nlp.py): NaN/inf are built into the "
-    "NLP, wrong shapes or types raise IndexError, TypeError or CasADi's RuntimeError",
-    "CardPlanner.plan(duration=...) <= 0 is not refused before the solve (finite_scalar in "
-    "planner/planning.py): it ends in PlanningError 'Infeasible_Problem_Detected' after IPOPT",
-    "PlanNLP.solve(theta_goal=...) takes float(theta_goal): NaN passes, a str raises ValueError "
-    "(planner/nlp.py)",
-    "CardPlanner's contact_goal, translation_goal and allow_spin are not checked to be booleans: "
-    "allow_spin=NaN is stored in the plan problem (planner/planning.py, planner/nlp.py)",
-    "build_plan_nlp(solver_options=...) that is not a dict (a str, an int) raises TypeError or "
-    "ValueError (planner/nlp.py, planner/transcription.py nlp_solver_options)",
-    "CardPlanner.plan: contact or position goals off the card (finite) are refused by the solver "
-    "(PlanningError after IPOPT), not before it (planner/planning.py)",
-)
+#: Faults the fuzz found and that are not fixed yet (left out of the generated inputs until
+#: they are): none at present.
+DEFERRED: tuple[str, ...] = ()
 TARGETS = (
     "cli",
     "decomposition",
@@ -612,10 +594,18 @@ def _card_planner(rng: np.random.Generator) -> Callable[[], Any]:
     from planner.planning import CardPlanner
 
     kwargs: dict[str, Any] = {"knots": 3}
-    # Not ``card`` (of the wrong kind) nor ``max_speed``: see DEFERRED.
-    slot = str(rng.choice(["card", "knots", "objective", "fn_bounds", "solver", "flags"]))
+    slot = str(
+        rng.choice(["card", "knots", "objective", "fn_bounds", "solver", "flags", "max_speed"])
+    )
     if slot == "card":
-        kwargs["card"] = card.make(y0=0.0239, v=1e-6)  # valid, odd
+        kwargs["card"] = [
+            card.make(y0=0.0239, v=1e-6),  # valid, odd
+            {"y0": 0.015},
+            "card",
+            hemi_ellipsoid.make(),
+        ][int(rng.integers(0, 4))]
+    elif slot == "max_speed":
+        kwargs["max_speed"] = bad_scalar(rng, 0.01)
     elif slot == "knots":
         kwargs["knots"] = [0, 1, -3, 2.5, "4", None, True, np.nan, 2][int(rng.integers(0, 9))]
     elif slot == "objective":
@@ -626,7 +616,7 @@ def _card_planner(rng: np.random.Generator) -> Callable[[], Any]:
         kwargs["solver"] = ["nope", "", None, 3, "IPOPT", "sqpmethod"][int(rng.integers(0, 6))]
     else:
         name = str(rng.choice(["contact_goal", "translation_goal", "allow_spin"]))
-        kwargs[name] = ["yes", None, 2, True][int(rng.integers(0, 4))]
+        kwargs[name] = ["yes", None, 2, True, np.nan][int(rng.integers(0, 5))]
 
     def call() -> Any:
         built = CardPlanner(**kwargs)
@@ -648,14 +638,15 @@ def _card_goals(rng: np.random.Generator, ctx: Context) -> Callable[[], Any]:
         if theta is None or (isinstance(theta, float) and theta in (0.0, -1.0, 1e300, -1e-300)):
             theta = NOT_NUMBERS[int(rng.integers(0, len(NOT_NUMBERS)))]
     elif slot == 1:
-        contacts = _not_finite(rng, bad_value(rng, (2, 2))) if rng.random() < 0.8 else [[0.0]]
+        if which == "card-contacts" and rng.random() < 0.3:
+            contacts = [[0.03, 0.012], [-0.002, -0.05]]  # finite, off the 36 × 48 mm card
+        else:
+            contacts = _not_finite(rng, bad_value(rng, (2, 2))) if rng.random() < 0.8 else [[0.0]]
     elif slot == 2:
         position = _not_finite(rng, bad_value(rng, (2,))) if rng.random() < 0.8 else [1.0, 2, 3]
     elif slot == 3:
         duration = bad_scalar(rng, 3.0, 0.0)
-        if duration is None or (
-            isinstance(duration, float) and duration in (0, -1, 1e300, -1e-300)
-        ):
+        if duration is None or (isinstance(duration, float) and duration in (1e300,)):
             duration = np.nan  # legal numbers here start solves: keep them to the CLI fuzz
     else:
         plan, tol = ctx.plan, str(rng.choice(["rotation_tol", "contact_tol", "position_tol"]))
@@ -730,7 +721,6 @@ def _nlp_builders(rng: np.random.Generator) -> Callable[[], Any]:
     """The NLP builders themselves, on problems with one spoilt field."""
     which = int(rng.integers(0, 3))
     if which == 0:
-        # The arguments build_plan_nlp checks; not the problem's arrays (see DEFERRED).
         problem = PlanarPlanProblem(
             contacts_body=np.array([[0.0, 0.015], [0.0, -0.015]]),
             mu=np.full(2, 0.38),
@@ -739,9 +729,24 @@ def _nlp_builders(rng: np.random.Generator) -> Callable[[], Any]:
             half_extent=(0.018, 0.024),
         )
         kwargs: dict[str, Any] = {}
-        slot = str(rng.choice(["knots", "objective", "solver", "fn_bounds", "solver_options"]))
-        if slot == "solver_options" and rng.random() < 0.75:
-            slot = "knots"  # only a dict of unknown options here: see DEFERRED
+        slot = str(
+            rng.choice(["knots", "objective", "solver", "fn_bounds", "solver_options", "field"])
+        )
+        field_name = str(
+            rng.choice(
+                ["contacts_body", "mu", "fn", "lam", "half_extent", "pose", "margin", "max_speed",
+                 "max_spin", "allow_spin", "name"]
+            )
+        )  # fmt: skip
+        field_value: Any = None
+        if slot == "field":
+            shapes = {"contacts_body": (2, 2), "mu": (2,), "fn": (2,), "lam": (2,),
+                      "half_extent": (2,), "pose": (3,)}  # fmt: skip
+            field_value = (
+                bad_value(rng, shapes[field_name])
+                if field_name in shapes
+                else bad_scalar(rng, 0.01, 0.0)
+            )
         if slot == "knots":
             kwargs["knots"] = [0, 1, -3, 2.5, "4", None, True, np.nan, 2][int(rng.integers(0, 9))]
         elif slot == "objective":
@@ -749,15 +754,18 @@ def _nlp_builders(rng: np.random.Generator) -> Callable[[], Any]:
         elif slot == "solver":
             kwargs["solver"] = ["nope", "", None, 3, "fatrop!"][int(rng.integers(0, 5))]
         elif slot == "solver_options":
-            kwargs["solver_options"] = {"ipopt.nope": 1}
+            kwargs["solver_options"] = [{"ipopt.nope": 1}, "abc", 3, [("a", 1)]][
+                int(rng.integers(0, 4))
+            ]
         bounds = [bad_scalar(rng, 0.5, 0.5), bad_scalar(rng, 2.0, 0.5)]
 
         def planar() -> Any:
-            p = (
-                PlanarPlanProblem(**{**_dict(problem), "fn_bounds": bounds})
-                if slot == "fn_bounds"
-                else problem
-            )
+            if slot == "fn_bounds":
+                p = PlanarPlanProblem(**{**_dict(problem), "fn_bounds": bounds})
+            elif slot == "field":
+                p = PlanarPlanProblem(**{**_dict(problem), field_name: field_value})
+            else:
+                p = problem
             return _fields(build_plan_nlp(p, **{"knots": 3, **kwargs}).problem)
 
         return planar

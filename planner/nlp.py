@@ -46,7 +46,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import physics
-from ._validation import positive_scalar
+from ._validation import finite_array, finite_scalar, positive_scalar
 from .exceptions import InputError, SolverError, UnknownNameError
 from .transcription import (
     WARM_START_OPTIONS,
@@ -116,8 +116,54 @@ class PlanarPlanProblem:
     parameters: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        # Every field checked here, once: the NLP would otherwise carry a NaN or a wrong
+        # shape into CasADi, which fails far from the cause.
+        pts = finite_array("contacts_body", self.contacts_body)
+        if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 1:
+            raise InputError("contacts_body", f"array of shape {pts.shape}", "shape (n, 2), n >= 1")
+        n = pts.shape[0]
+        set_ = object.__setattr__
+        set_(self, "contacts_body", pts)
+        for name, allow_zero in (("mu", False), ("fn", False), ("lam", True)):
+            arr = finite_array(name, getattr(self, name))
+            if arr.shape != (n,):
+                raise InputError(name, f"array of shape {arr.shape}", f"shape ({n},)")
+            if np.any(arr < 0.0) or (not allow_zero and np.any(arr == 0.0)):
+                raise InputError(name, arr.tolist(), "values >= 0" if allow_zero else "values > 0")
+            set_(self, name, arr)
+        half = finite_array("half_extent", self.half_extent)
+        if half.shape != (2,) or np.any(half <= 0.0):
+            raise InputError("half_extent", self.half_extent, "two lengths > 0 [m]")
+        set_(self, "half_extent", (float(half[0]), float(half[1])))
+        pose = finite_array("pose", self.pose)
+        if pose.shape != (3,):
+            raise InputError("pose", self.pose, "(x [m], y [m], θ [rad])")
+        set_(self, "pose", (float(pose[0]), float(pose[1]), float(pose[2])))
+        margin = finite_scalar("margin", self.margin)
+        if not 0.0 <= margin < float(half.min()):
+            raise InputError("margin", margin, f"0 <= margin < {half.min():g} m (half the size)")
+        set_(self, "margin", margin)
+        if np.any(np.abs(pts) > half - margin):
+            raise InputError(
+                "contacts_body",
+                pts.tolist(),
+                f"points on the object, |x| <= {half[0] - margin:g} m, |y| <= "
+                f"{half[1] - margin:g} m (its half size less the margin)",
+            )
+        for name in ("max_speed", "max_spin"):
+            value = positive_scalar(name, getattr(self, name))
+            if value > _MAX_RATE:
+                raise InputError(name, value, f"a rate <= {_MAX_RATE:g} (SI)")
+            set_(self, name, value)
+        if not isinstance(self.allow_spin, (bool, np.bool_)):
+            raise InputError("allow_spin", self.allow_spin, "True or False")
+        set_(self, "allow_spin", bool(self.allow_spin))
         if self.fn_bounds is not None:
-            object.__setattr__(self, "fn_bounds", _fn_bounds(self.fn_bounds))
+            set_(self, "fn_bounds", _fn_bounds(self.fn_bounds))
+        if not isinstance(self.name, str):
+            raise InputError("name", self.name, "a string")
+        if not isinstance(self.parameters, dict):
+            raise InputError("parameters", self.parameters, "a dict")
 
     @property
     def n_contacts(self) -> int:
@@ -133,6 +179,11 @@ class PlanarPlanProblem:
     def n_fn(self) -> int:
         """Number of normal-force controls per interval (``n`` with ``fn_bounds``, else 0)."""
         return self.n_contacts if self.fn_bounds is not None else 0
+
+
+#: Largest speed [m/s] or spin rate [rad/s] a plan may allow: far above any fingertip's, and
+#: small enough that the NLP's scaled rows stay finite.
+_MAX_RATE = 1e6
 
 
 def _fn_bounds(bounds: Any) -> tuple[float, float]:
@@ -222,7 +273,7 @@ class PlanNLP:
         )
         params = np.concatenate(
             [
-                [float(theta_goal), positive_scalar("duration", duration)],
+                [finite_scalar("theta_goal", theta_goal), positive_scalar("duration", duration)],
                 np.r_[np.asarray(p.pose[:2]) * MM, p.pose[2]],
                 np.asarray(p.contacts_body, dtype=float).reshape(-1) * MM,
                 cg.reshape(-1) * MM,
@@ -281,11 +332,13 @@ def build_plan_nlp(
         solver: A CasADi NLP solver (``"ipopt"`` by default; ``"sqpmethod"`` etc.).
         solver_options: Options passed to the solver.
     """
-    if objective not in OBJECTIVES:
-        raise UnknownNameError("objective", objective, OBJECTIVES)
+    if not isinstance(problem, PlanarPlanProblem):
+        raise InputError("problem", type(problem).__name__, "a PlanarPlanProblem")
+    if not isinstance(objective, str) or objective not in OBJECTIVES:
+        raise UnknownNameError("objective", str(objective), OBJECTIVES)
     if isinstance(knots, bool) or not isinstance(knots, int) or knots < 2:
         raise InputError("knots", knots, "an integer >= 2")
-    nlp_solver_options(solver)  # refuses an unknown solver before any work
+    nlp_solver_options(solver, solver_options)  # refuses a bad solver or options before work
     t_build = time.perf_counter()
     p = problem
     n = p.n_contacts

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validation import finite_array, finite_scalar
+from ._validation import finite_array, finite_scalar, positive_scalar
 from .exceptions import InputError
 from .kinematics import rotation_2d
 from .nlp import MM, PlanarPlanProblem, PlanNLP, build_plan_nlp
@@ -74,6 +74,15 @@ class CardPlanner:
         from .problems import card as card_module
 
         self.card = card_module.make() if card is None else card
+        if not isinstance(self.card, card_module.Card):
+            raise InputError("card", type(self.card).__name__, "a planner.problems.card.Card")
+        for name, flag in (
+            ("contact_goal", contact_goal),
+            ("translation_goal", translation_goal),
+            ("allow_spin", allow_spin),
+        ):
+            if not isinstance(flag, (bool, np.bool_)):
+                raise InputError(name, flag, "True or False")
         c = self.card
         self.problem = PlanarPlanProblem(
             contacts_body=np.array([[0.0, c.y0], [0.0, -c.y0]]),
@@ -138,6 +147,8 @@ class CardPlanner:
             PlanningError: The solver failed or the plan failed its verification.
         """
         goal = self._goal(theta, contacts, position)
+        if duration is not None:
+            duration = positive_scalar("duration", duration)
         guesses = self._initial_guesses(goal, duration)
         if warm and self._last is not None:
             # The new goal's own duration (the thesis' time to turn that far): reusing the
@@ -193,6 +204,16 @@ class CardPlanner:
         goal_contacts = _goal_array(
             "contacts", contacts, self.nlp.contact_goal, (2, 2), "contact_goal=True"
         )
+        if goal_contacts is not None:
+            # A goal contact must lie on the card, inside the margin the NLP keeps.
+            inside = np.asarray(self.problem.half_extent) - self.problem.margin
+            if np.any(np.abs(goal_contacts) > inside):
+                raise InputError(
+                    "contacts",
+                    goal_contacts.tolist(),
+                    f"points on the card: |x| <= {inside[0]:g} m, |y| <= {inside[1]:g} m "
+                    f"(half its size less the {self.problem.margin:g} m margin)",
+                )
         goal_position = _goal_array(
             "position", position, self.nlp.translation_goal, (2,), "translation_goal=True"
         )

@@ -15,7 +15,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from .exceptions import SolverError, UnknownNameError
+from .exceptions import InputError, SolverError, UnknownNameError
 
 __all__ = [
     "NLP_SOLVERS",
@@ -50,8 +50,12 @@ def nlp_solver_options(solver: str, extra: dict[str, Any] | None = None) -> dict
     Raises:
         UnknownNameError: If ``solver`` is not one of :data:`NLP_SOLVERS`.
     """
-    if solver not in NLP_SOLVERS:
-        raise UnknownNameError("solver", solver, NLP_SOLVERS)
+    if not isinstance(solver, str) or solver not in NLP_SOLVERS:
+        raise UnknownNameError("solver", str(solver), NLP_SOLVERS)
+    if extra is not None and (
+        not isinstance(extra, dict) or not all(isinstance(k, str) for k in extra)
+    ):
+        raise InputError("solver_options", extra, "None or a dict of option names to values")
     options: dict[str, Any] = {"print_time": 0}
     if solver == "ipopt":
         options.update(

@@ -223,3 +223,69 @@ def test_the_hemi_plan_nlp_refuses_objectives_and_options_of_the_wrong_type(kwar
     with pytest.raises(InputError) as info:
         build_hemi_plan_nlp(problem, 2, **kwargs)
     assert info.value.argument == argument
+
+
+_PLANAR = {
+    "contacts_body": [[0.0, 0.015], [0.0, -0.015]],
+    "mu": [0.38, 0.38],
+    "fn": [1.0, 1.0],
+    "lam": [0.0065, 0.0065],
+    "half_extent": (0.018, 0.024),
+}
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("contacts_body", [[np.nan, 0.015], [0.0, -0.015]]),
+        ("contacts_body", [[0.0, 0.015]] * 3 + [[0.0]]),
+        ("contacts_body", [[0.0, 0.03], [0.0, -0.015]]),  # off the 48 mm card
+        ("mu", [0.38]),
+        ("fn", [1.0, -1.0]),
+        ("lam", [np.inf, 0.0]),
+        ("half_extent", (0.018, 0.0)),
+        ("pose", (0.0, np.nan)),
+        ("margin", 0.05),
+        ("max_speed", 1e300),
+        ("max_spin", np.nan),
+        ("allow_spin", np.nan),
+        ("name", 3),
+    ],
+)
+def test_a_planar_plan_problem_refuses_each_bad_field(field, value):
+    from planner.nlp import PlanarPlanProblem
+
+    with pytest.raises(InputError, match=field):
+        PlanarPlanProblem(**{**_PLANAR, field: value})
+
+
+def test_the_card_planner_refuses_bad_arguments_and_goals_before_solving():
+    from planner.nlp import PlanarPlanProblem, build_plan_nlp
+    from planner.planning import CardPlanner
+
+    for kwargs, argument in (
+        ({"card": {"y0": 0.015}}, "card"),
+        ({"card": hemi_ellipsoid.make()}, "card"),
+        ({"max_speed": np.nan}, "max_speed"),
+        ({"max_speed": [1.0]}, "max_speed"),
+        ({"allow_spin": np.nan}, "allow_spin"),
+        ({"contact_goal": 1}, "contact_goal"),
+    ):
+        with pytest.raises(InputError, match=argument):
+            CardPlanner(knots=3, **kwargs)
+    problem = PlanarPlanProblem(**_PLANAR)
+    for options in ("abc", 3, [("a", 1)]):
+        with pytest.raises(InputError, match="solver_options"):
+            build_plan_nlp(problem, 3, solver_options=options)
+    with pytest.raises(InputError, match="problem"):
+        build_plan_nlp({"mu": 1}, 3)
+    planner = CardPlanner(knots=3, contact_goal=True)
+    inside = [[0.002, 0.012], [-0.002, -0.012]]
+    with pytest.raises(InputError, match="contacts"):
+        planner.plan(-0.1, [[0.03, 0.012], [-0.002, -0.012]])  # off the card
+    for duration in (0.0, -1.0):
+        with pytest.raises(InputError, match="duration"):
+            planner.plan(-0.1, inside, duration=duration)
+    with pytest.raises(InputError, match="theta_goal"):
+        planner.nlp.solve("abc", 1.0, contacts_goal=np.asarray(inside))
+    assert planner.nlp.solves == 0  # nothing reached the solver
