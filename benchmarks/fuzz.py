@@ -1018,9 +1018,11 @@ def main() -> None:
         "",
         "## Known faults left out of the inputs",
         "",
-        "Found by this fuzz in code owned by other work at the time (reported there):",
-        "",
-        *[f"- {d}" for d in DEFERRED],
+        *(
+            ["Found by this fuzz and not fixed yet:", "", *[f"- {d}" for d in DEFERRED]]
+            if DEFERRED
+            else ["None: every fault the fuzz has found is fixed, and its inputs are in the run."]
+        ),
         "",
     ]
     if faults:

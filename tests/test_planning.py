@@ -115,8 +115,14 @@ def test_the_objective_is_no_worse_than_the_thesis_motion(rotation_planner):
 
 def test_an_unreachable_goal_raises_with_the_solver_status():
     planner = CardPlanner(knots=25, contact_goal=True)
+    # A goal off the card is refused before any solve ...
+    with pytest.raises(InputError, match="contacts"):
+        planner.plan(np.radians(-30.0), [[0.0, 0.030], [0.0, -0.030]])
+    assert planner.nlp.solves == 0
+    # ... one on the card but out of reach (a 60° turn in 0.1 s at fingertip speeds of at
+    # most 9 mm/s, 15 mm from the centre) is the solver's to refuse, with its status.
     with pytest.raises(PlanningError) as info:
-        planner.plan(np.radians(-30.0), [[0.0, 0.030], [0.0, -0.030]])  # outside the card
+        planner.plan(np.radians(-60.0), [[0.003, 0.015], [-0.003, -0.015]], duration=0.1)
     assert info.value.status
     assert info.value.worst_constraint
 
