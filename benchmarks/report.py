@@ -364,7 +364,9 @@ def build(which: str, knots: int) -> str:
         "",
         f"The plan-NLP benchmark's goal sets planned by the library default (IPOPT) at N = "
         f"{knots} (hemi-ellipsoid at most its set's N), each plan re-simulated by the "
-        "converged simulator (`plan.verify()`: within 0.1° and 0.2 mm).",
+        "converged simulator (`plan.verify()`: within 0.1° and 0.2 mm). One planner per "
+        "set plans its goals in the order shown, each starting from the previous plan as "
+        "`plan()` does by default (`warm=True`); *plan* is the wall time of the call.",
         "",
     ]
     lines += _plans(knots)
