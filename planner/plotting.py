@@ -552,6 +552,16 @@ def plot_spatial_plan(plan: Any) -> Figure:
     return fig
 
 
+def _replay_rotation_panel(ax: Any, plan: Any, replay: Any, ylabel: str) -> None:
+    """The plan's rotation about the vertical (line) against MuJoCo's (dots)."""
+    ax.plot(plan.t, np.degrees(plan.pose[:, 2]), "k-", lw=1.5, label="plan")
+    ax.plot(plan.t, np.degrees(replay.pose[:, 2]), "o", color="tab:red", ms=3, label="MuJoCo")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(ylabel)
+    ax.set_title("Rotation")
+    ax.legend(fontsize=8)
+
+
 def plot_replay(plan: Plan, replay: Any) -> Figure:
     """A plan against its MuJoCo replay (:class:`planner.mujoco_replay.MujocoPlanReplay`):
     the card's rotation, the contacts in the card's frame, and each contact's wrench
@@ -560,12 +570,7 @@ def plot_replay(plan: Plan, replay: Any) -> Figure:
     if not all(hasattr(replay, a) for a in ("pose", "contacts_body", "gauge")):
         raise InputError("replay", type(replay).__name__, "a MujocoPlanReplay of the plan")
     fig, (turn, paths, gauge) = plt.subplots(1, 3, figsize=(13, 4))
-    turn.plot(plan.t, np.degrees(plan.pose[:, 2]), "k-", lw=1.5, label="plan")
-    turn.plot(plan.t, np.degrees(replay.pose[:, 2]), "o", color="tab:red", ms=3, label="MuJoCo")
-    turn.set_xlabel("t [s]")
-    turn.set_ylabel("card rotation θ [°]")
-    turn.set_title("Rotation")
-    turn.legend(fontsize=8)
+    _replay_rotation_panel(turn, plan, replay, "card rotation θ [°]")
     for i in range(plan.contacts_body.shape[1]):
         (line,) = paths.plot(*(plan.contacts_body[:, i].T * MM), lw=1.5, label=f"finger {i + 1}")
         paths.plot(*(replay.contacts_body[:, i].T * MM), "o", color=line.get_color(), ms=3)
@@ -594,12 +599,7 @@ def plot_hemi_replay(plan: Any, replay: Any) -> Figure:
     if not all(hasattr(replay, a) for a in ("pose", "heights", "gauge", "support_gauge")):
         raise InputError("replay", type(replay).__name__, "a MujocoHemiReplay of the plan")
     fig, (turn, heights, gauge) = plt.subplots(1, 3, figsize=(13, 4))
-    turn.plot(plan.t, np.degrees(plan.pose[:, 2]), "k-", lw=1.5, label="plan")
-    turn.plot(plan.t, np.degrees(replay.pose[:, 2]), "o", color="tab:red", ms=3, label="MuJoCo")
-    turn.set_xlabel("t [s]")
-    turn.set_ylabel("object yaw [°]")
-    turn.set_title("Rotation")
-    turn.legend(fontsize=8)
+    _replay_rotation_panel(turn, plan, replay, "object yaw [°]")
     middle = 0.5 * (plan.t[1:] + plan.t[:-1])
     for i in range(plan.heights.shape[1]):
         (line,) = heights.plot(plan.t, plan.heights[:, i] * MM, lw=1.5, label=f"finger {i + 1}")
