@@ -340,6 +340,8 @@ def build(which: str, knots: int) -> str:
             "fig-card-limit-surfaces.png", "the card's contact wrenches on their limit surfaces"
         ),
         "",
+        _figure("fig-card-summary.png", "the card in one figure"),
+        "",
         "## The hemi-ellipsoid and Table 4.1",
         "",
     ]
