@@ -66,13 +66,26 @@ MM = 1e3
 #: :func:`~planner.transcription.nlp_solver_options`: feasibility held tight, optimality to
 #: 1e-5, or accepted at 1e-2 once two iterates in a row are that close and feasible to 1e-7.
 #: The smoothed stick/slip makes the optimum flat: at 1e-8 IPOPT crept along it for hundreds
-#: of iterations (contact goals: 10 to 30 s at N = 50) for changes in the fifth digit.
+#: of iterations (contact goals: 10 to 30 s at N = 50) for changes in the fifth digit. At
+#: most 300 iterations: a stage that needs more has started badly (the planner then tries
+#: another start); converging stages took at most about 230.
 IPOPT_LOOSE_OPTIONS: dict[str, Any] = {
+    "ipopt.max_iter": 300,
     "ipopt.tol": 1e-5,
     "ipopt.acceptable_tol": 1e-2,
     "ipopt.acceptable_iter": 2,
     "ipopt.acceptable_constr_viol_tol": 1e-7,
 }
+
+#: IPOPT's options for every solve of the card NLP, over
+#: :func:`~planner.transcription.nlp_solver_options`: a small regularisation of the
+#: constraints' block in every KKT factorisation. Without it, on contact goals, IPOPT's
+#: inertia correction raised the Hessian's shift to 1e4-1e5 (its log's lg(rg) column) and
+#: factorised several times per iteration (20 ms per iteration at N = 50): contact goals were
+#: 1.5-5× slower and stopped at worse points (N = 50, −60° with contacts (6, 18) mm:
+#: objective 60.74 warm and 67.57 cold, against 60.279 both ways with it). Rotation goals
+#: were unchanged.
+IPOPT_CARD_OPTIONS: dict[str, Any] = {"ipopt.perturb_always_cd": "yes"}
 
 #: IPOPT's options for a solve started at (primal and dual) a solution nearby: its warm-start
 #: options, and an early stop (60 iterations; the caller then starts again another way).
@@ -486,6 +499,7 @@ def build_plan_nlp(
             for loose in (False, True):
                 variants[warm_start, loose] = {
                     **derivatives,
+                    **IPOPT_CARD_OPTIONS,
                     **(IPOPT_LOOSE_OPTIONS if loose else {}),
                     **(IPOPT_WARM_OPTIONS if warm_start else {}),
                     **(solver_options or {}),

@@ -16,7 +16,7 @@ Anything else raises :class:`~planner.plan.PlanningError`.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -107,7 +107,13 @@ class CardPlanner:
         self._guesses: dict[int, PlanarTrajectory] = {}
 
     def _build(
-        self, objective: str, knots: int, solver: str, contact_goal: bool, translation_goal: bool
+        self,
+        objective: str,
+        knots: int,
+        solver: str,
+        contact_goal: bool,
+        translation_goal: bool,
+        solver_options: dict[str, Any] | None = None,
     ) -> PlanNLP:
         return build_plan_nlp(
             self.problem,
@@ -116,6 +122,7 @@ class CardPlanner:
             contact_goal=contact_goal,
             translation_goal=translation_goal,
             solver=solver,
+            solver_options=solver_options,
         )
 
     def plan(
@@ -166,16 +173,10 @@ class CardPlanner:
         raw = self._solve(goal, T, initial, multipliers, direct=direct)
         if direct and not raw["success"]:
             raw = self._solve(goal, T, initial, None)
-        # Retry cold from every guess not yet tried cold.
-        for make in guesses if multipliers is not None else guesses[1:]:
+        for retry in self._retries(goal, guesses, warm=multipliers is not None):
             if raw["success"]:
                 break
-            initial, T = make()
-            raw = self._solve(goal, T, initial, None)
-        if not raw["success"] and self.nlp.objective != "effort":
-            # Last resort: the least-effort motion to the same goal (a better-conditioned
-            # problem) as the start for this objective.
-            raw, T = self._via_effort(goal, guesses[0])
+            raw, T = retry()
         if not raw["success"]:
             raise PlanningError("the planner found no motion to the goal", **_diagnosis(raw))
         T_used = float(raw["arrays"]["T"][0, 0]) if self.nlp.objective == "time" else T
@@ -197,6 +198,34 @@ class CardPlanner:
                 )
         self._last = {**raw, "duration": T_used}
         return plan
+
+    def _retries(self, goal: _Goal, guesses: list[Any], *, warm: bool) -> list[Any]:
+        """What to try, in order, after the first solve failed: ``() -> (raw, T)`` each.
+
+        Cold from every guess not yet tried cold, and the least-effort motion to the same goal
+        (a better-conditioned problem) as the start for this objective. For contact and
+        position goals the least-effort route comes right after the first guess: where the
+        straight-line guess failed, the thesis' motion mostly failed too (−10° with the
+        contacts moved: two failed ladders of 1000 iterations each, 27-50 s at N = 50, before
+        the least-effort route planned it in 1.5 s).
+        """
+
+        def cold(make: Any) -> Any:
+            def run() -> tuple[dict[str, Any], float]:
+                initial, T = make()
+                return self._solve(goal, T, initial, None), T
+
+            return run
+
+        retries = [cold(make) for make in (guesses if warm else guesses[1:])]
+
+        def effort() -> tuple[dict[str, Any], float]:
+            return self._via_effort(goal, guesses[0])
+
+        if self.nlp.objective != "effort":
+            early = goal.contacts is not None or goal.position is not None
+            retries.insert(1 if warm and early else 0 if early else len(retries), effort)
+        return retries
 
     def _goal(self, theta: float, contacts: ArrayLike | None, position: ArrayLike | None) -> _Goal:
         """Check a goal against what this planner's NLP was built for."""
@@ -239,6 +268,15 @@ class CardPlanner:
     #: Relative tolerance of the simulations behind the initial guesses (a guess only starts
     #: the NLP, which holds the physics exactly; at 1e-12 the thesis' motion took 0.25 s).
     GUESS_RTOL = 1e-6
+
+    #: IPOPT's options for the least-effort route (:meth:`_retries`), the planner's last
+    #: resort: no cap on a guiding stage's iterations and no constraint regularisation
+    #: (:data:`~planner.nlp.IPOPT_CARD_OPTIONS`). Its first stage took 443 iterations for
+    #: −10° with the contacts moved at N = 100, and failed at N = 50 with the regularisation.
+    EFFORT_ROUTE_OPTIONS: ClassVar[dict[str, Any]] = {
+        "ipopt.max_iter": 1000,
+        "ipopt.perturb_always_cd": "no",
+    }
 
     #: Whether a rotation goal is first solved directly at the final smoothing (see :meth:`plan`).
     DIRECT = True
@@ -286,6 +324,11 @@ class CardPlanner:
                 raw = solved[1]
             elif raw["success"]:
                 solved = (eps, raw)
+            elif solved is None and raw["status"] == "Maximum_Iterations_Exceeded":
+                # No stage has converged and this one ran out of iterations: the start is a
+                # bad one. The stages after it ran out too wherever this was seen (3 × 300
+                # iterations wasted per start); the caller tries another start instead.
+                break
             # An intermediate stage only guides: go on from wherever it stopped.
             initial, multipliers = raw["arrays"], (raw["lam_x"], raw["lam_g"])
             warm = self.WARM_STAGES and raw["success"]
@@ -324,6 +367,7 @@ class CardPlanner:
                 self.nlp.solver_name,
                 self.nlp.contact_goal,
                 self.nlp.translation_goal,
+                self.EFFORT_ROUTE_OPTIONS if self.nlp.solver_name == "ipopt" else None,
             )
         main, self.nlp = self.nlp, self._effort
         try:
