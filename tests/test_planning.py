@@ -182,6 +182,35 @@ def test_goal_matrix_of_rotations_and_contacts(contact_planner, degrees, goal):
     assert plan.verify().ok
 
 
+def test_a_start_that_runs_out_is_abandoned_for_the_least_effort_route():
+    # −10° with the contacts moved in: from the straight-line start IPOPT runs out of
+    # iterations at the widest smoothing. The planner must not spend the rest of that
+    # ladder (each later stage ran out too), and must go on with the least-effort route.
+    planner = CardPlanner(knots=25, contact_goal=True)
+    stages = []
+    solve = planner._stage
+
+    def spy(*args, **kwargs):
+        raw = solve(*args, **kwargs)
+        stages.append((planner.nlp.objective, args[2], raw["success"], raw["status"]))
+        return raw
+
+    planner._stage = spy
+    goal = [[0.002, 0.014], [-0.002, -0.014]]
+    plan = planner.plan(np.radians(-10.0), goal, warm=False)
+    assert plan.verify().ok
+    # Never a stage after one that ran out of iterations while none had converged yet,
+    # within one ladder (a ladder starts at the widest smoothing).
+    widest = CardPlanner.SMOOTHING[0]
+    for before, after in zip(stages, stages[1:]):
+        ran_out = before[3] == "Maximum_Iterations_Exceeded"
+        if ran_out and before[1] == widest:
+            assert after[1] == widest, stages  # a new start, not the same ladder's next stage
+    if stages[0][3] == "Maximum_Iterations_Exceeded":
+        assert stages[1][0] == "effort", stages
+    assert stages[-1][0] == "nrb" and stages[-1][2]
+
+
 @pytest.fixture(scope="module")
 def translation_plan():
     planner = CardPlanner(knots=25, translation_goal=True)
