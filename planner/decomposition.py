@@ -28,7 +28,9 @@ eq. 2.7 (see :func:`card_slip_decomposition`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -63,7 +65,9 @@ class Decomposition:
         rigid: ``v_rb = J v_h`` (``(..., 3n)``).
         nonrigid: ``v_nrb = v − v_rb`` (``(..., 3n)``).
         jacobian: ``J`` (``(..., 3n, k)``).
-        weights: ``W`` as a matrix (``(..., 3n, 3n)``).
+        weights_given: ``W`` as the split used it: its diagonal (``(..., 3n)``, the usual
+            case: :func:`project_batch` keeps it so that it builds no ``3n × 3n`` matrix per
+            instance) or the matrix (``(..., 3n, 3n)``). :attr:`weights` is always the matrix.
         method: How it was computed: ``"closed-form"``, ``"batch"`` or ``"qp:<solver>"``.
     """
 
@@ -71,8 +75,27 @@ class Decomposition:
     rigid: NDArray[np.float64]
     nonrigid: NDArray[np.float64]
     jacobian: NDArray[np.float64]
-    weights: NDArray[np.float64]
+    weights_given: NDArray[np.float64]
     method: str
+
+    @cached_property
+    def weights(self) -> NDArray[np.float64]:
+        """``W`` as a matrix (``(..., 3n, 3n)``), built from a stored diagonal on first use."""
+        w = self.weights_given
+        if not self._diagonal:
+            return w
+        return np.asarray(w[..., :, None] * np.eye(w.shape[-1]))
+
+    @property
+    def _diagonal(self) -> bool:
+        """Whether :attr:`weights_given` is a diagonal (one axis fewer than a matrix)."""
+        return self.weights_given.ndim == self.rigid.ndim
+
+    def _wdot(self, x: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``xᵀ W y`` per instance."""
+        if self._diagonal:
+            return np.asarray(np.sum(self.weights_given * x * y, axis=-1))
+        return _wdot(self.weights_given, x, y)
 
     @property
     def contact_twists(self) -> NDArray[np.float64]:
@@ -81,15 +104,15 @@ class Decomposition:
 
     def nrb_cost(self) -> NDArray[np.float64]:
         """The thesis' objective ``g = ½ v_nrbᵀ W v_nrb`` (eq. 2.6) [m²/s²]."""
-        return 0.5 * _wdot(self.weights, self.nonrigid, self.nonrigid)
+        return 0.5 * self._wdot(self.nonrigid, self.nonrigid)
 
     def rb_norm(self) -> NDArray[np.float64]:
         """Weighted norm ``√(v_rbᵀ W v_rb)`` [m/s]."""
-        return np.sqrt(np.maximum(_wdot(self.weights, self.rigid, self.rigid), 0.0))
+        return np.sqrt(np.maximum(self._wdot(self.rigid, self.rigid), 0.0))
 
     def nrb_norm(self) -> NDArray[np.float64]:
         """Weighted norm ``√(v_nrbᵀ W v_nrb)`` [m/s]."""
-        return np.sqrt(np.maximum(_wdot(self.weights, self.nonrigid, self.nonrigid), 0.0))
+        return np.sqrt(np.maximum(self._wdot(self.nonrigid, self.nonrigid), 0.0))
 
     def rb_fraction(self) -> NDArray[np.float64]:
         """Share of the motion that moves the object, ``|v_rb|²_W / |v|²_W`` in [0, 1].
@@ -98,13 +121,18 @@ class Decomposition:
         0 when they only slide. For an unconstrained split the two parts are ``W``-orthogonal,
         so the squares add up to ``|v|²_W``. Zero motion gives 0.
         """
-        rb = _wdot(self.weights, self.rigid, self.rigid)
-        total = _wdot(self.weights, self.contact_twists, self.contact_twists)
+        rb = self._wdot(self.rigid, self.rigid)
+        total = self._wdot(self.contact_twists, self.contact_twists)
         return np.divide(rb, total, out=np.zeros_like(rb), where=total > 0.0)
 
     def orthogonality_residual(self) -> NDArray[np.float64]:
         """``max |Jᵀ W v_nrb|``: zero (to rounding) for an unconstrained projection."""
-        g = np.einsum("...ji,...jk,...k->...i", self.jacobian, self.weights, self.nonrigid)
+        if self._diagonal:
+            g = np.einsum("...ji,...j->...i", self.jacobian, self.weights_given * self.nonrigid)
+        else:
+            g = np.einsum(
+                "...ji,...jk,...k->...i", self.jacobian, self.weights_given, self.nonrigid
+            )
         return np.asarray(np.max(np.abs(g), axis=-1))
 
     def range_residual(self) -> NDArray[np.float64]:
@@ -284,42 +312,16 @@ def project_batch(
             bounds.
         SolverError: An instance the active-set iteration left to the QP, and the QP failed.
     """
-    v = finite_array("contact_twists", contact_twists)
-    if v.ndim != 2:
-        raise InputError("contact_twists", f"array of shape {v.shape}", "shape (B, 3n)")
-    batch, m = v.shape
-    J = finite_array("jacobian", jacobian)
-    if J.ndim == 2:
-        J = np.broadcast_to(J, (batch, *J.shape))
-    if J.ndim != 3 or J.shape[:2] != (batch, m):
-        raise InputError(
-            "jacobian", f"array of shape {J.shape}", f"shape ({batch}, {m}, k) or ({m}, k)"
-        )
-    w = np.asarray(weights, dtype=float)
-    if w.shape in ((m,), (batch, m)) and np.all(w > 0.0):
-        # A diagonal W (the usual case) scales J's rows: no m × m products per instance.
-        if not np.all(np.isfinite(w)):
-            raise InputError("weights", "NaN or inf", "finite numbers")
-        JtW = np.swapaxes(J, 1, 2) * (w[None, None, :] if w.ndim == 1 else w[:, None, :])
-        W = np.broadcast_to(np.diag(w), (batch, m, m)) if w.ndim == 1 else w[..., None] * np.eye(m)
-    else:
-        W = _weights_matrix(weights, m, batched=True)
-        if W.ndim == 2:
-            W = np.broadcast_to(W, (batch, m, m))
-        if W.shape != (batch, m, m):
-            raise InputError(
-                "weights", f"array of shape {W.shape}", f"shape ({m},), ({m}, {m}) or batched"
-            )
-        JtW = np.swapaxes(J, 1, 2) @ W
-    P = JtW @ J
-    rhs = np.einsum("bij,bj->bi", JtW, v)
-    # Cholesky solves the normal equations of well-posed instances fast; if any instance is
-    # (nearly) rank-deficient, the whole batch goes through the SVD-based pseudo-inverse of
-    # W^½ J, which gives the unique RB part and the minimum-norm v_h.
-    x, pivots = _cholesky_solve(P, rhs)
-    ratio = pivots.min(axis=-1) / np.maximum(pivots.max(axis=-1), 1e-300)
-    well_posed = bool(np.all(np.isfinite(x)) and np.all(ratio > 1e-7))
+    J, v, weights_given, P, rhs = _batch_normal_equations(jacobian, contact_twists, weights)
+    batch, _, k = J.shape
+    # An LDLᵀ factorisation solves the normal equations of well-posed instances fast, and its
+    # pivots judge the conditioning; if any instance is (nearly) rank-deficient, the whole
+    # batch goes through the SVD-based pseudo-inverse of W^½ J, which gives the unique RB part
+    # and the minimum-norm v_h.
+    x, pivots = _spd_solve(P, rhs)
+    well_posed = _well_posed(x, pivots)
     if not well_posed:
+        W = _batch_weight_matrix(weights_given)
         root = np.linalg.cholesky(W)  # W = L Lᵀ per instance
         A = np.swapaxes(root, 1, 2) @ J
         x = np.einsum(
@@ -333,10 +335,7 @@ def project_batch(
                 "a stack with a (nearly) rank-deficient instance",
                 "full column rank in every instance when bounds are given",
             )
-        lo, hi = (
-            _batch_bounds("lb", lb, batch, J.shape[2]),
-            _batch_bounds("ub", ub, batch, J.shape[2]),
-        )
+        lo, hi = _batch_bounds("lb", lb, batch, k), _batch_bounds("ub", ub, batch, k)
         if lo is None:
             lo = np.full_like(x, -np.inf)
         if hi is None:
@@ -348,9 +347,134 @@ def project_batch(
         if not np.all(settled):
             method = f"batch+qp:{DEFAULT_QP_SOLVER}"
             for i in np.flatnonzero(~settled):
-                x[i] = solve_decomposition(J[i], v[i], W[i], lb=lo[i], ub=hi[i]).object_twist
-    rigid = np.einsum("bij,bj->bi", J, x)
-    return Decomposition(x, rigid, v - rigid, np.asarray(J), np.asarray(W), method)
+                x[i] = solve_decomposition(
+                    J[i], v[i], weights_given[i], lb=lo[i], ub=hi[i]
+                ).object_twist
+    rigid = (J @ x[:, :, None])[:, :, 0]
+    return Decomposition(x, rigid, v - rigid, J, weights_given, method)
+
+
+# The Cholesky pivots L_jj of a well-posed instance lie within this ratio of each other; a
+# smaller ratio marks a (nearly) rank-deficient instance, and the stack takes the pinv path.
+_PIVOT_RATIO = 1e-7
+
+
+def _batch_normal_equations(
+    jacobian: ArrayLike, contact_twists: ArrayLike, weights: ArrayLike
+) -> tuple[
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+    NDArray[np.float64],
+]:
+    """Checked inputs of :func:`project_batch` and the normal equations of every instance.
+
+    Returns ``J`` (``(B, 3n, k)``), ``v`` (``(B, 3n)``), ``W`` as given (its diagonals
+    ``(B, 3n)`` or the matrices ``(B, 3n, 3n)``, shared ones broadcast), ``P = JᵀWJ``
+    (``(B, k, k)``) and ``JᵀWv`` (``(B, k)``).
+
+    The usual call (a ``(B, 3n, k)`` stack, twists ``(B, 3n)``, a positive diagonal ``W``)
+    takes a fast path whose checks cost three reductions; anything else, and any input that
+    fails them, goes through :func:`_batch_inputs`, which raises the :class:`InputError` of
+    the first bad argument (in argument order: twists, Jacobian, weights).
+    """
+    scaled = None
+    try:
+        v = np.asarray(contact_twists, dtype=float)
+        J = np.asarray(jacobian, dtype=float)
+        w = np.asarray(weights, dtype=float)
+    except (TypeError, ValueError):
+        pass
+    else:
+        if (
+            v.ndim == 2
+            and v.size > 0
+            and J.ndim == 3
+            and J.shape[:2] == v.shape
+            and J.shape[2] > 0
+            and w.shape in (v.shape, v.shape[1:])
+            and w.min() > 0.0  # False for NaN too
+            and w.max() < math.inf
+        ):
+            scaled = _scaled_rows(J, v, w)
+            # With w finite and > 0, a NaN or ±inf in J or v reaches the scaled rows, and
+            # makes their sum NaN or ±inf: one reduction checks both (a sum that overflows
+            # on finite entries only sends them to the full checks, which pass them).
+            if not math.isfinite(float(scaled.sum())):
+                scaled = None
+    if scaled is None:
+        J, v, w = _batch_inputs(jacobian, contact_twists, weights)
+        if w.ndim == 3:
+            JtW = np.swapaxes(J, 1, 2) @ w
+            return J, v, w, JtW @ J, (JtW @ v[:, :, None])[:, :, 0]
+        scaled = _scaled_rows(J, v, w)
+    # The per-instance (k + 1, 3n) blocks of the scaled rows are strided views that BLAS
+    # takes as they are: G = [JᵀW; vᵀW] J is P = JᵀWJ over (JᵀWv)ᵀ, in one product.
+    G = scaled.transpose(1, 0, 2) @ J
+    k = J.shape[2]
+    # A shared diagonal is kept as one per instance (a view), as Decomposition expects.
+    given = w if w.ndim == 2 else np.broadcast_to(w, v.shape)
+    return J, v, given, G[:, :k], G[:, k]
+
+
+def _scaled_rows(
+    J: NDArray[np.float64], v: NDArray[np.float64], w: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """``[JᵀW; vᵀW]`` for a diagonal ``W`` (``w``: ``(B, 3n)``, or ``(3n,)`` shared), as
+    ``(k + 1, B, 3n)``.
+
+    The weights scale J's rows. Written as ``J * w[..., None]`` numpy would run its inner
+    loop over the k (3 or 6) numbers of a row, B·3n times; writing ``Jᵀ`` as ``(k, B, 3n)``
+    into a C-ordered array runs it over the 3n numbers of a column instead, several times
+    faster for these shapes.
+    """
+    batch, m, k = J.shape
+    scaled = np.empty((k + 1, batch, m))
+    np.multiply(J.transpose(2, 0, 1), w, out=scaled[:k])
+    np.multiply(v, w, out=scaled[k])
+    return scaled
+
+
+def _batch_inputs(
+    jacobian: ArrayLike, contact_twists: ArrayLike, weights: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Full checks of :func:`project_batch`'s arguments, in order; ``J`` (``(B, 3n, k)``),
+    ``v`` and ``W``: a positive diagonal (``(3n,)`` or ``(B, 3n)``) or SPD matrices
+    (``(B, 3n, 3n)``)."""
+    v = finite_array("contact_twists", contact_twists)
+    if v.ndim != 2:
+        raise InputError("contact_twists", f"array of shape {v.shape}", "shape (B, 3n)")
+    batch, m = v.shape
+    J = finite_array("jacobian", jacobian)
+    if J.ndim == 2:
+        J = np.broadcast_to(J, (batch, *J.shape))
+    if J.ndim != 3 or J.shape[:2] != (batch, m):
+        raise InputError(
+            "jacobian", f"array of shape {J.shape}", f"shape ({batch}, {m}, k) or ({m}, k)"
+        )
+    if J.shape[2] == 0:
+        raise InputError("jacobian", f"array of shape {J.shape}", "at least one column")
+    W = finite_array("weights", weights)
+    if W.shape in ((m,), (batch, m)) and np.all(W > 0.0):
+        # A diagonal W (the usual case) scales J's rows: no m × m products per instance.
+        # ((B, m) is read as B diagonals even when B = m.)
+        return J, v, W
+    W = _weights_matrix(W, m, batched=True)
+    if W.ndim == 2:
+        W = np.broadcast_to(W, (batch, m, m))
+    if W.shape != (batch, m, m):
+        raise InputError(
+            "weights", f"array of shape {W.shape}", f"shape ({m},), ({m}, {m}) or batched"
+        )
+    return J, v, W
+
+
+def _batch_weight_matrix(weights: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``W`` as matrices ``(B, 3n, 3n)`` from the diagonals ``(B, 3n)`` or the matrices."""
+    if weights.ndim == 2:
+        return np.asarray(weights[:, :, None] * np.eye(weights.shape[1]))
+    return weights
 
 
 def _batch_bounds(
@@ -391,21 +515,22 @@ def _box_active_set(
     per instance, whether it passed its KKT check.
     """
     k = x.shape[-1]
-    c = 1.0 / np.maximum(np.einsum("bii->bi", P), 1e-300)
+    c = 1.0 / np.maximum(np.diagonal(P, axis1=1, axis2=2), 1e-300)
     up = x > hi
     down = x < lo
     steps = 4 * k + 10 if max_iter is None else max_iter
-    eye = np.eye(k)
     for _ in range(steps if np.any(up) or np.any(down) else 0):
         free = ~(up | down)
         fixed = np.where(up, hi, np.where(down, lo, 0.0))
         m = free.astype(float)
         # Free rows of P x = g with the fixed components moved to the right; the fixed rows
-        # become x_i = bound, so the matrix stays symmetric positive definite.
-        Pt = m[:, :, None] * P * m[:, None, :] + (1.0 - m)[:, :, None] * eye
-        rt = m * (g - np.einsum("bij,bj->bi", P, fixed)) + (1.0 - m) * fixed
-        x, _ = _cholesky_solve(Pt, rt)
-        mu = np.where(free, 0.0, g - np.einsum("bij,bj->bi", P, x))
+        # become x_i = bound (a 1 on the diagonal), so the matrix stays symmetric positive
+        # definite.
+        Pt = P * (m[:, :, None] * m[:, None, :])
+        Pt.reshape(-1, k * k)[:, :: k + 1] += 1.0 - m
+        rt = np.where(free, g - _matvec(P, fixed), fixed)
+        x, _ = _spd_solve(Pt, rt)
+        mu = np.where(free, 0.0, g - _matvec(P, x))
         trial = x + c * mu
         new_up, new_down = trial > hi, trial < lo
         if np.array_equal(new_up, up) and np.array_equal(new_down, down):
@@ -424,9 +549,9 @@ def _box_kkt(
 ) -> NDArray[np.bool_]:
     """Per instance: ``x`` feasible, and ``μ = g − Px`` zero off the bounds, ≥ 0 at ``hi``,
     ≤ 0 at ``lo`` (all to ``rtol`` relative to the data's scale)."""
-    mu = g - np.einsum("bij,bj->bi", P, x)
+    mu = g - _matvec(P, x)
     scale_x = 1.0 + np.abs(x)
-    scale_mu = np.abs(g) + np.einsum("bij,bj->bi", np.abs(P), np.abs(x)) + 1e-300
+    scale_mu = np.abs(g) + _matvec(np.abs(P), np.abs(x)) + 1e-300
     at_hi = np.abs(x - hi) <= rtol * scale_x
     at_lo = np.abs(x - lo) <= rtol * scale_x
     with np.errstate(invalid="ignore"):
@@ -608,36 +733,92 @@ def _null_space(J: NDArray[np.float64], W: NDArray[np.float64]) -> NDArray[np.fl
     return np.asarray(vt[rank:].T)
 
 
-def _cholesky_solve(
+def _spd_solve(
     P: NDArray[np.float64], rhs: NDArray[np.float64]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Solve ``P x = rhs`` for a batch of small SPD matrices ``(B, k, k)`` by Cholesky.
+    """Solve ``P x = rhs`` for a batch of small SPD matrices ``(B, k, k)`` by ``LDLᵀ``.
 
-    Written out entry by entry over ``(B,)`` vectors (k <= 6 here): for a batch of tiny
-    matrices numpy's per-matrix LAPACK calls, or reductions over axes of length k, cost more
-    than the arithmetic. Returns ``x`` and the pivots ``diag L`` (NaN where ``P`` is not
-    positive definite), which judge the conditioning.
+    For a batch of tiny matrices numpy's per-matrix LAPACK calls, reductions over axes of
+    length k, and any operation that broadcasts, cost more than the arithmetic; the solves
+    therefore work on the ``(B,)`` vectors of single entries, or on whole rows of entries.
+    No pivoting: ``P`` is symmetric positive definite when the instance is well posed, and
+    one that is not shows in the pivots.
+
+    Returns ``x`` (``(B, k)``) and the pivots ``D`` (``(k, B)``; ``D_j = L_jj²`` of the
+    Cholesky factor ``L``, ``<= 0`` or NaN where ``P`` is not positive definite), which judge
+    the conditioning (:func:`_well_posed`).
     """
-    k = P.shape[-1]
-    A = np.ascontiguousarray(np.moveaxis(P, 0, -1))  # (k, k, B): each entry a (B,) vector
-    b = np.ascontiguousarray(rhs.T)
-    L: list[list[Any]] = [[None] * k for _ in range(k)]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        for j in range(k):
-            d = A[j, j] - sum((L[j][i] ** 2 for i in range(j)), np.zeros_like(b[0]))
-            L[j][j] = np.sqrt(np.where(d > 0.0, d, np.nan))
-            for r in range(j + 1, k):
-                acc = A[r, j] - sum((L[r][i] * L[j][i] for i in range(j)), np.zeros_like(b[0]))
-                L[r][j] = acc / L[j][j]
-        y: list[Any] = [None] * k
-        for j in range(k):  # L y = rhs
-            y[j] = (b[j] - sum((L[j][i] * y[i] for i in range(j)), np.zeros_like(b[0]))) / L[j][j]
-        x: list[Any] = [None] * k
-        for j in reversed(range(k)):  # Lᵀ x = y
-            done = sum((L[i][j] * x[i] for i in range(j + 1, k)), np.zeros_like(b[0]))
-            x[j] = (y[j] - done) / L[j][j]
-    pivots = np.abs(np.stack([L[j][j] for j in range(k)], -1))
-    return np.stack(x, -1), pivots
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        if P.shape[-1] == 3:
+            return _ldl_solve_3(P, rhs)
+        return _ldl_solve(P, rhs)
+
+
+def _ldl_solve_3(
+    P: NDArray[np.float64], rhs: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`_spd_solve` for k = 3, written out on the ``(B,)`` vectors of the entries:
+    26 vector operations, fewer than the cofactor (Cramer) solution's ~40."""
+    x = np.empty(rhs.shape)
+    d = np.empty((3, rhs.shape[0]))
+    p00, p10, p20 = P[:, 0, 0], P[:, 1, 0], P[:, 2, 0]
+    p11, p21, p22 = P[:, 1, 1], P[:, 2, 1], P[:, 2, 2]
+    r0, r1, r2 = rhs[:, 0], rhs[:, 1], rhs[:, 2]
+    # P = L D Lᵀ with unit lower-triangular L; a21 = (L D)_21.
+    d0 = d[0]
+    d0[:] = p00
+    l10 = p10 / d0
+    l20 = p20 / d0
+    d1 = np.subtract(p11, l10 * p10, out=d[1])
+    a21 = p21 - l20 * p10
+    l21 = a21 / d1
+    d2 = np.subtract(p22, l20 * p20 + l21 * a21, out=d[2])
+    # L z = rhs, then D Lᵀ x = z.
+    z1 = r1 - l10 * r0
+    z2 = r2 - l20 * r0 - l21 * z1
+    x2 = np.divide(z2, d2, out=x[:, 2])
+    x1 = np.subtract(z1 / d1, l21 * x2, out=x[:, 1])
+    np.subtract(r0 / d0, l10 * x1 + l20 * x2, out=x[:, 0])
+    return x, d
+
+
+def _ldl_solve(
+    P: NDArray[np.float64], rhs: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`_spd_solve` for any k: Gaussian elimination on ``[P | rhs]`` held as
+    ``(k, k + 1, B)``, one row of entries per operation (for k = 6 about 30 operations, where
+    entry by entry would take ~150)."""
+    batch, k = rhs.shape
+    M = np.empty((k, k + 1, batch))
+    M[:, :k] = P.transpose(1, 2, 0)
+    M[:, k] = rhs.T
+    for j in range(k):
+        row = M[j, j + 1 :]
+        np.divide(row, M[j, j], out=row)  # row j of Lᵀ, and z_j / D_j
+        if j + 1 < k:
+            M[j + 1 :, j + 1 :] -= M[j + 1 :, j, None] * row
+    x = M[:, k].copy()  # contiguous rows: the updates below run a little faster
+    for j in range(k - 1, 0, -1):  # Lᵀ x = D⁻¹ z, column by column
+        x[:j] -= M[:j, j] * x[j]
+    return np.ascontiguousarray(x.T), np.diagonal(M, axis1=0, axis2=1).T
+
+
+def _well_posed(x: NDArray[np.float64], pivots: NDArray[np.float64]) -> bool:
+    """Whether every instance's Cholesky pivots lie within :data:`_PIVOT_RATIO` of each other
+    (``min_j D_j > ratio² · max_j D_j``, false for NaN) and every ``x`` is finite."""
+    bound = _PIVOT_RATIO**2
+    # If the stack's smallest pivot passes against its largest, every instance passes: two
+    # reductions instead of two per-instance ones along a short axis.
+    if pivots.size and not float(pivots.min()) > bound * float(pivots.max()):
+        with np.errstate(invalid="ignore"):
+            if not np.all(pivots.min(axis=0) > bound * pivots.max(axis=0)):
+                return False
+    return math.isfinite(float(x.sum()))
+
+
+def _matvec(A: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``A x`` per instance (``(B, r, c)`` by ``(B, c)``)."""
+    return (A @ x[:, :, None])[:, :, 0]
 
 
 def _wdot(

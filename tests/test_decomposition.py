@@ -376,3 +376,174 @@ def test_bounded_batch_bad_bounds_are_named(rng):
     J_bad[0] = 0.0
     with pytest.raises(InputError, match="jacobian"):
         project_batch(J_bad, v, W, lb=lb, ub=ub)
+
+
+# --- project_batch's fast paths --------------------------------------------------------------
+
+
+def _stack(rng, make, n, batch):
+    Js, vs, Ws = zip(*(make(rng, n) for _ in range(batch)), strict=True)
+    return np.stack(Js), np.stack(vs), np.stack(Ws)
+
+
+def _random_spd(rng, batch, k, cond):
+    """SPD matrices with eigenvalues spread log-uniformly over [1/cond, 1] and scaled rows,
+    so that the entries span several orders of magnitude (as J'WJ does: m/s against rad/s)."""
+    Q = np.linalg.qr(rng.normal(size=(batch, k, k)))[0]
+    eig = np.exp(rng.uniform(-np.log(cond), 0.0, (batch, k)))
+    eig[:, 0], eig[:, -1] = 1.0, 1.0 / cond
+    S = np.exp(rng.uniform(-5.0, 2.0, (batch, k)))
+    P = S[:, :, None] * (Q * eig[:, None, :]) @ np.swapaxes(Q, 1, 2) * S[:, None, :]
+    return 0.5 * (P + np.swapaxes(P, 1, 2))
+
+
+@pytest.mark.parametrize("k", [1, 2, 3, 4, 5, 6])
+@pytest.mark.parametrize("cond", [10.0, 1e6, 1e10])
+def test_batched_ldl_solve_matches_lapack(rng, k, cond):
+    import planner.decomposition as dec
+
+    P = _random_spd(rng, 200, k, cond)
+    rhs = rng.normal(size=(200, k))
+    # The written-out k = 3 solve (what _spd_solve picks for k = 3) and the row-wise one for
+    # any k, against LAPACK's LU.
+    for solve in (dec._spd_solve, dec._ldl_solve):
+        with np.errstate(all="ignore"):
+            x, pivots = solve(P, rhs)
+        ref = np.linalg.solve(P, rhs[..., None])[..., 0]
+        # Both solves are backward stable, and insensitive to the symmetric diagonal scaling
+        # S: their difference is bounded by ~cond rounding errors.
+        err = np.linalg.norm(x - ref, axis=1) / np.linalg.norm(ref, axis=1)
+        assert np.all(err <= 50 * cond * np.finfo(float).eps)
+        # The pivots are the squared diagonal of the Cholesky factor (the small ones of an
+        # ill-conditioned matrix to its condition number times the rounding error).
+        L = np.linalg.cholesky(P)
+        diag = np.diagonal(L, axis1=1, axis2=2)
+        np.testing.assert_allclose(pivots.T, diag**2, rtol=100 * cond * np.finfo(float).eps)
+        # Well posed: every instance's Cholesky pivots within 1e-7 of each other.
+        assert dec._well_posed(x, pivots) == np.all(diag.min(1) > 1e-7 * diag.max(1))
+
+
+def test_batched_ldl_flags_singular_and_indefinite_matrices(rng):
+    import planner.decomposition as dec
+
+    P = _random_spd(rng, 6, 3, 10.0)
+    P[1] = 0.0  # no information at all
+    P[2] = np.outer([1.0, 2.0, 3.0], [1.0, 2.0, 3.0])  # rank 1
+    P[3, 2, 2] = -1.0  # indefinite
+    rhs = rng.normal(size=(6, 3))
+    for k_solve in (dec._spd_solve, dec._ldl_solve):
+        with np.errstate(all="ignore"):
+            x, pivots = k_solve(P, rhs)
+        assert not dec._well_posed(x, pivots)
+        assert dec._well_posed(x[[0, 4, 5]], pivots[:, [0, 4, 5]])
+    # A stack whose instances differ in scale by far more than the pivot ratio, each one
+    # well posed: the stack-wide shortcut fails, the per-instance check passes.
+    wide = P[[0, 4, 5]] * np.array([1e-12, 1.0, 1e12])[:, None, None]
+    x, pivots = dec._spd_solve(wide, rhs[[0, 4, 5]])
+    assert pivots.min() < 1e-14 * pivots.max()
+    assert dec._well_posed(x, pivots)
+
+
+@pytest.mark.parametrize(
+    ("make", "n"),
+    [
+        (random_planar_grasp, 2),
+        (random_planar_grasp, 4),
+        (random_planar_grasp, 6),
+        (random_spatial_grasp, 2),
+        (random_spatial_grasp, 3),
+        (random_spatial_grasp, 5),
+    ],
+)
+def test_batch_matches_least_squares_and_every_weight_layout(rng, make, n):
+    J, v, w = _stack(rng, make, n, 60)
+    d = project_batch(J, v, w)
+    assert d.method == "batch"
+    # Independent reference: least squares on W^½ J, instance by instance.
+    s = np.sqrt(w)
+    ref = np.stack(
+        [np.linalg.lstsq(J[i] * s[i][:, None], v[i] * s[i], rcond=None)[0] for i in range(60)]
+    )
+    scale = np.abs(ref).max(axis=1, keepdims=True)
+    # Normal equations: the error grows with cond(J'WJ) = cond(W^½J)², up to ~1e4 here.
+    assert np.all(np.abs(d.object_twist - ref) <= 1e-11 * scale)
+    for i in (0, 31, 59):
+        one = project(J[i], v[i], w[i])
+        np.testing.assert_allclose(d.rigid[i], one.rigid, atol=1e-13 * np.abs(v[i]).max())
+    np.testing.assert_allclose(d.rigid + d.nonrigid, v, atol=1e-18)
+    # The same split from the full matrices, stacked or shared, and from a shared diagonal.
+    W = w[:, :, None] * np.eye(w.shape[1])
+    for other in (project_batch(J, v, W), project_batch(J, v, list(W))):
+        assert other.weights_given.ndim == 3
+        assert np.all(np.abs(other.object_twist - d.object_twist) <= 1e-13 * scale)
+    shared_diag = project_batch(J, v, w[0])
+    shared_full = project_batch(J, v, W[0])
+    assert np.all(np.abs(shared_full.object_twist - shared_diag.object_twist) <= 1e-13 * scale)
+    # A Jacobian shared by every instance broadcasts like a stacked one.
+    np.testing.assert_array_equal(
+        project_batch(J[0], v, w).object_twist,
+        project_batch(np.repeat(J[:1], 60, 0), v, w).object_twist,
+    )
+
+
+def test_batch_keeps_the_diagonal_and_builds_w_on_demand(rng):
+    J, v, w = _stack(rng, random_planar_grasp, 3, 20)
+    d = project_batch(J, v, w)
+    assert d.weights_given.shape == (20, 9)
+    W = np.stack([np.diag(wi) for wi in w])
+    np.testing.assert_array_equal(d.weights, W)
+    full = project_batch(J, v, W)
+    # The diagonal shortcuts of the norms and residuals agree with the matrix forms.
+    for name in ("nrb_cost", "rb_norm", "nrb_norm", "rb_fraction"):
+        np.testing.assert_allclose(getattr(d, name)(), getattr(full, name)(), rtol=1e-13)
+    assert np.all(d.orthogonality_residual() < 1e-16)
+    np.testing.assert_allclose(
+        d.orthogonality_residual(), full.orthogonality_residual(), rtol=0, atol=1e-17
+    )
+    shared = project_batch(J, v, w[0])
+    np.testing.assert_array_equal(shared.weights, np.broadcast_to(np.diag(w[0]), (20, 9, 9)))
+    # An empty stack is an empty split.
+    empty = project_batch(J[:0], v[:0], w[0])
+    assert empty.object_twist.shape == (0, 3)
+    assert empty.weights.shape == (0, 9, 9)
+
+
+def test_batch_bad_inputs_name_the_argument(rng):
+    J, v, w = _stack(rng, random_planar_grasp, 2, 5)
+    bad_twists = v.copy()
+    bad_twists[1, 2] = np.nan
+    bad_jacobian = J.copy()
+    bad_jacobian[3, 0, 1] = np.inf
+    cases = [
+        ((J, bad_twists, w), "contact_twists"),
+        ((J, v[0], w), "contact_twists"),
+        ((J, "abc", w), "contact_twists"),
+        ((bad_jacobian, v, w), "jacobian"),
+        ((J[:, :5], v, w), "jacobian"),
+        ((J[:, :, :0], v, w), "jacobian"),
+        ((None, v, w), "jacobian"),
+        ((J, v, -w), "weights"),
+        ((J, v, w * np.array([1.0, 0.0, 1.0, 1.0, 1.0, 1.0])), "weights"),
+        ((J, v, np.where(w == w.max(), np.inf, w)), "weights"),
+        ((J, v, np.full_like(w, np.nan)), "weights"),
+        ((J, v, w[:, :5]), "weights"),
+        ((J, v, "abc"), "weights"),
+        ((J, v, {"a": 1}), "weights"),
+        ((J, v, np.ones((6, 6)) + np.triu(np.ones((6, 6)), 1)), "weights"),
+        # The first bad argument is named, in argument order.
+        ((J[:, :5], bad_twists, w), "contact_twists"),
+        ((bad_jacobian, v, -w), "jacobian"),
+    ]
+    for args, name in cases:
+        with pytest.raises(InputError) as info:
+            project_batch(*args)
+        assert info.value.args[0].startswith(f"{name}="), (name, str(info.value))
+
+
+def test_bounded_batch_is_the_same_from_the_full_weight_matrices(rng):
+    J, v, w, lb, ub = _bounded_stack(rng, random_spatial_grasp, 4, batch=30)
+    diag = project_batch(J, v, w, lb=lb, ub=ub)
+    full = project_batch(J, v, w[:, :, None] * np.eye(w.shape[1]), lb=lb, ub=ub)
+    assert diag.method == full.method == "batch"
+    scale = np.abs(diag.object_twist).max(axis=1, keepdims=True)
+    assert np.all(np.abs(full.object_twist - diag.object_twist) <= 1e-12 * scale)
