@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -202,13 +204,14 @@ def test_a_start_that_runs_out_is_abandoned_for_the_least_effort_route():
     # Never a stage after one that ran out of iterations while none had converged yet,
     # within one ladder (a ladder starts at the widest smoothing).
     widest = CardPlanner.SMOOTHING[0]
-    for before, after in zip(stages, stages[1:]):
+    for before, after in itertools.pairwise(stages):
         ran_out = before[3] == "Maximum_Iterations_Exceeded"
         if ran_out and before[1] == widest:
             assert after[1] == widest, stages  # a new start, not the same ladder's next stage
     if stages[0][3] == "Maximum_Iterations_Exceeded":
         assert stages[1][0] == "effort", stages
-    assert stages[-1][0] == "nrb" and stages[-1][2]
+    assert stages[-1][0] == "nrb"
+    assert stages[-1][2]
 
 
 @pytest.fixture(scope="module")
