@@ -145,7 +145,9 @@ class CardPlanner:
             position: ``(x, y)`` final position of the card's centre [m], world frame (only
                 with ``translation_goal=True``, and then required).
             duration: Length of the motion [s] (default: the time the thesis' motion takes to
-                turn that far; the initial guess for the minimum-time objective).
+                turn that far, at least 2 s for contact and position goals, and if no motion
+                that long reaches the goal, :attr:`LONGER` times that; the initial guess for
+                the minimum-time objective).
             warm: Start from the previous plan of this planner, if any (else from the simulator).
             verify: Re-simulate and refuse a plan that does not hold (default; keep it on).
 
@@ -177,6 +179,8 @@ class CardPlanner:
             if raw["success"]:
                 break
             raw, T = retry()
+        if not raw["success"] and duration is None and self.nlp.objective != "time":
+            return self._plan_longer(theta, contacts, position, goal, raw, verify)
         if not raw["success"]:
             raise PlanningError("the planner found no motion to the goal", **_diagnosis(raw))
         T_used = float(raw["arrays"]["T"][0, 0]) if self.nlp.objective == "time" else T
@@ -198,6 +202,38 @@ class CardPlanner:
                 )
         self._last = {**raw, "duration": T_used}
         return plan
+
+    def _plan_longer(
+        self,
+        theta: float,
+        contacts: ArrayLike | None,
+        position: ArrayLike | None,
+        goal: _Goal,
+        failed: dict[str, Any],
+        verify: bool,
+    ) -> Plan:
+        """Plan again over :attr:`LONGER` times the default duration, or raise ``failed``'s
+        :class:`PlanningError`.
+
+        The default duration is a guess, and some goals cannot be reached that fast within
+        the speed bound: −10° with the contacts moved 3 mm, in the default 2 s, is
+        infeasible to IPOPT from every start, and plans in 4 s. The physics are rate
+        independent, so a longer motion can do all that a shorter one can, more slowly.
+        """
+        T = self._duration(goal, None)
+        for factor in self.LONGER:
+            try:
+                return self.plan(
+                    theta,
+                    contacts,
+                    position=position,
+                    duration=factor * T,
+                    warm=False,
+                    verify=verify,
+                )
+            except PlanningError:
+                continue
+        raise PlanningError("the planner found no motion to the goal", **_diagnosis(failed))
 
     def _retries(self, goal: _Goal, guesses: list[Any], *, warm: bool) -> list[Any]:
         """What to try, in order, after the first solve failed: ``() -> (raw, T)`` each.
@@ -277,6 +313,10 @@ class CardPlanner:
         "ipopt.max_iter": 1000,
         "ipopt.perturb_always_cd": "no",
     }
+
+    #: Multiples of the default duration tried, in turn, when no motion of the default
+    #: length reaches the goal (:meth:`_plan_longer`; not when the caller gave a duration).
+    LONGER = (2.0, 4.0)
 
     #: Whether a rotation goal is first solved directly at the final smoothing (see :meth:`plan`).
     DIRECT = True

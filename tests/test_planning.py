@@ -214,6 +214,21 @@ def test_a_start_that_runs_out_is_abandoned_for_the_least_effort_route():
     assert stages[-1][2]
 
 
+def test_a_goal_too_far_for_the_default_duration_is_planned_over_a_longer_one():
+    # −10° with the contacts moved 3 mm sideways cannot be reached in the default 2 s within
+    # the speed bound (IPOPT: infeasible from every start). Quasistatic motion is rate
+    # independent, so the planner may take longer: the plan it returns must say so in its
+    # times, reach the goal and pass its re-simulation.
+    planner = CardPlanner(knots=25, contact_goal=True)
+    goal = [[0.003, 0.015], [-0.003, -0.015]]
+    default = planner._straight_duration(np.radians(-10.0), None)
+    plan = planner.plan(np.radians(-10.0), goal, warm=False)
+    # Not the default length: the planner found none that long (and says so in the times).
+    assert plan.t[-1] in {factor * default for factor in CardPlanner.LONGER}
+    np.testing.assert_allclose(plan.contacts_body[-1], goal, atol=1e-9)
+    assert plan.verify().ok
+
+
 @pytest.fixture(scope="module")
 def translation_plan():
     planner = CardPlanner(knots=25, translation_goal=True)
