@@ -258,9 +258,12 @@ class CardPlanner:
         def effort() -> tuple[dict[str, Any], float]:
             return self._via_effort(goal, guesses[0])
 
-        if self.nlp.objective != "effort":
-            early = goal.contacts is not None or goal.position is not None
-            retries.insert(1 if warm and early else 0 if early else len(retries), effort)
+        if self.nlp.objective == "effort":
+            return retries
+        if goal.contacts is None and goal.position is None:
+            retries.append(effort)  # a rotation: the last resort
+        else:
+            retries.insert(1 if warm else 0, effort)  # right after the first guess cold
         return retries
 
     def _goal(self, theta: float, contacts: ArrayLike | None, position: ArrayLike | None) -> _Goal:
