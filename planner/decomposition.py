@@ -84,7 +84,7 @@ class Decomposition:
         w = self.weights_given
         if not self._diagonal:
             return w
-        return np.asarray(w[..., :, None] * np.eye(w.shape[-1]))
+        return _diagonal_matrix(w)
 
     @property
     def _diagonal(self) -> bool:
@@ -473,7 +473,7 @@ def _batch_inputs(
 def _batch_weight_matrix(weights: NDArray[np.float64]) -> NDArray[np.float64]:
     """``W`` as matrices ``(B, 3n, 3n)`` from the diagonals ``(B, 3n)`` or the matrices."""
     if weights.ndim == 2:
-        return np.asarray(weights[:, :, None] * np.eye(weights.shape[1]))
+        return _diagonal_matrix(weights)
     return weights
 
 
@@ -661,6 +661,11 @@ def _checked(
     return J, v, _weights_matrix(weights, J.shape[0], batched=False)
 
 
+def _diagonal_matrix(diagonal: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Diagonal matrices ``(..., m, m)`` from their diagonals ``(..., m)``."""
+    return np.asarray(diagonal[..., :, None] * np.eye(diagonal.shape[-1]))
+
+
 def _weights_matrix(weights: ArrayLike, m: int, *, batched: bool) -> NDArray[np.float64]:
     W = finite_array("weights", weights)
     if (
@@ -672,7 +677,7 @@ def _weights_matrix(weights: ArrayLike, m: int, *, batched: bool) -> NDArray[np.
             raise InputError(
                 "weights", f"diagonal with minimum {W.min():g}", "positive diagonal entries"
             )
-        return np.asarray(W[..., :, None] * np.eye(m))
+        return _diagonal_matrix(W)
     if W.ndim < 2 or W.shape[-2:] != (m, m):
         raise InputError(
             "weights", f"array of shape {W.shape}", f"a ({m},) diagonal or a ({m}, {m}) matrix"
