@@ -38,6 +38,7 @@ follows it, with ``λ`` kept fixed (so the largest moment ``m_max = λ μ f_n`` 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -48,6 +49,7 @@ from numpy.typing import NDArray
 from . import physics
 from ._validation import finite_array, finite_scalar, positive_scalar
 from .exceptions import InputError, SolverError, UnknownNameError
+from .stage_order import StageOrder, StageOrderedSolver, stage_order, stage_ordered_nlp
 from .transcription import (
     WARM_START_OPTIONS,
     Constraints,
@@ -90,6 +92,23 @@ IPOPT_CARD_OPTIONS: dict[str, Any] = {"ipopt.perturb_always_cd": "yes"}
 #: IPOPT's options for a solve started at (primal and dual) a solution nearby: its warm-start
 #: options, and an early stop (60 iterations; the caller then starts again another way).
 IPOPT_WARM_OPTIONS: dict[str, Any] = {**WARM_START_OPTIONS["ipopt"], "ipopt.max_iter": 60}
+
+
+#: fatrop's options for a loose solve (see :data:`IPOPT_LOOSE_OPTIONS`; fatrop has no
+#: "acceptable" stop).
+FATROP_LOOSE_OPTIONS: dict[str, Any] = {"fatrop.max_iter": 300, "fatrop.tol": 1e-5}
+
+#: fatrop's options for a solve started at a solution nearby. fatrop takes no dual start (as
+#: CasADi 3.8 drives it), so the start is only primal: a small barrier parameter and a small
+#: push of the start into the bounds' interior. On a 5° neighbour at N = 50 these took 6
+#: iterations (23 ms) where fatrop's defaults took 8 (41 ms); a smaller barrier (1e-6 or
+#: 1e-8) took 6-7 iterations, slower ones.
+FATROP_WARM_OPTIONS: dict[str, Any] = {
+    "fatrop.mu_init": 1e-4,
+    "fatrop.bound_push": 1e-6,
+    "fatrop.bound_frac": 1e-6,
+    "fatrop.max_iter": 60,
+}
 
 
 @dataclass(frozen=True)
@@ -218,14 +237,28 @@ class PlanNLP:
     knots: int
     objective: str
     solver_name: str
-    _solver: Any
     variables: Variables
     constraints: Constraints
     build_time_s: float
     contact_goal: bool
     translation_goal: bool = False
     solves: int = 0
+    #: The built solvers by (warm start, loose), and those still to build on first use.
     _variants: dict[tuple[bool, bool], Any] = field(default_factory=dict)
+    _pending: dict[tuple[bool, bool], Callable[[], Any]] = field(default_factory=dict)
+
+    def prepare(self) -> None:
+        """Build every solver variant now rather than on first use (IPOPT's are built with the
+        NLP; fatrop's take 0.3 to 7 s each at N = 25 to 400)."""
+        for key in list(self._pending):
+            self._variant(key)
+
+    def _variant(self, key: tuple[bool, bool]) -> Any:
+        """The solver for (warm start, loose), built now if it is still pending; the first
+        built one where the solver has no such variant."""
+        if key not in self._variants and key in self._pending:
+            self._variants[key] = self._pending.pop(key)()
+        return self._variants.get(key, next(iter(self._variants.values())))
 
     def split_controls(self, U: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
         """The ``(nu, N)`` control array (scaled) as ``velocity`` ``(2n, N)`` [mm/s, world],
@@ -298,7 +331,7 @@ class PlanNLP:
         args: dict[str, Any] = {"x0": x0, "p": params}
         if multipliers is not None:
             args["lam_x0"], args["lam_g0"] = multipliers
-        solver = self._variants.get((warm_start and multipliers is not None, loose), self._solver)
+        solver = self._variant((warm_start and multipliers is not None, loose))
         raw = run_nlp_solver(solver, self.solver_name, args, self.variables, self.constraints)
         self.solves += 1
         return raw
@@ -474,6 +507,11 @@ def build_plan_nlp(
     x_all, g_all = var.vector(), con.vector()
     nlp = {"x": x_all, "p": P, "f": cost, "g": g_all}
     variants: dict[tuple[bool, bool], dict[str, Any]] = {}
+    # fatrop solves the NLP as the optimal-control problem it is (a Riccati recursion over the
+    # intervals), which needs the variables and constraints stage by stage; a global
+    # variable (the minimum-time objective's T) has no stage, and fatrop then runs unstructured.
+    structured = solver == "fatrop" and not timed
+    stages: StageOrder | None = None
     if solver == "ipopt":
         # The Jacobian and Hessian from the interval's own derivatives (see above).
         cols = _interval_columns(var, N, nx, nu, timed)
@@ -504,27 +542,49 @@ def build_plan_nlp(
                     **(IPOPT_WARM_OPTIONS if warm_start else {}),
                     **(solver_options or {}),
                 }
+    elif structured:
+        stages = stage_order(var, con, N)
+        nlp = stage_ordered_nlp(x_all, P, cost, g_all, stages)
+        for warm_start in (False, True):
+            for loose in (False, True):
+                variants[warm_start, loose] = {
+                    **stages.fatrop_options(),
+                    **(FATROP_LOOSE_OPTIONS if loose else {}),
+                    **(FATROP_WARM_OPTIONS if warm_start else {}),
+                    **(solver_options or {}),
+                }
     else:
         variants[False, False] = {"expand": True, **(solver_options or {})}
-    try:
-        built = {
-            key: ca.nlpsol(f"plan_{i}", solver, nlp, nlp_solver_options(solver, options))
-            for i, (key, options) in enumerate(variants.items())
-        }
-    except RuntimeError as exc:
-        raise SolverError(solver, "build failed", str(exc)) from exc
+
+    def builder(i: int, options: dict[str, Any]) -> Callable[[], Any]:
+        def build() -> Any:
+            try:
+                built = ca.nlpsol(f"plan_{i}", solver, nlp, nlp_solver_options(solver, options))
+            except RuntimeError as exc:
+                raise SolverError(solver, "build failed", str(exc)) from exc
+            return built if stages is None else StageOrderedSolver(built, stages)
+
+        return build
+
+    pending = {key: builder(i, options) for i, (key, options) in enumerate(variants.items())}
+    # IPOPT's variants share their derivative functions and build in milliseconds: all now.
+    # fatrop differentiates each variant's NLP itself (0.7 s at N = 50, 3 s at N = 200): the
+    # loose cold solve (every plan's first) now, which also checks the options, the others
+    # when first used.
+    first = [(False, True)] if structured else list(pending)
+    built = {key: pending.pop(key)() for key in first}
     return PlanNLP(
         problem=p,
         knots=N,
         objective=objective,
         solver_name=solver,
-        _solver=built[False, False],
         variables=var,
         constraints=con,
         build_time_s=time.perf_counter() - t_build,
         contact_goal=contact_goal,
         translation_goal=translation_goal,
         _variants=built,
+        _pending=pending,
     )
 
 

@@ -54,7 +54,11 @@ class CardPlanner:
         allow_spin: Whether the fingertips may spin.
         fn_bounds: ``(lo, hi)`` [N]: plan the fingers' normal forces too, within these bounds
             (one per finger and interval; λ stays fixed); ``None``: the card's ``fn``.
-        solver: CasADi NLP solver name.
+        solver: CasADi NLP solver name: ``"ipopt"`` (the default), or ``"fatrop"``, which
+            solves the NLP in stage order (:mod:`planner.stage_order`) by a Riccati recursion:
+            rotation goals only (on contact goals it ran to its iteration limit), and its build
+            takes seconds (it differentiates the expanded NLP itself); see
+            ``benchmarks/results/nlp_benchmark.md`` for how the two compare.
         max_speed: Largest fingertip speed [m/s] (default 3× the card's ``v``).
     """
 

@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from .exceptions import InputError, SolverError, UnknownNameError
 
 __all__ = [
+    "FATROP_STATUS",
     "NLP_SOLVERS",
     "WARM_START_OPTIONS",
     "Constraints",
@@ -89,9 +90,8 @@ def nlp_solver_options(solver: str, extra: dict[str, Any] | None = None) -> dict
                 }
             )
     elif solver == "fatrop":
-        # structure_detection="auto" needs the 'equality' option (which rows of g are
-        # equalities), which depends on the built NLP and cannot be given here: building
-        # failed with it. "none" runs fatrop as a general (unstructured) interior point.
+        # Unstructured (a general interior point) unless the NLP passes its stage structure:
+        # the card's plan NLP does (planner.stage_order).
         options.update({"fatrop.print_level": 0, "structure_detection": "none"})
     options.update(extra or {})
     return options
@@ -214,6 +214,37 @@ class Constraints:
         return f"g[{index}]"
 
 
+#: fatrop's return flags (its ``IpSolverReturnFlag``, in order) by IPOPT's names for the same
+#: outcomes, so that a caller reads one vocabulary (CasADi reports only "1" for every failure).
+FATROP_STATUS = (
+    "Solve_Succeeded",
+    "Maximum_Iterations_Exceeded",
+    "Search_Direction_Becomes_Too_Small",
+    "Solved_To_Acceptable_Level",
+    "Infeasible_Problem_Detected",
+    "Feasible_Point_Found",
+    "Diverging_Iterates",
+    "Error_In_Step_Computation",
+    "Invalid_Option",
+    "Internal_Error",
+    "Unknown",
+)
+
+
+def _status(stats: dict[str, Any]) -> tuple[str, bool]:
+    """The solver's status and whether it solved (IPOPT's acceptable point counts, as in
+    CasADi's IPOPT interface; fatrop's too, which CasADi counts as a failure)."""
+    flag = (
+        stats.get("fatrop", {}).get("return_flag")
+        if isinstance(stats.get("fatrop"), dict)
+        else None
+    )
+    if isinstance(flag, int) and 0 <= flag < len(FATROP_STATUS):
+        status = FATROP_STATUS[flag]
+        return status, status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+    return str(stats.get("return_status", stats.get("success"))), bool(stats.get("success", False))
+
+
 def run_nlp_solver(
     solver: Any,
     name: str,
@@ -248,14 +279,15 @@ def run_nlp_solver(
     worst_name = constraints.name(worst)
     if bound_violation.max(initial=0.0) > worst_value:
         worst_value, worst_name = float(bound_violation.max()), "variable bounds"
-    ok = bool(stats.get("success", False)) and np.all(np.isfinite(x))
+    status, solved = _status(stats)
+    ok = solved and np.all(np.isfinite(x))
     return {
         "x": x,
         "arrays": variables.unpack(x),
         "lam_x": np.asarray(sol["lam_x"]).reshape(-1),
         "lam_g": np.asarray(sol["lam_g"]).reshape(-1),
         "f": float(sol["f"]),
-        "status": str(stats.get("return_status", stats.get("success"))),
+        "status": status,
         "success": bool(ok),
         "iterations": int(stats.get("iter_count", -1)),
         "solve_time_s": elapsed,

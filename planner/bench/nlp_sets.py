@@ -259,6 +259,10 @@ def library_method(
             from ..planning import CardPlanner
 
             planner = CardPlanner(knots=knots, solver=solver, **goal_set.planner)
+        # Solvers built on first use (fatrop's variants) are built here, with the construction.
+        prepare = getattr(getattr(planner, "nlp", None), "prepare", None)
+        if prepare is not None:
+            prepare()
         return Runner(planner, goal_set, time.perf_counter() - t0)
 
     return NLPMethod(name or solver, note, make, max_knots=max_knots, goal_sets=goal_sets)
@@ -292,9 +296,9 @@ class _BaselineRunner(Runner):
 
 
 def default_methods(time_limit_s: float, other_max_knots: int = 25) -> list[NLPMethod]:
-    """The library default (IPOPT), CasADi's sqpmethod and fatrop (on the card's rotation
-    goals only, up to ``other_max_knots``: each solve takes seconds and most fail), and the
-    baseline."""
+    """The library default (IPOPT), CasADi's sqpmethod (on the card's rotation goals only, up
+    to ``other_max_knots``: each solve takes seconds and most fail), fatrop in stage order (the
+    card's rotation goals, every N), and the baseline."""
     return [
         library_method("ipopt", note="the library default: IPOPT (MUMPS), its tuned options"),
         library_method(
@@ -305,9 +309,10 @@ def default_methods(time_limit_s: float, other_max_knots: int = 25) -> list[NLPM
         ),
         library_method(
             "fatrop",
-            note="fatrop with structure detection off: 'auto' needs the NLP's equality rows, "
-            "which CardPlanner cannot pass",
-            max_knots=other_max_knots,
+            note="fatrop on the NLP in stage order (planner.stage_order: a Riccati recursion "
+            "over the intervals per iteration), its own derivatives of the expanded NLP; "
+            "rotation goals only: on contact goals every stage ran to its iteration limit "
+            "(6 of 6 goals failed at N = 25-100, 16 s or more each)",
             goal_sets=("card-rotation",),
         ),
         baseline_method(time_limit_s),

@@ -1,0 +1,114 @@
+"""The card NLP in stage order (fatrop): the structure fatrop needs, and the same plans."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from planner.planning import CardPlanner
+from planner.stage_order import StageOrderedSolver, stage_order
+
+
+def _jacobian(nlp, rng):
+    """The NLP's constraint Jacobian (dense) at a random point, in the NLP's order."""
+    x_all, g_all = nlp.variables.vector(), nlp.constraints.vector()
+    P = ca.symvar(g_all)
+    params = [p for p in P if p.name() == "P"]
+    jac = ca.Function("constraint_jacobian", [x_all, *params], [ca.jacobian(g_all, x_all)])
+    x = rng.uniform(-1.0, 1.0, nlp.variables.size)
+    p = rng.uniform(0.5, 1.5, params[0].numel()) if params else []
+    return np.asarray(ca.DM(jac(x, *([p] if params else [])))), x_all
+
+
+@pytest.mark.parametrize("contact_goal", [False, True])
+def test_the_stage_order_has_the_block_structure_fatrop_needs(contact_goal):
+    # Independent of fatrop's own check: per stage, the gap-closing rows involve only that
+    # stage's variables and, as the identity, the next state; every other row only its stage.
+    knots = 5
+    nlp = CardPlanner(knots=knots, contact_goal=contact_goal).nlp
+    order = stage_order(nlp.variables, nlp.constraints, knots)
+    J, _ = _jacobian(nlp, np.random.default_rng(3))
+    Js = J[np.ix_(order.g, order.x)]
+    row = col = 0
+    for k in range(knots + 1):
+        nx, nu, ng = order.nx[k], order.nu[k], order.ng[k]
+        stage = slice(col, col + nx + nu)
+        if k < knots:
+            gap = Js[row : row + nx]
+            nxt = slice(col + nx + nu, col + 2 * nx + nu)
+            np.testing.assert_array_equal(gap[:, nxt], np.eye(nx))
+            outside = np.ones(Js.shape[1], dtype=bool)
+            outside[stage] = outside[nxt] = False
+            assert not np.any(gap[:, outside])
+            assert np.any(gap[:, stage])  # the dynamics depend on the stage
+            row += nx
+        path = Js[row : row + ng]
+        outside = np.ones(Js.shape[1], dtype=bool)
+        outside[stage] = False
+        assert not np.any(path[:, outside]), f"stage {k}: a row reaches another stage"
+        row += ng
+        col += nx + nu
+    assert (row, col) == Js.shape
+    # Stage 0 holds the initial state; the last stage the goals.
+    names = [nlp.constraints.name(int(i)) for i in order.g]
+    assert names[order.nx[1] : order.nx[1] + 7] == [f"initial_state[{i}]" for i in range(7)]
+    assert names[-1].startswith("goal_contacts" if contact_goal else "goal_rotation")
+
+
+def test_the_stage_ordered_solver_takes_and_returns_the_nlps_order():
+    # A stand-in solver that returns its inputs shows the permutation both ways.
+    nlp = CardPlanner(knots=4).nlp
+    order = stage_order(nlp.variables, nlp.constraints, 4)
+    seen = {}
+
+    class Echo:
+        def __call__(self, **args):
+            seen.update(args)
+            return {
+                "x": args["x0"],
+                "lam_x": args["lam_x0"],
+                "g": args["lbg"],
+                "lam_g": args["lam_g0"],
+                "f": 1.0,
+            }
+
+        def stats(self):
+            return {"success": True}
+
+    wrapped = StageOrderedSolver(Echo(), order)
+    x = np.arange(nlp.variables.size, dtype=float)
+    g = np.arange(nlp.constraints.size, dtype=float)
+    out = wrapped(x0=x, lam_x0=2 * x, lbg=g, lam_g0=3 * g, p=np.zeros(3))
+    np.testing.assert_array_equal(seen["x0"], order.x)  # stage order: the NLP's indices
+    np.testing.assert_array_equal(seen["lbg"], order.g)
+    np.testing.assert_array_equal(out["x"], x)
+    np.testing.assert_array_equal(out["lam_x"], 2 * x)
+    np.testing.assert_array_equal(out["g"], g)
+    np.testing.assert_array_equal(out["lam_g"], 3 * g)
+    assert wrapped.stats() == {"success": True}
+
+
+@pytest.mark.parametrize("degrees", [-45.0, -75.0])
+def test_fatrop_in_stage_order_plans_what_ipopt_plans(degrees):
+    # Two interior-point solvers with different linear algebra (a Riccati recursion against
+    # MUMPS on the whole KKT matrix) on the same NLP: the same optimum, and a plan that holds.
+    theta = np.radians(degrees)
+    fatrop = CardPlanner(knots=25, solver="fatrop")
+    assert isinstance(fatrop.nlp._variants[False, True], StageOrderedSolver)
+    plan = fatrop.plan(theta, warm=False)
+    reference = CardPlanner(knots=25).plan(theta, warm=False)
+    assert plan.verify().ok
+    assert plan.objective["value"] == pytest.approx(reference.objective["value"], rel=1e-5)
+    np.testing.assert_allclose(plan.velocity, reference.velocity, atol=1e-5)  # [m/s]
+    np.testing.assert_allclose(plan.pose, reference.pose, atol=1e-6)
+    # A neighbouring goal, warm-started from that plan.
+    warm = fatrop.plan(theta + np.radians(5.0), warm=True)
+    assert warm.verify().ok
+    assert warm.pose[-1, 2] == pytest.approx(theta + np.radians(5.0), abs=1e-8)
+
+
+def test_fatrop_without_stages_for_the_minimum_time_objective():
+    # The duration is a variable of no stage: fatrop runs unstructured, as a general solver.
+    nlp = CardPlanner(knots=3, objective="time", solver="fatrop").nlp
+    assert not any(isinstance(s, StageOrderedSolver) for s in nlp._variants.values())
