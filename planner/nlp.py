@@ -89,6 +89,15 @@ IPOPT_LOOSE_OPTIONS: dict[str, Any] = {
 #: were unchanged.
 IPOPT_CARD_OPTIONS: dict[str, Any] = {"ipopt.perturb_always_cd": "yes"}
 
+#: IPOPT's options for the card NLP from :data:`AMD_FROM_KNOTS` intervals on: MUMPS orders
+#: the KKT matrix by approximate minimum degree rather than by its own choice (which
+#: matched PORD's times there). Cold rotation goals, solver time at N = 100 / 200 / 400:
+#: 65-126 / 139-323 / 483-1121 ms by MUMPS' choice, 59-121 / 118-323 / 273-771 ms by AMD
+#: (the same iterations); contact goals at N = 100 unchanged cold, 722 → 418 ms warm. At
+#: N = 50 AMD was 25% slower than MUMPS' choice (AMF there).
+IPOPT_LARGE_OPTIONS: dict[str, Any] = {"ipopt.mumps_pivot_order": 0}
+AMD_FROM_KNOTS = 100
+
 #: IPOPT's options for a solve started at (primal and dual) a solution nearby: its warm-start
 #: options, and an early stop (60 iterations; the caller then starts again another way).
 IPOPT_WARM_OPTIONS: dict[str, Any] = {**WARM_START_OPTIONS["ipopt"], "ipopt.max_iter": 60}
@@ -247,10 +256,11 @@ class PlanNLP:
     _variants: dict[tuple[bool, bool], Any] = field(default_factory=dict)
     _pending: dict[tuple[bool, bool], Callable[[], Any]] = field(default_factory=dict)
 
-    def prepare(self) -> None:
-        """Build every solver variant now rather than on first use (IPOPT's are built with the
-        NLP; fatrop's take 0.3 to 7 s each at N = 25 to 400)."""
-        for key in list(self._pending):
+    def prepare(self, loose: tuple[bool, ...] = (False, True)) -> None:
+        """Build the solver variants of these ``loose`` settings (warm and cold) now rather
+        than on first use (IPOPT's are built with the NLP; fatrop's take 0.3 to 7 s each at
+        N = 25 to 400)."""
+        for key in [k for k in self._pending if k[1] in loose]:
             self._variant(key)
 
     def _variant(self, key: tuple[bool, bool]) -> Any:
@@ -538,6 +548,7 @@ def build_plan_nlp(
                 variants[warm_start, loose] = {
                     **derivatives,
                     **IPOPT_CARD_OPTIONS,
+                    **(IPOPT_LARGE_OPTIONS if N >= AMD_FROM_KNOTS else {}),
                     **(IPOPT_LOOSE_OPTIONS if loose else {}),
                     **(IPOPT_WARM_OPTIONS if warm_start else {}),
                     **(solver_options or {}),

@@ -110,6 +110,12 @@ class CardPlanner:
         self._effort: PlanNLP | None = None
         self._guesses: dict[int, PlanarTrajectory] = {}
 
+    def prepare(self) -> None:
+        """Build now the solvers this planner's plans use, which some solvers (fatrop) build
+        when first used: a plan's first solve then costs no build."""
+        # Intermediate stages are loose; a final stage is loose too unless the planner is tight.
+        self.nlp.prepare(loose=(True, False) if self._tight else (True,))
+
     def _build(
         self,
         objective: str,

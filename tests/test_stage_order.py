@@ -112,3 +112,16 @@ def test_fatrop_without_stages_for_the_minimum_time_objective():
     # The duration is a variable of no stage: fatrop runs unstructured, as a general solver.
     nlp = CardPlanner(knots=3, objective="time", solver="fatrop").nlp
     assert not any(isinstance(s, StageOrderedSolver) for s in nlp._variants.values())
+
+
+def test_prepare_builds_the_solvers_a_plan_uses_and_no_others():
+    # fatrop's variants are built on first use; prepare() builds the ones plans use (loose
+    # ones, cold and warm, unless the planner is tight), so that no plan pays for a build.
+    planner = CardPlanner(knots=4, solver="fatrop")
+    assert set(planner.nlp._pending) == {(False, False), (True, False), (True, True)}
+    planner.prepare()
+    assert set(planner.nlp._pending) == {(False, False), (True, False)}
+    solves = dict(planner.nlp._variants)
+    planner.plan(np.radians(-20.0), warm=False)
+    planner.plan(np.radians(-25.0), warm=True)
+    assert planner.nlp._variants == solves  # nothing more was built

@@ -260,7 +260,7 @@ def library_method(
 
             planner = CardPlanner(knots=knots, solver=solver, **goal_set.planner)
         # Solvers built on first use (fatrop's variants) are built here, with the construction.
-        prepare = getattr(getattr(planner, "nlp", None), "prepare", None)
+        prepare = getattr(planner, "prepare", None)
         if prepare is not None:
             prepare()
         return Runner(planner, goal_set, time.perf_counter() - t0)
