@@ -103,8 +103,9 @@ AMD_FROM_KNOTS = 100
 IPOPT_WARM_OPTIONS: dict[str, Any] = {**WARM_START_OPTIONS["ipopt"], "ipopt.max_iter": 60}
 
 
-#: fatrop's options for a loose solve (see :data:`IPOPT_LOOSE_OPTIONS`; fatrop has no
-#: "acceptable" stop).
+#: fatrop's options for a loose solve (see :data:`IPOPT_LOOSE_OPTIONS`). fatrop's own
+#: acceptable stop (``tol_acceptable``) did not help the card: on contact goals it stopped at
+#: tiny steps instead of its iteration limit, with no more plans found.
 FATROP_LOOSE_OPTIONS: dict[str, Any] = {"fatrop.max_iter": 300, "fatrop.tol": 1e-5}
 
 #: fatrop's options for a solve started at a solution nearby. fatrop takes no dual start (as
