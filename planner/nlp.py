@@ -89,12 +89,14 @@ IPOPT_LOOSE_OPTIONS: dict[str, Any] = {
 #: were unchanged.
 IPOPT_CARD_OPTIONS: dict[str, Any] = {"ipopt.perturb_always_cd": "yes"}
 
-#: IPOPT's options for the card NLP from :data:`AMD_FROM_KNOTS` intervals on: MUMPS orders
-#: the KKT matrix by approximate minimum degree rather than by its own choice (which
-#: matched PORD's times there). Cold rotation goals, solver time at N = 100 / 200 / 400:
-#: 65-126 / 139-323 / 483-1121 ms by MUMPS' choice, 59-121 / 118-323 / 273-771 ms by AMD
-#: (the same iterations); contact goals at N = 100 unchanged cold, 722 → 418 ms warm. At
-#: N = 50 AMD was 25% slower than MUMPS' choice (AMF there).
+#: IPOPT's options for the card NLP's cold solves from :data:`AMD_FROM_KNOTS` intervals on:
+#: MUMPS orders the KKT matrix by approximate minimum degree rather than by its own choice
+#: (which matched PORD's times there). Cold rotation goals, solver time at N = 100 / 200 /
+#: 400: 65-126 / 139-323 / 483-1121 ms by MUMPS' choice, 59-121 / 118-323 / 273-771 ms by
+#: AMD (the same iterations); contact goals at N = 100 unchanged. At N = 50 AMD was 25%
+#: slower than MUMPS' choice (AMF there). Not for warm starts: their small barrier makes
+#: the KKT matrix nearly singular, and with AMD a warm re-solve at N = 400 took up to 1952 ms
+#: where MUMPS' choice took 351 ms (the same 3 iterations).
 IPOPT_LARGE_OPTIONS: dict[str, Any] = {"ipopt.mumps_pivot_order": 0}
 AMD_FROM_KNOTS = 100
 
@@ -549,7 +551,7 @@ def build_plan_nlp(
                 variants[warm_start, loose] = {
                     **derivatives,
                     **IPOPT_CARD_OPTIONS,
-                    **(IPOPT_LARGE_OPTIONS if N >= AMD_FROM_KNOTS else {}),
+                    **(IPOPT_LARGE_OPTIONS if N >= AMD_FROM_KNOTS and not warm_start else {}),
                     **(IPOPT_LOOSE_OPTIONS if loose else {}),
                     **(IPOPT_WARM_OPTIONS if warm_start else {}),
                     **(solver_options or {}),
