@@ -125,3 +125,26 @@ def test_prepare_builds_the_solvers_a_plan_uses_and_no_others():
     planner.plan(np.radians(-20.0), warm=False)
     planner.plan(np.radians(-25.0), warm=True)
     assert planner.nlp._variants == solves  # nothing more was built
+
+
+@pytest.mark.parametrize(
+    ("options", "status", "success"),
+    [({}, "Solve_Succeeded", True), ({"fatrop.max_iter": 3}, "Maximum_Iterations_Exceeded", False)],
+)
+def test_fatrops_outcome_is_named_as_ipopt_would_name_it(options, status, success):
+    # CasADi reports every fatrop failure as "1"; the planner's ladder and error messages
+    # need to know which (an iteration limit is not an infeasible problem).
+    from planner.transcription import Constraints, Variables, nlp_solver_options, run_nlp_solver
+
+    var = Variables(symbolic=ca.SX)
+    x = var.add("x", 2, 1)
+    con = Constraints()
+    con.add("disc", x[0] ** 2 + x[1] ** 2, -np.inf, 4.0)
+    rosenbrock = (1 - x[0]) ** 2 + 100 * (x[1] - x[0] ** 2) ** 2
+    nlp = {"x": var.vector(), "f": rosenbrock, "g": con.vector()}
+    solver = ca.nlpsol("rosenbrock", "fatrop", nlp, nlp_solver_options("fatrop", options))
+    raw = run_nlp_solver(solver, "fatrop", {"x0": [-1.2, 1.0]}, var, con)
+    assert raw["status"] == status
+    assert raw["success"] is success
+    if success:
+        np.testing.assert_allclose(raw["x"], [1.0, 1.0], atol=1e-6)
