@@ -80,9 +80,9 @@ def stage_order(
     """The stage order of a plan NLP with ``knots`` intervals.
 
     The variable matrix ``state`` (``nx × (N + 1)``) holds the knots' states; every other
-    matrix with ``N`` (or a multiple of ``N``) entries per row-block is an interval's controls
-    (its column ``k``, or its ``k``-th group of columns, belongs to stage ``k``); a matrix of
-    any other size (a global such as a fixed duration) goes to the last stage. Constraint
+    matrix whose columns come in ``N`` equal groups holds controls (group ``k``, e.g. column
+    ``k`` or the four stage twists of interval ``k``, belongs to stage ``k``); any other
+    matrix (a global, such as a fixed duration) goes to the last stage. Constraint
     blocks named ``dynamics[k]`` are stage ``k``'s gap-closing rows; blocks named
     ``name[k]`` or ``name[k,i]`` are stage ``k``'s other rows; ``initial`` belongs to stage 0
     and every other unindexed block (the goals) to the last stage.
@@ -106,7 +106,7 @@ def stage_order(
         if name == state:
             continue
         M = index(name)
-        if M.size % N == 0 and M.shape[1] % N == 0 and M.shape[1] >= N:
+        if M.shape[1] % N == 0:
             per_stage.append(M.reshape(-1, N, order="F"))
         else:
             last.append(M.reshape(-1, order="F"))
