@@ -23,7 +23,8 @@ function's own (symbolic, once) derivatives, evaluated per interval and scattere
 NLP's sparse matrices by constant index maps. Building is then linear in ``N`` and quick
 (0.03 s at N = 50), and evaluating as fast as a fully expanded SX NLP (whose symbolic
 Hessian took seconds to build); CasADi's own MX derivatives of the same graph were 4–7×
-slower to evaluate.
+slower to evaluate. fatrop takes no derivative functions of ours: it gets the NLP in stage
+order (:mod:`planner.stage_order`), expanded to SX, and differentiates it itself.
 
 **Built once, solved many times.** The goal (final rotation, final contact points, final
 position), the initial state and the duration are parameters of the built NLP; a new goal is
