@@ -271,7 +271,9 @@ class PlanNLP:
         """The solver for (warm start, loose), built now if it is still pending; the first
         built one where the solver has no such variant."""
         if key not in self._variants and key in self._pending:
-            self._variants[key] = self._pending.pop(key)()
+            # Built first, then taken off the list: a build that fails stays pending.
+            self._variants[key] = self._pending[key]()
+            del self._pending[key]
         return self._variants.get(key, next(iter(self._variants.values())))
 
     def split_controls(self, U: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
@@ -584,8 +586,8 @@ def build_plan_nlp(
     pending = {key: builder(i, options) for i, (key, options) in enumerate(variants.items())}
     # IPOPT's variants share their derivative functions and build in milliseconds: all now.
     # fatrop differentiates each variant's NLP itself (0.7 s at N = 50, 3 s at N = 200): the
-    # loose cold solve (every plan's first) now, which also checks the options, the others
-    # when first used.
+    # loose cold solve (every plan's first) now, the others when first used. (fatrop checks
+    # its own options only when it first solves.)
     first = [(False, True)] if structured else list(pending)
     built = {key: pending.pop(key)() for key in first}
     return PlanNLP(

@@ -120,6 +120,8 @@ def stage_order(
     for name, start, stop in constraints.blocks:
         rows = list(range(start, stop))
         match = _STAGE_BLOCK.match(name)
+        if match and not 0 <= int(match.group(2)) <= N:
+            raise ValueError(f"constraint block {name!r} names no stage of 0..{N}")
         if match and match.group(1) == dynamics:
             gap[int(match.group(2))] = rows
         elif match:
@@ -179,12 +181,16 @@ class StageOrderedSolver:
         self._x_inverse, self._g_inverse = order.x_inverse, order.g_inverse
 
     def __call__(self, **args: Any) -> dict[str, Any]:
+        """Solve; raises ``RuntimeError`` (as a CasADi solver does) on a vector of the wrong
+        size."""
         permuted = {}
         for key, value in args.items():
-            if key in self._X_LIKE:
-                value = np.asarray(value, dtype=float).reshape(-1)[self.order.x]
-            elif key in self._G_LIKE:
-                value = np.asarray(value, dtype=float).reshape(-1)[self.order.g]
+            if key in self._X_LIKE or key in self._G_LIKE:
+                order = self.order.x if key in self._X_LIKE else self.order.g
+                value = np.asarray(value, dtype=float).reshape(-1)
+                if value.size != order.size:
+                    raise RuntimeError(f"{key} has {value.size} entries, not {order.size}")
+                value = value[order]
             permuted[key] = value
         sol = self.solver(**permuted)
         out = dict(sol)

@@ -21,12 +21,21 @@ def _jacobian(nlp, rng):
     return np.asarray(ca.DM(jac(x, *([p] if params else [])))), x_all
 
 
-@pytest.mark.parametrize("contact_goal", [False, True])
-def test_the_stage_order_has_the_block_structure_fatrop_needs(contact_goal):
+@pytest.mark.parametrize(
+    "options",
+    [
+        {},
+        {"contact_goal": True},
+        {"objective": "slip", "translation_goal": True},
+        {"objective": "effort", "allow_spin": True, "fn_bounds": (0.5, 2.0)},
+    ],
+)
+def test_the_stage_order_has_the_block_structure_fatrop_needs(options):
     # Independent of fatrop's own check: per stage, the gap-closing rows involve only that
     # stage's variables and, as the identity, the next state; every other row only its stage.
     knots = 5
-    nlp = CardPlanner(knots=knots, contact_goal=contact_goal).nlp
+    contact_goal = options.get("contact_goal", False)
+    nlp = CardPlanner(knots=knots, **options).nlp
     order = stage_order(nlp.variables, nlp.constraints, knots)
     J, _ = _jacobian(nlp, np.random.default_rng(3))
     Js = J[np.ix_(order.g, order.x)]
@@ -53,7 +62,8 @@ def test_the_stage_order_has_the_block_structure_fatrop_needs(contact_goal):
     # Stage 0 holds the initial state; the last stage the goals.
     names = [nlp.constraints.name(int(i)) for i in order.g]
     assert names[order.nx[1] : order.nx[1] + 7] == [f"initial_state[{i}]" for i in range(7)]
-    assert names[-1].startswith("goal_contacts" if contact_goal else "goal_rotation")
+    last = "goal_translation" if "translation_goal" in options else "goal_rotation"
+    assert names[-1].startswith("goal_contacts" if contact_goal else last)
 
 
 def test_the_stage_ordered_solver_takes_and_returns_the_nlps_order():
@@ -104,6 +114,7 @@ def test_fatrop_in_stage_order_plans_what_ipopt_plans(degrees):
     np.testing.assert_allclose(plan.pose, reference.pose, atol=1e-6)
     # A neighbouring goal, warm-started from that plan.
     warm = fatrop.plan(theta + np.radians(5.0), warm=True)
+    assert (True, True) in fatrop.nlp._variants  # the warm-start solver ran
     assert warm.verify().ok
     assert warm.pose[-1, 2] == pytest.approx(theta + np.radians(5.0), abs=1e-8)
 
@@ -112,6 +123,29 @@ def test_fatrop_without_stages_for_the_minimum_time_objective():
     # The duration is a variable of no stage: fatrop runs unstructured, as a general solver.
     nlp = CardPlanner(knots=3, objective="time", solver="fatrop").nlp
     assert not any(isinstance(s, StageOrderedSolver) for s in nlp._variants.values())
+    assert not nlp._pending
+
+
+def test_a_failed_build_stays_pending_and_the_wrong_size_is_a_solver_error():
+    from planner.exceptions import SolverError
+
+    planner = CardPlanner(knots=4, solver="fatrop")
+    nlp = planner.nlp
+    builds = iter([KeyboardInterrupt, nlp._pending[True, True]])
+
+    def flaky():  # the first build is interrupted, the second goes through
+        step = next(builds)
+        if step is KeyboardInterrupt:
+            raise KeyboardInterrupt
+        return step()
+
+    nlp._pending[True, True] = flaky
+    with pytest.raises(KeyboardInterrupt):
+        nlp._variant((True, True))
+    assert (True, True) in nlp._pending  # not silently replaced by another variant
+    assert nlp._variant((True, True)) is not nlp._variants[False, True]
+    with pytest.raises(SolverError, match="lam_x0 has 5 entries"):
+        nlp.solve(-0.3, 2.0, multipliers=(np.zeros(5), np.zeros(5)), warm_start=True)
 
 
 def test_prepare_builds_the_solvers_a_plan_uses_and_no_others():
