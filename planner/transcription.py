@@ -234,11 +234,8 @@ FATROP_STATUS = (
 def _status(stats: dict[str, Any]) -> tuple[str, bool]:
     """The solver's status and whether it solved (IPOPT's acceptable point counts, as in
     CasADi's IPOPT interface; fatrop's too, which CasADi counts as a failure)."""
-    flag = (
-        stats.get("fatrop", {}).get("return_flag")
-        if isinstance(stats.get("fatrop"), dict)
-        else None
-    )
+    fatrop = stats.get("fatrop")
+    flag = fatrop.get("return_flag") if isinstance(fatrop, dict) else None
     if isinstance(flag, int) and 0 <= flag < len(FATROP_STATUS):
         status = FATROP_STATUS[flag]
         return status, status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
