@@ -62,8 +62,7 @@ class Decomposition:
     Attributes:
         object_twist: ``v_h`` (``(..., k)``), the object twist whose contact twists are the RB
             part (not unique if ``J`` is rank-deficient; the RB part always is).
-        rigid: ``v_rb = J v_h`` (``(..., 3n)``).
-        nonrigid: ``v_nrb = v − v_rb`` (``(..., 3n)``).
+        contact_twists: The decomposed twists ``v = v_rb + v_nrb`` (``(..., 3n)``).
         jacobian: ``J`` (``(..., 3n, k)``).
         weights_given: ``W`` as the split used it: its diagonal (``(..., 3n)``, the usual
             case: :func:`project_batch` keeps it so that it builds no ``3n × 3n`` matrix per
@@ -72,11 +71,22 @@ class Decomposition:
     """
 
     object_twist: NDArray[np.float64]
-    rigid: NDArray[np.float64]
-    nonrigid: NDArray[np.float64]
+    contact_twists: NDArray[np.float64]
     jacobian: NDArray[np.float64]
     weights_given: NDArray[np.float64]
     method: str
+
+    # The two parts are built on first use: a caller that needs only v_h (a simulator step,
+    # a planner's guess) does not pay for a batched J v_h.
+    @cached_property
+    def rigid(self) -> NDArray[np.float64]:
+        """The RB part ``v_rb = J v_h`` (``(..., 3n)``)."""
+        return (self.jacobian @ self.object_twist[..., None])[..., 0]
+
+    @cached_property
+    def nonrigid(self) -> NDArray[np.float64]:
+        """The NRB part ``v_nrb = v − v_rb`` (``(..., 3n)``)."""
+        return self.contact_twists - self.rigid
 
     @cached_property
     def weights(self) -> NDArray[np.float64]:
@@ -89,18 +99,13 @@ class Decomposition:
     @property
     def _diagonal(self) -> bool:
         """Whether :attr:`weights_given` is a diagonal (one axis fewer than a matrix)."""
-        return self.weights_given.ndim == self.rigid.ndim
+        return self.weights_given.ndim == self.contact_twists.ndim
 
     def _wdot(self, x: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.float64]:
         """``xᵀ W y`` per instance."""
         if self._diagonal:
             return np.asarray(np.sum(self.weights_given * x * y, axis=-1))
         return _wdot(self.weights_given, x, y)
-
-    @property
-    def contact_twists(self) -> NDArray[np.float64]:
-        """The decomposed twists ``v = v_rb + v_nrb``."""
-        return self.rigid + self.nonrigid
 
     def nrb_cost(self) -> NDArray[np.float64]:
         """The thesis' objective ``g = ½ v_nrbᵀ W v_nrb`` (eq. 2.6) [m²/s²]."""
@@ -230,8 +235,7 @@ def solve_decomposition(
     problem = build_decomposition_qp(jacobian, contact_twists, weights, **constraints)
     x = solve_qp_problem(problem, solver=solver, settings=settings)
     J, v, W = _checked(jacobian, contact_twists, weights)
-    rigid = J @ x
-    return Decomposition(x, rigid, v - rigid, J, W, f"qp:{solver}")
+    return Decomposition(x, v, J, W, f"qp:{solver}")
 
 
 def project(
@@ -276,8 +280,7 @@ def project(
                 "A, b", f"shapes {Am.shape}, {bv.shape}", "consistent equality constraints"
             )
     twist: NDArray[np.float64] = np.asarray(x, dtype=np.float64)
-    rigid = np.asarray(J @ twist, dtype=np.float64)
-    return Decomposition(twist, rigid, v - rigid, J, W, "closed-form")
+    return Decomposition(twist, v, J, W, "closed-form")
 
 
 def project_batch(
@@ -350,8 +353,7 @@ def project_batch(
                 x[i] = solve_decomposition(
                     J[i], v[i], weights_given[i], lb=lo[i], ub=hi[i]
                 ).object_twist
-    rigid = (J @ x[:, :, None])[:, :, 0]
-    return Decomposition(x, rigid, v - rigid, J, weights_given, method)
+    return Decomposition(x, v, J, weights_given, method)
 
 
 # The Cholesky pivots L_jj of a well-posed instance lie within this ratio of each other; a

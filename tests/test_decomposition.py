@@ -486,6 +486,24 @@ def test_batch_matches_least_squares_and_every_weight_layout(rng, make, n):
     )
 
 
+def test_parts_are_j_vh_and_the_rest_from_every_method(rng):
+    # The RB/NRB parts are formed on first read: they are J v_h and v − J v_h, and they add
+    # back to the given twists, for the batch, the closed form and the QP alike.
+    J, v, w = _stack(rng, random_spatial_grasp, 4, 6)
+    batch = project_batch(J, v, w)
+    np.testing.assert_array_equal(batch.contact_twists, v)
+    np.testing.assert_allclose(
+        batch.rigid, np.einsum("bij,bj->bi", J, batch.object_twist), rtol=0, atol=1e-16
+    )
+    np.testing.assert_allclose(batch.rigid + batch.nonrigid, v, rtol=0, atol=1e-16)
+    W = np.diag(w[0])  # the first instance's weights as a matrix
+    for d in (project(J[0], v[0], W), solve_decomposition(J[0], v[0], W)):
+        np.testing.assert_array_equal(d.contact_twists, v[0])
+        np.testing.assert_allclose(d.rigid, J[0] @ d.object_twist, rtol=0, atol=1e-16)
+        np.testing.assert_allclose(d.rigid + d.nonrigid, v[0], rtol=0, atol=1e-16)
+        np.testing.assert_allclose(d.rigid, batch.rigid[0], rtol=0, atol=1e-9 * np.abs(v).max())
+
+
 def test_batch_keeps_the_diagonal_and_builds_w_on_demand(rng):
     J, v, w = _stack(rng, random_planar_grasp, 3, 20)
     d = project_batch(J, v, w)

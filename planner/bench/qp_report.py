@@ -223,7 +223,9 @@ def render_markdown(
         "one call over the whole set (stacked per finger count) divided by the number of "
         "instances. qpsolvers and CasADi methods are timed on prebuilt `P, q` (their "
         "preparation is not timed); `project`, `project_batch` and `solve_decomposition` "
-        "start from `(J, v, W)`.",
+        "start from `(J, v, W)`. Every method is timed to the object twist `v_h`; the "
+        "library's `Decomposition` forms its RB and NRB parts (`J v_h`, `v − J v_h`) when "
+        "they are first read, outside the timed call.",
         f"- **Shifted geometric mean** (qpbenchmark): shift {preset.shift_s * 1e6:g} µs; "
         f"every failure is charged the time limit {preset.time_limit_s * 1e3:g} ms. Column "
         "*sgm (success)* charges only calls that returned nothing; *sgm (correct)* also "
