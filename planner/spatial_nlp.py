@@ -34,7 +34,7 @@ from . import physics
 from ._validation import finite_array, finite_scalar, positive_scalar
 from .exceptions import InputError, SolverError, UnknownNameError
 from .kinematics import contact_frame
-from .nlp import MM, OBJECTIVES
+from .nlp import IPOPT_WARM_OPTIONS, MM, OBJECTIVES
 from .spatial import _check_setup
 from .transcription import (
     WARM_START_OPTIONS,
@@ -156,6 +156,7 @@ class HemiPlanNLP:
     build_time_s: float
     _solver: Any
     _warm_solver: Any
+    _neighbour_solver: Any
     _stage: Any
     solves: int = 0
 
@@ -181,6 +182,7 @@ class HemiPlanNLP:
         initial: dict[str, NDArray[np.float64]] | None = None,
         multipliers: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
         smoothing: float = 3e-6,
+        early_stop: bool = False,
     ) -> dict[str, Any]:
         """Solve for a goal; returns the raw solution (scaled arrays, stats).
 
@@ -192,9 +194,13 @@ class HemiPlanNLP:
             initial: Initial guess (scaled arrays, as from ``variables.unpack``).
             multipliers: ``(lam_x, lam_g)`` of a previous solve, for a warm start.
             smoothing: ``ε`` of the contacts' smoothed dissipation [m/s].
+            early_stop: With ``multipliers``: a start from a neighbouring goal's plan, given
+                up after :data:`planner.nlp.IPOPT_WARM_OPTIONS`' iteration limit (the
+                caller then starts another way) rather than IPOPT's 1000.
 
         Raises:
-            InputError: A goal outside the bounds, or a bad duration or smoothing.
+            InputError: A goal outside the bounds, or a bad duration or smoothing, or
+                ``early_stop`` without ``multipliers``.
             SolverError: The solver crashed (not converging is reported in ``success``).
         """
         p = self.problem
@@ -217,7 +223,12 @@ class HemiPlanNLP:
         args: dict[str, Any] = {"x0": x0, "p": params}
         if multipliers is not None:
             args["lam_x0"], args["lam_g0"] = multipliers
-        solver = self._solver if multipliers is None else self._warm_solver
+        if early_stop and multipliers is None:
+            raise InputError("early_stop", early_stop, "False unless multipliers are given")
+        if multipliers is None:
+            solver = self._solver
+        else:
+            solver = self._neighbour_solver if early_stop else self._warm_solver
         raw = run_nlp_solver(solver, self.solver_name, args, self.variables, self.constraints)
         self.solves += 1
         return raw
@@ -430,6 +441,15 @@ def build_hemi_plan_nlp(
         # restarted at its default barrier would first push every active bound away.
         warm_options = {**WARM_START_OPTIONS.get(solver, {}), **(solver_options or {})}
         warm = ca.nlpsol("hemi_plan_warm", solver, nlp, nlp_solver_options(solver, warm_options))
+        # A start from another goal's plan may head into a long restoration phase (16 s
+        # measured, on a goal 10° away): it stops early, and the planner starts again.
+        early = IPOPT_WARM_OPTIONS if solver == "ipopt" else {}
+        neighbour = ca.nlpsol(
+            "hemi_plan_neighbour",
+            solver,
+            nlp,
+            nlp_solver_options(solver, {**warm_options, **early, **(solver_options or {})}),
+        )
     except RuntimeError as exc:
         raise SolverError(solver, "build failed", str(exc)) from exc
     return HemiPlanNLP(
@@ -444,5 +464,6 @@ def build_hemi_plan_nlp(
         build_time_s=time.perf_counter() - t_build,
         _solver=built,
         _warm_solver=warm,
+        _neighbour_solver=neighbour,
         _stage=stage,
     )

@@ -113,14 +113,18 @@ class HemiEllipsoidPlanner:
             raise InputError("heights", goal_heights.tolist(), f"one height or {n} heights [m]")
         goal_heights = np.broadcast_to(goal_heights, (n,)).copy()
         guess, T = self._guess(yaw, duration)
-        # A previous plan is the better start, but down the whole smoothing ladder: started
-        # at the sharp end with its multipliers, IPOPT failed on goals 10° away (measured:
-        # restoration failed after 16 s, against 1.2 s down the ladder, 4.8 s cold).
-        starts = [self._last["arrays"]] if warm and self._last is not None else []
-        starts.append(guess)
+        # Starts, best first: the previous plan with its multipliers, one solve at the sharp
+        # end (the same goal again: 1 iteration; a goal 5° away: 16-34, N = 25); the previous
+        # plan down the whole smoothing ladder, for when that fails (it did on some goals 10°
+        # away: a restoration phase, stopped early now); the simulator's guess.
+        starts: list[tuple[dict[str, NDArray[np.float64]], Any]] = []
+        if warm and self._last is not None:
+            last = self._last
+            starts += [(last["arrays"], (last["lam_x"], last["lam_g"])), (last["arrays"], None)]
+        starts.append((guess, None))
         failure: dict[str, Any] = {}
-        for initial in starts:
-            for raw in self._homotopy(yaw, goal_heights, T, initial, None):
+        for initial, multipliers in starts:
+            for raw in self._homotopy(yaw, goal_heights, T, initial, multipliers):
                 plan = self._plan(raw, yaw, goal_heights, T)
                 if not verify:
                     self._last = raw
@@ -155,17 +159,26 @@ class HemiEllipsoidPlanner:
         initial: dict[str, NDArray[np.float64]],
         multipliers: Any,
     ) -> list[dict[str, Any]]:
-        """Solve down the smoothing ladder; the converged stages, sharpest first.
+        """Solve down the smoothing ladder (with ``multipliers``, of another goal's plan: at its
+        sharp end only, stopped early); the converged stages, sharpest first.
 
         Each stage starts from the last, until one does not converge; the caller takes the
         sharpest converged stage whose plan verifies.
         """
-        stages = self.SMOOTHING[-1:] if multipliers is not None else self.SMOOTHING
+        # Multipliers come from another goal's plan at the sharp end: solve there at once.
+        direct = multipliers is not None
+        stages = self.SMOOTHING[-1:] if direct else self.SMOOTHING
         converged: list[dict[str, Any]] = []
         total, iterations = 0.0, 0
         for eps in stages:
             raw = self.nlp.solve(
-                yaw, heights, T, initial=initial, multipliers=multipliers, smoothing=eps
+                yaw,
+                heights,
+                T,
+                initial=initial,
+                multipliers=multipliers,
+                smoothing=eps,
+                early_stop=direct,
             )
             total += raw["solve_time_s"]
             iterations += max(raw["iterations"], 0)

@@ -115,6 +115,31 @@ def test_a_re_solve_reuses_the_built_nlp(planner):
     assert before.solves > solves
 
 
+def test_a_warm_start_solves_at_the_sharp_end_from_the_last_plan():
+    # Its own planner: the module's fixture carries whatever plan the other tests left.
+    planner = HemiEllipsoidPlanner(knots=25)
+    cold = planner.plan(np.radians(-25.0), 0.025, warm=False, verify=False)
+    sharp = HemiEllipsoidPlanner.SMOOTHING[-1]
+    assert cold.solver["smoothing"] == sharp
+    # The same goal again: the previous plan and its multipliers are the solution already.
+    hot = planner.plan(np.radians(-25.0), 0.025, verify=False)
+    assert hot.solver["iterations"] <= 3
+    assert hot.solver["smoothing"] == sharp
+    assert hot.objective["value"] == pytest.approx(cold.objective["value"], rel=1e-8)
+    np.testing.assert_allclose(hot.velocity, cold.velocity, atol=1e-9)  # [m/s]
+    # A goal 5° away: one solve at the sharp end (the ladder from the guess took 150
+    # iterations), a plan that replays and an objective no worse than a cold plan's.
+    warm = planner.plan(np.radians(-20.0), 0.025, verify=False)
+    assert warm.solver["iterations"] < 60
+    assert warm.solver["smoothing"] == sharp
+    check = warm.verify()
+    assert check.ok, check
+    reference = HemiEllipsoidPlanner(knots=25).plan(
+        np.radians(-20.0), 0.025, warm=False, verify=False
+    )
+    assert warm.objective["value"] <= reference.objective["value"] * (1 + 1e-6)
+
+
 def test_plan_file_round_trip_and_validation(tmp_path, planner):
     plan = planner.plan(np.radians(-20.0), 0.025, verify=False)
     path = plan.save(tmp_path / "hemi.json")
