@@ -309,7 +309,8 @@ def _quaternion(rot: NDArray[np.float64]) -> NDArray[np.float64]:
 @dataclass(frozen=True)
 class MujocoHemiReplay:
     """A hemi-ellipsoid plan replayed in MuJoCo (SI), sampled at the plan's knots (N+1) and at
-    each interval's middle (N).
+    each interval's middle (N): there at the first step from the middle onwards at which every
+    fingertip touches the object (MuJoCo drops a contact on isolated steps).
 
     Attributes:
         t: ``(N+1,)`` knot times [s].
@@ -437,13 +438,18 @@ def replay_hemi_plan_in_mujoco(
         azimuths.append(psi)
         qpos.append(data.qpos.copy())
 
-    def middle() -> None:
+    def middle(last: bool) -> bool:
+        """Sample the wrenches; ``False`` (nothing taken) if a fingertip touches nothing and
+        this is not the interval's last step."""
         found = contact_wrenches(mujoco, model, data, [*tips, base])
         w = np.array([f for f, *_ in found])
+        if not last and np.any(w[:n, 0] <= 0.0):
+            return False
         normal.append(w[:n, 0])
         support.append(w[n, 0])
         gauge.append(limit_surface_gauge(w[:n], setup.mu, problem.lam))
         support_gauge.append(float(limit_surface_gauge(w[n:], setup.support_mu, lam_b)[0]))
+        return True
 
     def run(
         steps: NDArray[np.int_],
@@ -454,14 +460,19 @@ def replay_hemi_plan_in_mujoco(
         *,
         middle_at: int = -1,
     ) -> None:
+        # MuJoCo's convex collider drops a fingertip's contact on isolated steps (about 1 in
+        # 1100-1400 of a plan's steps, in runs of at most 3, most near the end): a
+        # mid-interval sample that falls on one is taken at the next step that has them all.
+        waiting = False
+        last = centres.shape[0] - 1
         for j in range(centres.shape[0]):
             data.mocap_pos[mocap] = centres[j]
             data.mocap_quat[mocap] = quats[j]
             data.ctrl[normal_act] = -force
             data.ctrl[lift_act] = zb[j] - zb0
             mujoco.mj_step(model, data, nstep=int(steps[j]))
-            if j == middle_at:
-                middle()
+            if j == middle_at or waiting:
+                waiting = not middle(j == last)
 
     # Settle: press at the first targets, the lifter still, then run the plan.
     centres, frames, zb = _targets(plan, problem, np.zeros(1), r)

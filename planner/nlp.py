@@ -613,7 +613,7 @@ def _interval_columns(var: Variables, N: int, nx: int, nu: int, timed: bool) -> 
         return start + np.arange(int(np.prod(shape))).reshape(shape, order="F")
 
     X, U, V, H = index("X"), index("U"), index("V"), index("H")
-    blocks = [X[:, :N], U, V.reshape(12, N, order="F"), H, X[:, 1:]]
+    blocks = [X[:, :N], U, V.reshape(-1, N, order="F"), H, X[:, 1:]]  # V: 4 stages a column
     if timed:
         blocks.append(index("T").reshape(1, 1).repeat(N, axis=1))
     return np.vstack(blocks).T

@@ -34,7 +34,7 @@ from . import physics
 from ._validation import finite_array, finite_scalar, positive_scalar
 from .exceptions import InputError, SolverError, UnknownNameError
 from .kinematics import contact_frame
-from .nlp import IPOPT_WARM_OPTIONS, MM, OBJECTIVES
+from .nlp import IPOPT_WARM_OPTIONS, MM, OBJECTIVES, _interval_columns, _interval_derivatives
 from .spatial import _check_setup
 from .transcription import (
     WARM_START_OPTIONS,
@@ -396,31 +396,51 @@ def build_hemi_plan_nlp(
     P = ca.MX.sym("P", 2 + nx + n + 1)
     yaw_goal, T_param = P[0], P[1]
     x0, hg, eps = P[2 : 2 + nx], P[2 + nx : 2 + nx + n], P[2 + nx + n]
-
     timed = "time" in weights
-    h = (T if timed else T_param) / N
-    con = Constraints()
-    con.add("initial_state", X[:, 0] - x0, 0, 0)
-    cost: Any = 0
-    for k in range(N):
-        xk, uk = X[:, k], U[:, k]
-        k1, e1, s1, *_ = stage(xk, uk, V[:, 4 * k], eps)
-        k2, e2, *_ = stage(xk + h / 2 * k1, uk, V[:, 4 * k + 1], eps)
-        k3, e3, *_ = stage(xk + h / 2 * k2, uk, V[:, 4 * k + 2], eps)
-        k4, e4, *_ = stage(xk + h * k3, uk, V[:, 4 * k + 3], eps)
-        con.add(f"equilibrium[{k}]", ca.vertcat(e1, e2, e3, e4), 0, 0)
-        step = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        con.add(f"continuity[{k}]", X[:, k + 1] - step, 0, 0)
-        speed2 = uk[0 : 2 * n : 2] ** 2 + uk[1 : 2 * n : 2] ** 2
-        con.add(f"speed[{k}]", speed2, -np.inf, (p.speed_limit * MM) ** 2)
+
+    # One RK4 interval as one SX function of its local variables w = (x_k, u_k, its four
+    # stage twists, its NRB helper, x_{k+1}), mapped over the N intervals, with IPOPT's
+    # derivatives from the interval's own (as for the card, planner.nlp): CasADi's MX
+    # derivatives of the interval-by-interval graph made every iteration several times slower.
+    nw = nx + nu + 4 * nv + 6 + nx
+    w = ca.SX.sym("w", nw)
+    xk, uk = w[:nx], w[nx : nx + nu]
+    v4 = ca.reshape(w[nx + nu : nx + nu + 4 * nv], nv, 4)
+    hk, x_next = w[nx + nu + 4 * nv : nx + nu + 4 * nv + 6], w[nx + nu + 4 * nv + 6 :]
+    Ts, eps_s = ca.SX.sym("T"), ca.SX.sym("eps")
+    h = Ts / N
+    k1, e1, s1, *_ = stage(xk, uk, v4[:, 0], eps_s)
+    k2, e2, *_ = stage(xk + h / 2 * k1, uk, v4[:, 1], eps_s)
+    k3, e3, *_ = stage(xk + h / 2 * k2, uk, v4[:, 2], eps_s)
+    k4, e4, *_ = stage(xk + h * k3, uk, v4[:, 3], eps_s)
+    step = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    speed2 = uk[0 : 2 * n : 2] ** 2 + uk[1 : 2 * n : 2] ** 2
+    # Per interval, in order: its equilibria, its continuity, its fingertips' speeds.
+    local_g = ca.vertcat(e1, e2, e3, e4, x_next - step, speed2)
+    local_f: Any = ca.SX(0)
+    if not timed:
         terms = {"slip": s1, "effort": ca.sumsqr(uk[: 2 * n])}
         if "nrb" in weights:
-            terms["nrb"] = nrb_fn(xk, uk, Hh[:, k])
+            terms["nrb"] = nrb_fn(xk, uk, hk)
         for name, weight in weights.items():
-            if name in terms:
-                cost = cost + weight * h * terms[name]
-    if "time" in weights:
-        cost = T
+            local_f = local_f + weight * h * terms[name]
+    wt = ca.vertcat(w, Ts) if timed else w  # the interval's variables (T when it is one)
+    interval = ca.Function("hemi_interval", [w, Ts, eps_s], [local_g, local_f])
+    duration = T if timed else T_param
+    W = ca.vertcat(X[:, :N], U, ca.reshape(V, 4 * nv, N), Hh, X[:, 1:])
+    G, F = interval.map(N)(W, duration, eps)
+    con = Constraints()
+    con.add("initial_state", X[:, 0] - x0, 0, 0)
+    ne = int(e1.numel())
+    con.add_columns(
+        G,
+        [
+            ("equilibrium[{k}]", 4 * ne, 0.0, 0.0),
+            ("continuity[{k}]", nx, 0.0, 0.0),
+            ("speed[{k}]", n, -np.inf, (p.speed_limit * MM) ** 2),
+        ],
+    )
+    cost: Any = T if timed else ca.sum2(F)
     con.add("goal_yaw", X[0, N] - yaw_goal, 0, 0)
     con.add("goal_heights", X[3 : 3 + n, N] - hg, 0, 0)
 
@@ -434,12 +454,35 @@ def build_hemi_plan_nlp(
     var.bound("T", slice(0, 1), *((1e-2, 1e4) if timed else (0.0, 0.0)))
     if "nrb" not in weights:
         var.bound("H", slice(0, 6), 0.0, 0.0)
-    nlp = {"x": var.vector(), "p": P, "f": cost, "g": con.vector()}
+    x_all, g_all = var.vector(), con.vector()
+    nlp = {"x": x_all, "p": P, "f": cost, "g": g_all}
+    derivatives: dict[str, Any] = {}
+    if solver == "ipopt":
+        cols = _interval_columns(var, N, nx, nu, timed)
+        derivatives = _interval_derivatives(
+            interval,
+            wt,
+            w,
+            Ts,
+            eps_s,
+            cols,
+            x_all,
+            P,
+            cost,
+            g_all,
+            duration,
+            eps,
+            W,
+            first_row=nx,
+            rows=int(local_g.numel()),
+        )
     try:
-        built = ca.nlpsol("hemi_plan", solver, nlp, nlp_solver_options(solver, solver_options))
+        cold_options = {**derivatives, **(solver_options or {})}
+        built = ca.nlpsol("hemi_plan", solver, nlp, nlp_solver_options(solver, cold_options))
         # A homotopy stage starts next to the previous stage's solution: an interior point
         # restarted at its default barrier would first push every active bound away.
-        warm_options = {**WARM_START_OPTIONS.get(solver, {}), **(solver_options or {})}
+        warm_options = {**derivatives, **WARM_START_OPTIONS.get(solver, {})}
+        warm_options.update(solver_options or {})
         warm = ca.nlpsol("hemi_plan_warm", solver, nlp, nlp_solver_options(solver, warm_options))
         # A start from another goal's plan may head into a long restoration phase (16 s
         # measured, on a goal 10° away): it stops early, and the planner starts again.

@@ -309,8 +309,9 @@ def render_markdown(
         "thesis' motion for rotations, fingertips heading straight to the goal for contact "
         "goals) down the smoothing homotopy. *warm*: the goal's neighbour is planned cold "
         "first (not timed), then `plan(goal, warm=True)` starts from the neighbour's plan "
-        "(the card: its arrays and multipliers, one solve at the final smoothing; the "
-        "hemi-ellipsoid: its arrays, the whole smoothing ladder). *hot*: right after the "
+        "(its arrays and multipliers, one solve at the final smoothing; if that fails, "
+        "the hemi-ellipsoid goes down the whole smoothing ladder from the neighbour's "
+        "arrays, the card starts cold). *hot*: right after the "
         "goal's cold plan, `plan(goal, warm=True)` again, a re-solve of the same goal from "
         "its own solution.",
         "- **Time** (`solve_s`): wall-clock time of the `plan(..., verify=False)` call, "
