@@ -101,6 +101,18 @@ class CardPlanner:
             parameters=dataclasses.asdict(c),
         )
         self.nlp: PlanNLP = self._build(objective, knots, solver, contact_goal, translation_goal)
+        # What a coarser copy of this planner needs (see _coarse_guess).
+        self._options: dict[str, Any] = {
+            "objective": objective,
+            "contact_goal": contact_goal,
+            "translation_goal": translation_goal,
+            "allow_spin": allow_spin,
+            "fn_bounds": fn_bounds,
+            "solver": solver,
+            "max_speed": max_speed,
+        }
+        self._coarse: CardPlanner | None = None
+        self._coarse_solve_s = 0.0
         self._last: dict[str, Any] | None = None
         # The final stage's optimality tolerance: loose (the plan is verified, and at 1e-8
         # contact goals crept for hundreds of iterations along a flat optimum), but tight
@@ -168,6 +180,7 @@ class CardPlanner:
         goal = self._goal(theta, contacts, position)
         if duration is not None:
             duration = positive_scalar("duration", duration)
+        self._coarse_solve_s = 0.0  # the NLP time of a coarse plan made as a guess, if any
         guesses = self._initial_guesses(goal, duration)
         if warm and self._last is not None:
             # The new goal's own duration (the thesis' time to turn that far): reusing the
@@ -194,6 +207,8 @@ class CardPlanner:
         if not raw["success"]:
             raise PlanningError("the planner found no motion to the goal", **_diagnosis(raw))
         T_used = float(raw["arrays"]["T"][0, 0]) if self.nlp.objective == "time" else T
+        if self._coarse_solve_s:
+            raw = {**raw, "solve_time_s": raw["solve_time_s"] + self._coarse_solve_s}
         plan = self._plan(raw, goal, T_used)
         if verify:
             check = plan.verify()
@@ -306,9 +321,49 @@ class CardPlanner:
         def straight() -> tuple[dict[str, NDArray[np.float64]], float]:
             return self._straight_guess(goal.theta, goal.contacts, duration, goal.position)
 
+        made: list[tuple[dict[str, NDArray[np.float64]], float]] = []
+
+        def coarse_or(fallback: Any) -> Any:
+            def coarse() -> tuple[dict[str, NDArray[np.float64]], float]:
+                if not made:  # planned once per call of plan(), however often asked for
+                    made.append(self._coarse_guess(goal, duration, fallback))
+                return made[0]
+
+            return coarse
+
         if goal.contacts is None and goal.position is None:
             return [thesis]
+        N = self.nlp.knots
+        if N >= self.COARSE_FIRST_KNOTS:
+            return [coarse_or(straight), thesis]
+        if N > self.COARSE_KNOTS:
+            return [straight, coarse_or(thesis)]
         return [straight, thesis]
+
+    def _coarse_guess(
+        self, goal: _Goal, duration: float | None, fallback: Any
+    ) -> tuple[dict[str, NDArray[np.float64]], float]:
+        """The goal planned by a copy of this planner at :attr:`COARSE_KNOTS` intervals (not
+        verified: the plan made from it is), resampled to this planner's knots; ``fallback()``
+        (the guess it stands in for) if that copy finds no plan."""
+        if self._coarse is None:
+            self._coarse = CardPlanner(self.card, knots=self.COARSE_KNOTS, **self._options)
+        try:
+            self._coarse.plan(
+                goal.theta,
+                goal.contacts,
+                position=goal.position,
+                duration=duration,
+                warm=False,
+                verify=False,
+            )
+        except PlanningError:
+            return fallback()
+        last = self._coarse._last  # set by every plan() that returns
+        if last is None:
+            return fallback()
+        self._coarse_solve_s += float(last["solve_time_s"])
+        return _resampled(last["arrays"], self.nlp.knots), float(last["duration"])
 
     #: Smoothing homotopy [m/s]: the contacts' dissipation is first smoothed wide (the NLP sees
     #: gentle stick-slip transitions), then sharpened to the value the plan is made with.
@@ -333,6 +388,22 @@ class CardPlanner:
 
     #: Whether a rotation goal is first solved directly at the final smoothing (see :meth:`plan`).
     DIRECT = True
+
+    #: Contact and position goals at more knots than this are also started from a plan of
+    #: the same goal at this many (:meth:`_coarse_guess`), resampled: from the straight-line
+    #: guess IPOPT's first step at N >= 100 could land so far from the physics that the stage
+    #: never recovered (the card held still with its contacts moved: 300 iterations without
+    #: converging at N = 100, 200 and 400; from the resampled N = 50 plan, 6 iterations each).
+    #: Below :attr:`COARSE_FIRST_KNOTS` it is the second start, in place of the thesis' motion
+    #: (which it falls back to): at N = 100 the straight-line start is as quick as the coarse
+    #: plan alone (about 0.24 s), and from the resampled plan −60° with the contacts moved took
+    #: 805 iterations.
+    COARSE_KNOTS = 50
+
+    #: From this many knots on the coarse plan is the first start (it falls back to the
+    #: straight-line guess): it costs about 0.25 s, where the straight-line start cost 0.7 s
+    #: at N = 200 and 1.7-25 s at N = 400 (contact goals; from the coarse plan 0.4-0.6 s).
+    COARSE_FIRST_KNOTS = 200
 
     #: Later homotopy stages start at the previous stage's solution and multipliers with the
     #: solver's warm-start options (:attr:`~planner.nlp.PlanNLP.solve`'s ``warm_start``).
@@ -601,6 +672,27 @@ class CardPlanner:
             objective={"name": self.nlp.objective, "value": raw["f"]},
             solver=solver_summary(raw, self.nlp),
         )
+
+
+def _resampled(
+    arrays: dict[str, NDArray[np.float64]], knots: int
+) -> dict[str, NDArray[np.float64]]:
+    """A plan's (scaled) arrays on ``knots`` intervals of the same motion: the states
+    interpolated linearly in time, each new interval's controls, stage twists and NRB helper
+    those of the old interval that holds its midpoint."""
+    X = arrays["X"]
+    M = X.shape[1] - 1
+    old, new = np.linspace(0.0, 1.0, M + 1), np.linspace(0.0, 1.0, knots + 1)
+    holder = np.minimum(((np.arange(knots) + 0.5) * M / knots).astype(int), M - 1)
+    V = arrays["V"]
+    stages = V.reshape(V.shape[0], M, 4)[:, holder].reshape(V.shape[0], 4 * knots)
+    return {
+        "X": np.stack([np.interp(new, old, row) for row in X]),
+        "U": arrays["U"][:, holder],
+        "V": stages,
+        "H": arrays["H"][:, holder],
+        "T": arrays["T"].copy(),
+    }
 
 
 def _goal_array(

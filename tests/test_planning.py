@@ -356,3 +356,69 @@ def test_the_nlps_assembled_derivatives_equal_casadis_of_the_whole_graph(monkeyp
             scale = max(1.0, float(np.max(np.abs(ref))))
             np.testing.assert_allclose(own, ref, rtol=0, atol=1e-10 * scale)
     assert planner.nlp.solves == 0
+
+
+def test_resampled_arrays_keep_the_motion():
+    from planner.planning import _resampled
+
+    rng = np.random.default_rng(7)
+    M = 5
+    arrays = {
+        "X": rng.normal(size=(7, M + 1)),
+        "U": rng.normal(size=(4, M)),
+        "V": rng.normal(size=(3, 4 * M)),
+        "H": rng.normal(size=(3, M)),
+        "T": np.array([[2.5]]),
+    }
+    same = _resampled(arrays, M)
+    for name, value in arrays.items():
+        np.testing.assert_array_equal(same[name], value, err_msg=name)
+    fine = _resampled(arrays, 3 * M)
+    # The old knots are new knots, and the states between them lie on the straight line.
+    np.testing.assert_allclose(fine["X"][:, ::3], arrays["X"], rtol=0, atol=1e-14)
+    np.testing.assert_allclose(
+        fine["X"][:, 1::3], (2 * arrays["X"][:, :-1] + arrays["X"][:, 1:]) / 3, atol=1e-14
+    )
+    # Each new interval keeps its old interval's controls, stage twists and helper.
+    for j in range(3 * M):
+        k = j // 3
+        np.testing.assert_array_equal(fine["U"][:, j], arrays["U"][:, k])
+        np.testing.assert_array_equal(fine["H"][:, j], arrays["H"][:, k])
+        np.testing.assert_array_equal(
+            fine["V"][:, 4 * j : 4 * j + 4], arrays["V"][:, 4 * k : 4 * k + 4]
+        )
+    np.testing.assert_array_equal(fine["T"], arrays["T"])
+    # Not a multiple: 5 -> 7 intervals; the controls are those of the interval holding
+    # each new midpoint.
+    odd = _resampled(arrays, 7)
+    holder = [int((j + 0.5) * M / 7) for j in range(7)]
+    np.testing.assert_array_equal(odd["U"], arrays["U"][:, holder])
+    assert odd["X"].shape == (7, 8)
+    assert odd["V"].shape == (3, 28)
+
+
+def test_contacts_moved_with_the_card_held_still_at_100_knots():
+    # From the straight-line guess IPOPT's first step at N = 100 lands far from the physics
+    # and the stage never recovers; the planner then starts from the same goal planned at
+    # COARSE_KNOTS, resampled.
+    goal = [[0.003, 0.018], [-0.003, -0.018]]
+    planner = CardPlanner(knots=100, contact_goal=True, objective="effort")
+    used = []
+    coarse = planner._coarse_guess
+
+    def spy(*args, **kwargs):
+        used.append(True)
+        return coarse(*args, **kwargs)
+
+    planner._coarse_guess = spy
+    plan = planner.plan(0.0, goal, duration=6.0, warm=False, verify=False)
+    assert used
+    check = plan.verify()
+    assert check.ok, check
+    np.testing.assert_allclose(plan.contacts_body[-1], goal, atol=1e-9)
+    assert abs(plan.pose[-1, 2]) < 1e-8
+    # The same optimum as at 50 knots, to the discretisation's error.
+    coarse_plan = planner._coarse.plan(0.0, goal, duration=6.0, warm=False, verify=False)
+    assert plan.objective["value"] == pytest.approx(coarse_plan.objective["value"], rel=5e-3)
+    # The plan's reported NLP time includes the coarse plan's.
+    assert plan.solver["solve_time_s"] > coarse_plan.solver["solve_time_s"]

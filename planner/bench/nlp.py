@@ -120,10 +120,9 @@ SETTINGS: dict[str, NLPBenchSettings] = {
         "default",
         knots=(25, 50, 100, 200, 400),
         goal_sets=("card-rotation", "card-rotation-contacts", "card-held-still", "hemi"),
-        set_max_knots={"card-rotation-contacts": 100, "card-held-still": 50},
         set_goals={"hemi": 1},
         baseline_max_knots={"card-rotation-contacts": 50, "card-held-still": 50},
-        budget_s=1500.0,
+        budget_s=2400.0,
     ),
     "quick": NLPBenchSettings(
         "quick",
@@ -135,10 +134,12 @@ SETTINGS: dict[str, NLPBenchSettings] = {
         set_max_knots={"card-rotation-contacts": 25},
     ),
 }
-"""Named presets (``--settings default|quick``). Contact goals are slow to plan (seconds at
-N = 25, about a minute at N = 50), so the default preset stops them at N = 100 and the quick
-one at N = 25; the quick preset also leaves out the held-still and hemi-ellipsoid sets and
-the other CasADi solvers (each would take it past a minute)."""
+"""Named presets (``--settings default|quick``). The default preset runs every card set at
+every N (a cold contact goal plans in 0.2-1 s up to N = 400, but its re-simulation takes
+5-40 s); the hemi-ellipsoid set stops at its own ``max_knots`` (cold plans take seconds), and
+the baseline stops contact goals at N = 50 (it fails them all there). The quick preset stops
+contact goals at N = 25 and leaves out the held-still and hemi-ellipsoid sets and the other
+CasADi solvers (each would take it past a minute)."""
 
 
 @dataclass(frozen=True)
