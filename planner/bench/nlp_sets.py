@@ -130,7 +130,9 @@ GOAL_SETS: dict[str, GoalSet] = {
                     (_deg(-25), [0.03, 0.02, 0.025]),
                 ),
             ),
-            max_knots=50,
+            # Cold plans take 3 / 6 / 12 / 37 s at N = 25 / 50 / 100 / 200 (and each replay
+            # 10-50 s): N = 400 would keep one worker busy for a quarter of an hour.
+            max_knots=200,
             description="hemi-ellipsoid: final yaw and contact heights (effort objective)",
         ),
     )
