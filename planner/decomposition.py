@@ -62,8 +62,10 @@ class Decomposition:
     Attributes:
         object_twist: ``v_h`` (``(..., k)``), the object twist whose contact twists are the RB
             part (not unique if ``J`` is rank-deficient; the RB part always is).
-        contact_twists: The decomposed twists ``v = v_rb + v_nrb`` (``(..., 3n)``).
-        jacobian: ``J`` (``(..., 3n, k)``).
+        contact_twists: The decomposed twists ``v = v_rb + v_nrb`` (``(..., 3n)``), a copy of
+            those given.
+        jacobian: ``J`` (``(..., 3n, k)``), the array given (not copied: the RB/NRB parts,
+            formed from it on first read, assume it is left unchanged until then).
         weights_given: ``W`` as the split used it: its diagonal (``(..., 3n)``, the usual
             case: :func:`project_batch` keeps it so that it builds no ``3n × 3n`` matrix per
             instance) or the matrix (``(..., 3n, 3n)``). :attr:`weights` is always the matrix.
@@ -141,7 +143,9 @@ class Decomposition:
         return np.asarray(np.max(np.abs(g), axis=-1))
 
     def range_residual(self) -> NDArray[np.float64]:
-        """``max |v_rb − J v_h|``: zero when ``v_rb`` lies in ``range(J)``."""
+        """``max |v_rb − J v_h|``: zero when ``v_rb`` lies in ``range(J)`` (to rounding, by
+        construction, since :attr:`rigid` is formed as ``J v_h``; kept for callers that check
+        a decomposition built elsewhere)."""
         return np.asarray(
             np.max(
                 np.abs(
@@ -235,7 +239,7 @@ def solve_decomposition(
     problem = build_decomposition_qp(jacobian, contact_twists, weights, **constraints)
     x = solve_qp_problem(problem, solver=solver, settings=settings)
     J, v, W = _checked(jacobian, contact_twists, weights)
-    return Decomposition(x, v, J, W, f"qp:{solver}")
+    return Decomposition(x, v.copy(), J, W, f"qp:{solver}")
 
 
 def project(
@@ -280,7 +284,7 @@ def project(
                 "A, b", f"shapes {Am.shape}, {bv.shape}", "consistent equality constraints"
             )
     twist: NDArray[np.float64] = np.asarray(x, dtype=np.float64)
-    return Decomposition(twist, v, J, W, "closed-form")
+    return Decomposition(twist, v.copy(), J, W, "closed-form")
 
 
 def project_batch(
@@ -353,7 +357,7 @@ def project_batch(
                 x[i] = solve_decomposition(
                     J[i], v[i], weights_given[i], lb=lo[i], ub=hi[i]
                 ).object_twist
-    return Decomposition(x, v, J, weights_given, method)
+    return Decomposition(x, v.copy(), J, weights_given, method)
 
 
 # The Cholesky pivots L_jj of a well-posed instance lie within this ratio of each other; a

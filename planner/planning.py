@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._validation import finite_array, finite_scalar, positive_scalar
-from .exceptions import InputError
+from .exceptions import InputError, SolverError
 from .kinematics import rotation_2d
 from .nlp import MM, PlanarPlanProblem, PlanNLP, build_plan_nlp
 from .plan import Plan, PlanningError, solver_summary
@@ -340,6 +340,15 @@ class CardPlanner:
             return [straight, coarse_or(thesis)]
         return [straight, thesis]
 
+    def _simulated_guess(
+        self, goal: _Goal, duration: float | None
+    ) -> tuple[dict[str, NDArray[np.float64]], float]:
+        """The simulator's guess for ``goal``: the thesis' motion for a rotation, fingertips
+        heading straight to the goal for contact and position goals."""
+        if goal.contacts is None and goal.position is None:
+            return self._guess(goal.theta, duration)
+        return self._straight_guess(goal.theta, goal.contacts, duration, goal.position)
+
     def _coarse_guess(
         self, goal: _Goal, duration: float | None, fallback: Any
     ) -> tuple[dict[str, NDArray[np.float64]], float]:
@@ -347,17 +356,19 @@ class CardPlanner:
         verified: the plan made from it is), resampled to this planner's knots; ``fallback()``
         (the guess it stands in for) if that copy finds no plan."""
         if self._coarse is None:
-            self._coarse = CardPlanner(self.card, knots=self.COARSE_KNOTS, **self._options)
+            self._coarse = type(self)(self.card, knots=self.COARSE_KNOTS, **self._options)
         try:
+            # This planner's own duration: a coarse plan that only a longer motion reaches
+            # must not lengthen this plan's first start (plan() lengthens it if need be).
             self._coarse.plan(
                 goal.theta,
                 goal.contacts,
                 position=goal.position,
-                duration=duration,
+                duration=self._duration(goal, duration),
                 warm=False,
                 verify=False,
             )
-        except PlanningError:
+        except (PlanningError, SolverError):
             return fallback()
         last = self._coarse._last  # set by every plan() that returns
         if last is None:

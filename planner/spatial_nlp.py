@@ -195,8 +195,9 @@ class HemiPlanNLP:
             multipliers: ``(lam_x, lam_g)`` of a previous solve, for a warm start.
             smoothing: ``ε`` of the contacts' smoothed dissipation [m/s].
             early_stop: With ``multipliers``: a start from a neighbouring goal's plan, given
-                up after :data:`planner.nlp.IPOPT_WARM_OPTIONS`' iteration limit (the
-                caller then starts another way) rather than IPOPT's 1000.
+                up (with IPOPT) after :data:`planner.nlp.IPOPT_WARM_OPTIONS`' iteration limit
+                rather than 1000, the caller then starting another way; other solvers keep
+                their own limit.
 
         Raises:
             InputError: A goal outside the bounds, or a bad duration or smoothing, or
@@ -486,13 +487,17 @@ def build_hemi_plan_nlp(
         warm = ca.nlpsol("hemi_plan_warm", solver, nlp, nlp_solver_options(solver, warm_options))
         # A start from another goal's plan may head into a long restoration phase (16 s
         # measured, on a goal 10° away): it stops early, and the planner starts again.
-        early = IPOPT_WARM_OPTIONS if solver == "ipopt" else {}
-        neighbour = ca.nlpsol(
-            "hemi_plan_neighbour",
-            solver,
-            nlp,
-            nlp_solver_options(solver, {**warm_options, **early, **(solver_options or {})}),
-        )
+        # (IPOPT only: other solvers use the warm solver, with its own iteration limit.)
+        neighbour = warm
+        if solver == "ipopt":
+            neighbour = ca.nlpsol(
+                "hemi_plan_neighbour",
+                solver,
+                nlp,
+                nlp_solver_options(
+                    solver, {**warm_options, **IPOPT_WARM_OPTIONS, **(solver_options or {})}
+                ),
+            )
     except RuntimeError as exc:
         raise SolverError(solver, "build failed", str(exc)) from exc
     return HemiPlanNLP(

@@ -504,6 +504,19 @@ def test_parts_are_j_vh_and_the_rest_from_every_method(rng):
         np.testing.assert_allclose(d.rigid, batch.rigid[0], rtol=0, atol=1e-9 * np.abs(v).max())
 
 
+def test_parts_do_not_follow_the_callers_twists_changed_later(rng):
+    # The parts are formed on first read, but from the twists as given to the split.
+    J, v, w = _stack(rng, random_planar_grasp, 3, 4)
+    expected = project_batch(J, v.copy(), w).nonrigid
+    for d, given in ((project_batch(J, v, w), v), (project(J[0], v[0], np.diag(w[0])), v[0])):
+        given_before = given.copy()
+        given[:] = 0.0  # the caller reuses its buffer
+        np.testing.assert_array_equal(d.contact_twists, given_before)
+        reference = expected if d.nonrigid.ndim == 2 else expected[0]
+        np.testing.assert_allclose(d.nonrigid, reference, rtol=0, atol=1e-15)
+        given[:] = given_before
+
+
 def test_batch_keeps_the_diagonal_and_builds_w_on_demand(rng):
     J, v, w = _stack(rng, random_planar_grasp, 3, 20)
     d = project_batch(J, v, w)

@@ -398,27 +398,50 @@ def test_resampled_arrays_keep_the_motion():
 
 
 def test_contacts_moved_with_the_card_held_still_at_100_knots():
-    # From the straight-line guess IPOPT's first step at N = 100 lands far from the physics
-    # and the stage never recovers; the planner then starts from the same goal planned at
+    # From the straight-line guess IPOPT's first step at N = 100 landed far from the physics
+    # and the stage never recovered; the planner also starts from the same goal planned at
     # COARSE_KNOTS, resampled.
     goal = [[0.003, 0.018], [-0.003, -0.018]]
     planner = CardPlanner(knots=100, contact_goal=True, objective="effort")
-    used = []
+    coarse_times = []
     coarse = planner._coarse_guess
 
     def spy(*args, **kwargs):
-        used.append(True)
-        return coarse(*args, **kwargs)
+        out = coarse(*args, **kwargs)
+        coarse_times.append(planner._coarse_solve_s)
+        return out
 
     planner._coarse_guess = spy
     plan = planner.plan(0.0, goal, duration=6.0, warm=False, verify=False)
-    assert used
     check = plan.verify()
     assert check.ok, check
     np.testing.assert_allclose(plan.contacts_body[-1], goal, atol=1e-9)
     assert abs(plan.pose[-1, 2]) < 1e-8
+    if coarse_times:  # the coarse plan was made: the plan's NLP time includes it
+        assert plan.solver["solve_time_s"] > coarse_times[-1] > 0.0
     # The same optimum as at 50 knots, to the discretisation's error.
-    coarse_plan = planner._coarse.plan(0.0, goal, duration=6.0, warm=False, verify=False)
+    coarse_plan = CardPlanner(knots=50, contact_goal=True, objective="effort").plan(
+        0.0, goal, duration=6.0, warm=False, verify=False
+    )
     assert plan.objective["value"] == pytest.approx(coarse_plan.objective["value"], rel=5e-3)
-    # The plan's reported NLP time includes the coarse plan's.
-    assert plan.solver["solve_time_s"] > coarse_plan.solver["solve_time_s"]
+
+
+def test_a_coarse_plan_resampled_is_a_start_at_the_goal():
+    # The coarse start itself: the goal planned at COARSE_KNOTS and resampled to this
+    # planner's knots starts where the card starts and ends at the goal.
+    goal = [[0.003, 0.018], [-0.003, -0.018]]
+    planner = CardPlanner(knots=80, contact_goal=True, objective="effort")
+    checked = planner._goal(0.0, goal, None)
+
+    def no_fallback():
+        raise AssertionError("the coarse plan failed")
+
+    arrays, T = planner._coarse_guess(checked, 6.0, no_fallback)
+    assert T == 6.0
+    assert arrays["X"].shape == (7, 81)
+    assert arrays["U"].shape[1] == 80
+    assert arrays["V"].shape == (3, 320)
+    p = planner.problem
+    np.testing.assert_allclose(arrays["X"][3:, 0] / 1e3, np.ravel(p.contacts_body), atol=1e-9)
+    np.testing.assert_allclose(arrays["X"][3:, -1] / 1e3, np.ravel(goal), atol=1e-9)
+    assert abs(arrays["X"][2, -1]) < 1e-8  # the card held still

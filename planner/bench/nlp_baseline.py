@@ -144,7 +144,8 @@ class BaselineCardPlanner:
         """
         ref = self.reference
         goal = ref._goal(theta, contacts, None)
-        guess, T = ref._initial_guesses(goal, duration)[0]()
+        # The simulator's guess (not the library's coarse plan, its first start at large N).
+        guess, T = ref._simulated_guess(goal, duration)
         p = ref.problem
         nx = 3 + 2 * p.n_contacts
         si = np.r_[np.ones(2) / MM, 1.0, np.ones(nx - 3) / MM]  # scaled → SI, per state row
