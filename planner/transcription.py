@@ -61,6 +61,10 @@ def nlp_solver_options(solver: str, extra: dict[str, Any] | None = None) -> dict
     if solver == "ipopt":
         options.update(
             {
+                # A trial point of IPOPT's line search outside the physics' domain (a NaN in
+                # g) is an ordinary event that IPOPT backtracks from; CasADi would print a
+                # warning for each. A failed solve still reports its status.
+                "show_eval_warnings": False,
                 "ipopt.print_level": 0,
                 "ipopt.sb": "yes",
                 "ipopt.tol": 1e-8,
