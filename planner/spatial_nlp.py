@@ -15,7 +15,8 @@ FingertipSchedule`. **Physics**: the same transcription as :mod:`planner.nlp` �
 per interval whose stage twists ``(v_x, v_y, ω_z)`` and lifter force ``F_b`` are variables,
 tied to their stage by the free rows of the equilibrium ``Σ Jᵢᵀ ∇D_ε(uᵢ − Jᵢ V) + w_ext = 0``
 (forces ``x, y, z`` and moment ``z``; the tilt moments are the lifter's reaction), with the
-dissipation of :mod:`planner.physics`.
+dissipation of :mod:`planner.physics`. As there, one interval is one SX function mapped over
+the ``N`` intervals, and IPOPT's derivatives are the interval's own, scattered into place.
 
 **Goals** (parameters of the built NLP): the final yaw and the final contact heights.
 """
@@ -33,8 +34,9 @@ from numpy.typing import NDArray
 from . import physics
 from ._validation import finite_array, finite_scalar, positive_scalar
 from .exceptions import InputError, SolverError, UnknownNameError
+from .interval_derivatives import interval_columns, interval_derivatives
 from .kinematics import contact_frame
-from .nlp import IPOPT_WARM_OPTIONS, MM, OBJECTIVES, _interval_columns, _interval_derivatives
+from .nlp import IPOPT_WARM_OPTIONS, MM, OBJECTIVES
 from .spatial import _check_setup
 from .transcription import (
     WARM_START_OPTIONS,
@@ -459,8 +461,8 @@ def build_hemi_plan_nlp(
     nlp = {"x": x_all, "p": P, "f": cost, "g": g_all}
     derivatives: dict[str, Any] = {}
     if solver == "ipopt":
-        cols = _interval_columns(var, N, nx, nu, timed)
-        derivatives = _interval_derivatives(
+        cols = interval_columns(var, N, nx, nu, timed)
+        derivatives = interval_derivatives(
             interval,
             wt,
             w,

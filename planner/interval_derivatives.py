@@ -1,0 +1,159 @@
+"""IPOPT's derivatives of a plan NLP, assembled from one interval's.
+
+A plan NLP (:mod:`planner.nlp`, :mod:`planner.spatial_nlp`) is one SX function of an
+interval's local variables (its state, controls, stage twists, helper and next state),
+mapped over the ``N`` intervals, plus a few linear rows (the initial state, the goals). The
+objective's gradient, the constraints' Jacobian and the Lagrangian's Hessian are then the
+interval's own derivatives (symbolic, once, evaluated by CasADi's SX virtual machine per
+interval) scattered into the NLP's sparse matrices by constant index maps, and the linear
+rows' constant Jacobian. Building is linear in ``N`` and quick; CasADi's MX derivatives of
+the whole graph were several times slower to evaluate.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from .transcription import Variables
+
+__all__ = ["interval_columns", "interval_derivatives"]
+
+
+def interval_columns(var: Variables, N: int, nx: int, nu: int, timed: bool) -> NDArray[np.int64]:
+    """``(N, nw[+1])``: the NLP's variable index of each interval's local variable."""
+
+    def index(name: str) -> NDArray[np.int64]:
+        start, shape = var.layout[name]
+        return start + np.arange(int(np.prod(shape))).reshape(shape, order="F")
+
+    X, U, V, H = index("X"), index("U"), index("V"), index("H")
+    blocks = [X[:, :N], U, V.reshape(-1, N, order="F"), H, X[:, 1:]]  # V: 4 stages a column
+    if timed:
+        blocks.append(index("T").reshape(1, 1).repeat(N, axis=1))
+    return np.vstack(blocks).T
+
+
+def _scatter(
+    local: ca.Sparsity,
+    rows: NDArray[np.int64],
+    cols: NDArray[np.int64],
+    shape: tuple[int, int],
+    upper: bool = False,
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """Where the nonzeros of N local matrices (sparsity ``local``) go in one global matrix.
+
+    ``rows``/``cols`` ``(N, ·)`` give each local row's/column's global index. Returns the
+    global (row, column) of each kept nonzero (only the upper triangle with ``upper``) and
+    its index among the local nonzeros, interval by interval.
+    """
+    lr, lc = (np.asarray(a, dtype=np.int64) for a in local.get_triplet())
+    N, nnz = rows.shape[0], lr.size
+    R, C = rows[:, lr].reshape(-1), cols[:, lc].reshape(-1)
+    source = np.arange(N * nnz)
+    if upper:
+        keep = R <= C
+        R, C, source = R[keep], C[keep], source[keep]
+    return R, C, source
+
+
+def _pattern(
+    R: NDArray[np.int64],
+    C: NDArray[np.int64],
+    shape: tuple[int, int],
+    source: NDArray[np.int64],
+    n_source: int,
+) -> tuple[ca.Sparsity, ca.DM]:
+    """The sparsity of a matrix with entries at (``R``, ``C``), and ``A`` with ``nonzeros =
+    A @ values`` where entry ``t`` is ``values[source[t]]`` (entries that meet add up)."""
+    key = C * shape[0] + R  # column-major: CasADi's nonzero order
+    unique, where = np.unique(key, return_inverse=True)
+    ur, uc = unique % shape[0], unique // shape[0]
+    colind = np.searchsorted(uc, np.arange(shape[1] + 1))
+    sp = ca.Sparsity(shape[0], shape[1], colind.tolist(), ur.tolist())
+    A = ca.DM.triplet(
+        where.tolist(), source.tolist(), ca.DM.ones(len(where)), unique.size, n_source
+    )
+    return sp, A
+
+
+def interval_derivatives(
+    interval: ca.Function,
+    wt: Any,
+    w: Any,
+    Ts: Any,
+    eps: Any,
+    cols: NDArray[np.int64],
+    x_all: Any,
+    P: Any,
+    cost: Any,
+    g_all: Any,
+    duration: Any,
+    eps_param: Any,
+    W: Any,
+    *,
+    first_row: int,
+    rows: int,
+) -> dict[str, Any]:
+    """``grad_f``, ``jac_g`` and ``hess_lag`` for ``nlpsol``: the intervals' blocks, mapped
+    and scattered, plus the constant Jacobian of the linear constraints (initial state,
+    goals)."""
+    N = cols.shape[0]
+    nv, ng = int(x_all.numel()), int(g_all.numel())
+    local_g, local_f = interval(w, Ts, eps)
+    jac = ca.jacobian(local_g, wt)
+    sigma = ca.SX.sym("sigma")
+    lam = ca.SX.sym("lam", rows)
+    hess = ca.hessian(sigma * local_f + ca.dot(lam, local_g), wt)[0]
+    local_jac = ca.Function("interval_jac", [w, Ts, eps], [jac])
+    local_hess = ca.Function("interval_hess", [w, Ts, eps, sigma, lam], [hess])
+
+    def nonzeros(M: Any) -> Any:
+        return ca.sparsity_cast(M, ca.Sparsity.dense(M.nnz(), 1))
+
+    # Jacobian: the intervals' blocks, then the linear rows (their constant Jacobian).
+    row_index = first_row + rows * np.arange(N)[:, None] + np.arange(rows)[None, :]
+    R_i, C_i, src_i = _scatter(jac.sparsity(), row_index, cols, (ng, nv))
+    is_interval = np.zeros(ng, dtype=bool)
+    is_interval[first_row : first_row + rows * N] = True
+    linear_rows = np.flatnonzero(~is_interval)
+    J_lin = ca.Function("jl", [x_all, P], [ca.jacobian(g_all[linear_rows.tolist()], x_all)])
+    J_lin_value = ca.DM(J_lin(np.zeros(nv), np.zeros(int(P.numel()))))
+    lr, lc = (np.asarray(a, dtype=np.int64) for a in J_lin_value.sparsity().get_triplet())
+    R = np.r_[R_i, linear_rows[lr]]
+    C = np.r_[C_i, lc]
+    n_int = N * jac.nnz()
+    source = np.r_[src_i, n_int + np.arange(lr.size)]
+    sp_J, A_J = _pattern(R, C, (ng, nv), source, n_int + lr.size)
+    jac_nz = nonzeros(local_jac.map(N)(W, duration, eps_param))
+    lin_nz = ca.DM(np.asarray(J_lin_value.nonzeros(), dtype=float))
+    J = ca.sparsity_cast(ca.mtimes(A_J, ca.vertcat(jac_nz, lin_nz)), sp_J)
+
+    lam_f = ca.MX.sym("lam_f")
+    lam_g = ca.MX.sym("lam_g", ng)
+    lam_int = ca.reshape(lam_g[first_row : first_row + rows * N], rows, N)
+    R_h, C_h, src_h = _scatter(hess.sparsity(), cols, cols, (nv, nv), upper=True)
+    sp_H, A_H = _pattern(R_h, C_h, (nv, nv), src_h, N * hess.nnz())
+    hess_nz = nonzeros(local_hess.map(N)(W, duration, eps_param, lam_f, lam_int))
+    H = ca.sparsity_cast(ca.mtimes(A_H, hess_nz), sp_H)
+    # Gradient of the objective: the intervals' (scattered), or constant (minimum time: T).
+    if int(wt.numel()) > int(w.numel()):
+        grad_value = ca.Function("gf", [x_all, P], [ca.gradient(cost, x_all)])
+        grad: Any = ca.MX(grad_value(np.zeros(nv), np.zeros(int(P.numel()))))
+    else:
+        local_grad = ca.gradient(local_f, wt)
+        gr, _, g_src = _scatter(
+            local_grad.sparsity(), cols, np.zeros((N, 1), dtype=np.int64), (nv, 1)
+        )
+        sp_g, A_g = _pattern(gr, np.zeros_like(gr), (nv, 1), g_src, N * local_grad.nnz())
+        grad_fn = ca.Function("interval_grad", [w, Ts, eps], [local_grad])
+        grad_nz = nonzeros(grad_fn.map(N)(W, duration, eps_param))
+        grad = ca.sparsity_cast(ca.mtimes(A_g, grad_nz), sp_g)
+    return {
+        "grad_f": ca.Function("nlp_grad_f", [x_all, P], [cost, grad]),
+        "jac_g": ca.Function("nlp_jac_g", [x_all, P], [g_all, J]),
+        "hess_lag": ca.Function("nlp_hess_l", [x_all, P, lam_f, lam_g], [H]),
+    }
