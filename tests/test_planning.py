@@ -11,6 +11,8 @@ from planner.exceptions import InputError
 from planner.plan import PlanningError, load_plan
 from planner.planning import CardPlanner
 
+from .nlp_derivatives import assert_assembled_derivatives_match, recording_nlpsol
+
 
 @pytest.fixture(scope="module")
 def rotation_planner() -> CardPlanner:
@@ -308,18 +310,9 @@ def test_the_nlps_assembled_derivatives_equal_casadis_of_the_whole_graph(monkeyp
     # The card NLP hands IPOPT a gradient, Jacobian and Hessian assembled from one
     # interval's derivatives, scattered into place; they must equal CasADi's automatic
     # derivatives of the whole NLP graph at any point.
-    import casadi as ca
-
     import planner.nlp as nlp_module
 
-    captured: list[tuple[dict, dict]] = []
-    original = ca.nlpsol
-
-    def recording(name, solver, nlp, opts):
-        captured.append((nlp, opts))
-        return original(name, solver, nlp, opts)
-
-    monkeypatch.setattr(nlp_module.ca, "nlpsol", recording)
+    captured = recording_nlpsol(monkeypatch, nlp_module)
     planner_options = {k: v for k, v in options.items() if k in ("fn_bounds", "allow_spin")}
     planner = CardPlanner(
         knots=4,
@@ -328,33 +321,12 @@ def test_the_nlps_assembled_derivatives_equal_casadis_of_the_whole_graph(monkeyp
         **planner_options,
     )
     nlp, opts = captured[0]
-    x, p, f, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
-    sigma, lam = ca.MX.sym("sigma"), ca.MX.sym("lam", g.numel())
-    reference = ca.Function(
-        "ref",
-        [x, p, sigma, lam],
-        [
-            f,
-            ca.gradient(f, x),
-            ca.jacobian(g, x),
-            ca.triu(ca.hessian(sigma * f + ca.dot(lam, g), x)[0]),
-        ],
-    )
     rng = np.random.default_rng(7)
-    for _ in range(3):
-        xv = rng.uniform(-1.0, 1.0, x.numel())
-        pv = rng.uniform(0.1, 1.0, p.numel())
-        sv, lv = rng.uniform(0.5, 2.0), rng.normal(size=g.numel())
-        f_ref, gf_ref, J_ref, H_ref = (
-            np.asarray(ca.DM(a).full()) for a in reference(xv, pv, sv, lv)
-        )
-        f_own, gf_own = (np.asarray(ca.DM(a).full()) for a in opts["grad_f"](xv, pv))
-        _, J_own = (np.asarray(ca.DM(a).full()) for a in opts["jac_g"](xv, pv))
-        H_own = np.asarray(ca.DM(opts["hess_lag"](xv, pv, sv, lv)).full())
-        np.testing.assert_allclose(f_own, f_ref, rtol=1e-12, atol=1e-12)
-        for own, ref in ((gf_own, gf_ref), (J_own, J_ref), (np.triu(H_own), np.triu(H_ref))):
-            scale = max(1.0, float(np.max(np.abs(ref))))
-            np.testing.assert_allclose(own, ref, rtol=0, atol=1e-10 * scale)
+    points = [
+        (rng.uniform(-1.0, 1.0, nlp["x"].numel()), rng.uniform(0.1, 1.0, nlp["p"].numel()))
+        for _ in range(3)
+    ]
+    assert_assembled_derivatives_match(nlp, opts, points, rng)
     assert planner.nlp.solves == 0
 
 

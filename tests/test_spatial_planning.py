@@ -18,6 +18,8 @@ from planner.spatial_plan import load_spatial_plan
 from planner.spatial_planning import HemiEllipsoidPlanner
 from planner.surfaces import Ellipsoid
 
+from .nlp_derivatives import assert_assembled_derivatives_match, recording_nlpsol
+
 
 @pytest.fixture(scope="module")
 def planner() -> HemiEllipsoidPlanner:
@@ -152,51 +154,22 @@ def test_the_nlps_assembled_derivatives_equal_casadis_of_the_whole_graph(monkeyp
     # interval's derivatives; they must equal CasADi's derivatives of the whole NLP graph.
     import planner.spatial_nlp as nlp_module
 
-    captured: list[tuple[dict, dict]] = []
-    original = ca.nlpsol
-
-    def recording(name, solver, nlp, opts):
-        captured.append((nlp, opts))
-        return original(name, solver, nlp, opts)
-
-    monkeypatch.setattr(nlp_module.ca, "nlpsol", recording)
+    captured = recording_nlpsol(monkeypatch, nlp_module)
     built = HemiEllipsoidPlanner(knots=3, **options)
     assert len(captured) == 3  # cold, warm, from a neighbour: the same derivatives
     nlp, opts = captured[0]
     for _, other in captured[1:]:
         assert other["hess_lag"] is opts["hess_lag"]
-    x, p, f, g = nlp["x"], nlp["p"], nlp["f"], nlp["g"]
-    sigma, lam = ca.MX.sym("sigma"), ca.MX.sym("lam", g.numel())
-    reference = ca.Function(
-        "ref",
-        [x, p, sigma, lam],
-        [
-            f,
-            ca.gradient(f, x),
-            ca.jacobian(g, x),
-            ca.triu(ca.hessian(sigma * f + ca.dot(lam, g), x)[0]),
-        ],
-    )
     rng = np.random.default_rng(11)
+    start, (rows, cols) = built.nlp.variables.layout["X"]
+    heights = start + np.arange(3, 6)[:, None] + rows * np.arange(cols)[None, :]  # [mm]
+    points = []
     for _ in range(3):
         # Heights inside the surface (the geometry has a square root), angles and speeds O(1).
-        xv = rng.uniform(-1.0, 1.0, x.numel())
-        start, (rows, cols) = built.nlp.variables.layout["X"]
-        heights = start + np.arange(3, 6)[:, None] + rows * np.arange(cols)[None, :]  # [mm]
+        xv = rng.uniform(-1.0, 1.0, nlp["x"].numel())
         xv[heights.ravel()] = rng.uniform(10.0, 30.0, heights.size)
-        pv = rng.uniform(0.1, 1.0, p.numel())
-        sv, lv = rng.uniform(0.5, 2.0), rng.normal(size=g.numel())
-        f_ref, gf_ref, J_ref, H_ref = (
-            np.asarray(ca.DM(a).full()) for a in reference(xv, pv, sv, lv)
-        )
-        f_own, gf_own = (np.asarray(ca.DM(a).full()) for a in opts["grad_f"](xv, pv))
-        _, J_own = (np.asarray(ca.DM(a).full()) for a in opts["jac_g"](xv, pv))
-        H_own = np.asarray(ca.DM(opts["hess_lag"](xv, pv, sv, lv)).full())
-        assert np.all(np.isfinite(H_ref))
-        np.testing.assert_allclose(f_own, f_ref, rtol=1e-12, atol=1e-12)
-        for own, ref in ((gf_own, gf_ref), (J_own, J_ref), (np.triu(H_own), np.triu(H_ref))):
-            scale = max(1.0, float(np.max(np.abs(ref))))
-            np.testing.assert_allclose(own, ref, rtol=0, atol=1e-10 * scale)
+        points.append((xv, rng.uniform(0.1, 1.0, nlp["p"].numel())))
+    assert_assembled_derivatives_match(nlp, opts, points, rng)
 
 
 def test_plan_file_round_trip_and_validation(tmp_path, planner):
