@@ -8,6 +8,11 @@ interval's own derivatives (symbolic, once, evaluated by CasADi's SX virtual mac
 interval) scattered into the NLP's sparse matrices by constant index maps, and the linear
 rows' constant Jacobian. Building is linear in ``N`` and quick; CasADi's MX derivatives of
 the whole graph were several times slower to evaluate.
+
+The interval is a function of its step ``h = T / N`` [s], not of the duration ``T``, so that
+its derivative functions do not depend on ``N`` and are compiled to C once for every ``N``
+(:func:`planner.compiled.compiled`). Where ``T`` is a variable (the minimum-time objective)
+its column is ``h``'s over ``N`` (and over ``N²`` in the Hessian's ``(T, T)`` entry).
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
+from .compiled import compiled
 from .transcription import Variables
 
 __all__ = ["interval_columns", "interval_derivatives"]
@@ -66,17 +72,18 @@ def _pattern(
     shape: tuple[int, int],
     source: NDArray[np.int64],
     n_source: int,
+    weight: NDArray[np.float64] | None = None,
 ) -> tuple[ca.Sparsity, ca.DM]:
     """The sparsity of a matrix with entries at (``R``, ``C``), and ``A`` with ``nonzeros =
-    A @ values`` where entry ``t`` is ``values[source[t]]`` (entries that meet add up)."""
+    A @ values`` where entry ``t`` is ``weight[t] * values[source[t]]`` (default weight 1;
+    entries that meet add up)."""
     key = C * shape[0] + R  # column-major: CasADi's nonzero order
     unique, where = np.unique(key, return_inverse=True)
     ur, uc = unique % shape[0], unique // shape[0]
     colind = np.searchsorted(uc, np.arange(shape[1] + 1))
     sp = ca.Sparsity(shape[0], shape[1], colind.tolist(), ur.tolist())
-    A = ca.DM.triplet(
-        where.tolist(), source.tolist(), ca.DM.ones(len(where)), unique.size, n_source
-    )
+    values = np.ones(len(where)) if weight is None else np.asarray(weight, dtype=float)
+    A = ca.DM.triplet(where.tolist(), source.tolist(), ca.DM(values), unique.size, n_source)
     return sp, A
 
 
@@ -84,14 +91,14 @@ def interval_derivatives(
     interval: ca.Function,
     wt: Any,
     w: Any,
-    Ts: Any,
+    h: Any,
     eps: Any,
     cols: NDArray[np.int64],
     x_all: Any,
     P: Any,
     cost: Any,
     g_all: Any,
-    duration: Any,
+    step: Any,
     eps_param: Any,
     W: Any,
     *,
@@ -100,16 +107,31 @@ def interval_derivatives(
 ) -> dict[str, Any]:
     """``grad_f``, ``jac_g`` and ``hess_lag`` for ``nlpsol``: the intervals' blocks, mapped
     and scattered, plus the constant Jacobian of the linear constraints (initial state,
-    goals)."""
+    goals).
+
+    ``interval(w, h, eps)`` is one interval's ``(g, f)``; ``wt`` its variables (``w``, then
+    ``h`` when the duration is a variable); ``step`` the NLP's expression of ``h`` (its
+    duration over ``N``). The interval's derivative functions are compiled where a C
+    compiler is available (:func:`planner.compiled.compiled`).
+    """
     N = cols.shape[0]
     nv, ng = int(x_all.numel()), int(g_all.numel())
-    local_g, local_f = interval(w, Ts, eps)
+    local_g, local_f = interval(w, h, eps)
     jac = ca.jacobian(local_g, wt)
     sigma = ca.SX.sym("sigma")
     lam = ca.SX.sym("lam", rows)
     hess = ca.hessian(sigma * local_f + ca.dot(lam, local_g), wt)[0]
-    local_jac = ca.Function("interval_jac", [w, Ts, eps], [jac])
-    local_hess = ca.Function("interval_hess", [w, Ts, eps, sigma, lam], [hess])
+    name = interval.name()
+    local_jac = compiled(ca.Function(f"{name}_jac", [w, h, eps], [jac]))
+    local_hess = compiled(ca.Function(f"{name}_hess", [w, h, eps, sigma, lam], [hess]))
+    # d/dT = d/dh / N: the chain-rule factor of each local nonzero (T is wt's last entry).
+    timed = int(wt.numel()) > int(w.numel())
+    t_col = int(wt.numel()) - 1 if timed else -1
+
+    def chain(local: ca.Sparsity, n_copies: int, hessian: bool) -> NDArray[np.float64]:
+        lr, lc = (np.asarray(a, dtype=np.int64) for a in local.get_triplet())
+        powers = (lc == t_col).astype(int) + ((lr == t_col).astype(int) if hessian else 0)
+        return np.tile(float(N) ** -powers, n_copies)
 
     def nonzeros(M: Any) -> Any:
         return ca.sparsity_cast(M, ca.Sparsity.dense(M.nnz(), 1))
@@ -127,8 +149,9 @@ def interval_derivatives(
     C = np.r_[C_i, lc]
     n_int = N * jac.nnz()
     source = np.r_[src_i, n_int + np.arange(lr.size)]
-    sp_J, A_J = _pattern(R, C, (ng, nv), source, n_int + lr.size)
-    jac_nz = nonzeros(local_jac.map(N)(W, duration, eps_param))
+    weight = np.r_[chain(jac.sparsity(), N, False)[src_i], np.ones(lr.size)]
+    sp_J, A_J = _pattern(R, C, (ng, nv), source, n_int + lr.size, weight)
+    jac_nz = nonzeros(local_jac.map(N)(W, step, eps_param))
     lin_nz = ca.DM(np.asarray(J_lin_value.nonzeros(), dtype=float))
     J = ca.sparsity_cast(ca.mtimes(A_J, ca.vertcat(jac_nz, lin_nz)), sp_J)
 
@@ -136,11 +159,12 @@ def interval_derivatives(
     lam_g = ca.MX.sym("lam_g", ng)
     lam_int = ca.reshape(lam_g[first_row : first_row + rows * N], rows, N)
     R_h, C_h, src_h = _scatter(hess.sparsity(), cols, cols, (nv, nv), upper=True)
-    sp_H, A_H = _pattern(R_h, C_h, (nv, nv), src_h, N * hess.nnz())
-    hess_nz = nonzeros(local_hess.map(N)(W, duration, eps_param, lam_f, lam_int))
+    weight_h = chain(hess.sparsity(), N, True)[src_h]
+    sp_H, A_H = _pattern(R_h, C_h, (nv, nv), src_h, N * hess.nnz(), weight_h)
+    hess_nz = nonzeros(local_hess.map(N)(W, step, eps_param, lam_f, lam_int))
     H = ca.sparsity_cast(ca.mtimes(A_H, hess_nz), sp_H)
     # Gradient of the objective: the intervals' (scattered), or constant (minimum time: T).
-    if int(wt.numel()) > int(w.numel()):
+    if timed:
         grad_value = ca.Function("gf", [x_all, P], [ca.gradient(cost, x_all)])
         grad: Any = ca.MX(grad_value(np.zeros(nv), np.zeros(int(P.numel()))))
     else:
@@ -149,8 +173,8 @@ def interval_derivatives(
             local_grad.sparsity(), cols, np.zeros((N, 1), dtype=np.int64), (nv, 1)
         )
         sp_g, A_g = _pattern(gr, np.zeros_like(gr), (nv, 1), g_src, N * local_grad.nnz())
-        grad_fn = ca.Function("interval_grad", [w, Ts, eps], [local_grad])
-        grad_nz = nonzeros(grad_fn.map(N)(W, duration, eps_param))
+        grad_fn = compiled(ca.Function(f"{name}_grad", [w, h, eps], [local_grad]))
+        grad_nz = nonzeros(grad_fn.map(N)(W, step, eps_param))
         grad = ca.sparsity_cast(ca.mtimes(A_g, grad_nz), sp_g)
     return {
         "grad_f": ca.Function("nlp_grad_f", [x_all, P], [cost, grad]),

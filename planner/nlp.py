@@ -471,8 +471,9 @@ def build_plan_nlp(
     xk, uk = w[:nx], w[nx : nx + nu]
     v4 = ca.reshape(w[nx + nu : nx + nu + 12], 3, 4)
     hk, x_next = w[nx + nu + 12 : nx + nu + 15], w[nx + nu + 15 :]
-    Ts = ca.SX.sym("T")
-    hsym = Ts / N
+    # The interval's step h = T / N [s] is its input (not T): the interval and its compiled
+    # derivatives are then the same functions for every N (planner.interval_derivatives).
+    hsym = ca.SX.sym("h")
     k1, e1, s1 = physics_fn(xk, uk, v4[:, 0], eps)
     k2, e2, _ = physics_fn(xk + hsym / 2 * k1, uk, v4[:, 1], eps)
     k3, e3, _ = physics_fn(xk + hsym / 2 * k2, uk, v4[:, 2], eps)
@@ -491,12 +492,12 @@ def build_plan_nlp(
     else:
         local_f = ca.SX(0)
     timed = objective == "time"
-    wt = ca.vertcat(w, Ts) if timed else w  # the interval's variables (T when it is one)
-    interval = ca.Function("interval", [w, Ts, eps], [local_g, local_f])
+    wt = ca.vertcat(w, hsym) if timed else w  # the interval's variables (h when T is one)
+    interval = ca.Function("interval", [w, hsym, eps], [local_g, local_f])
 
     duration = T if timed else T_param
     W = ca.vertcat(X[:, :N], U, ca.reshape(V, 12, N), Hh, X[:, 1:])
-    G, F = interval.map(N)(W, duration, eps_param)
+    G, F = interval.map(N)(W, duration / N, eps_param)
     con = Constraints()
     add = con.add
     add("initial_state", X[:, 0] - ca.vertcat(pose0, c0), 0, 0)
@@ -537,14 +538,14 @@ def build_plan_nlp(
             interval,
             wt,
             w,
-            Ts,
+            hsym,
             eps,
             cols,
             x_all,
             P,
             cost,
             g_all,
-            duration,
+            duration / N,
             eps_param,
             W,
             first_row=nx,

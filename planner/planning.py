@@ -120,6 +120,7 @@ class CardPlanner:
         # left with slips of 1e-5 took the converged simulator minutes instead of seconds.
         self._tight = allow_spin
         self._effort: PlanNLP | None = None
+        self._monotone: PlanNLP | None = None
         self._guesses: dict[int, PlanarTrajectory] = {}
 
     def prepare(self) -> None:
@@ -268,7 +269,8 @@ class CardPlanner:
         position goals the least-effort route comes right after the first guess: where the
         straight-line guess failed, the thesis' motion mostly failed too (−10° with the
         contacts moved: two failed ladders of 1000 iterations each, 27-50 s at N = 50, before
-        the least-effort route planned it in 1.5 s).
+        the least-effort route planned it in 1.5 s). Last, for IPOPT, the first guess again
+        under the monotone barrier rule (:attr:`MONOTONE_OPTIONS`).
         """
 
         def cold(make: Any) -> Any:
@@ -283,12 +285,16 @@ class CardPlanner:
         def effort() -> tuple[dict[str, Any], float]:
             return self._via_effort(goal, guesses[0])
 
-        if self.nlp.objective == "effort":
-            return retries
-        if goal.contacts is None and goal.position is None:
-            retries.append(effort)  # a rotation: the last resort
-        else:
-            retries.insert(1 if warm else 0, effort)  # right after the first guess cold
+        def monotone() -> tuple[dict[str, Any], float]:
+            return self._via_monotone(goal, guesses[0])
+
+        if self.nlp.objective != "effort":
+            if goal.contacts is None and goal.position is None:
+                retries.append(effort)  # a rotation: the last resort but one
+            else:
+                retries.insert(1 if warm else 0, effort)  # right after the first guess cold
+        if self.nlp.solver_name == "ipopt":
+            retries.append(monotone)
         return retries
 
     def _goal(self, theta: float, contacts: ArrayLike | None, position: ArrayLike | None) -> _Goal:
@@ -392,6 +398,16 @@ class CardPlanner:
         "ipopt.max_iter": 1000,
         "ipopt.perturb_always_cd": "no",
     }
+
+    #: IPOPT's options for the planner's last start (:meth:`_retries`): the monotone
+    #: (Fiacco-McCormick) barrier rule instead of the adaptive one. On one machine (AMD EPYC;
+    #: not on the Intel Xeon the benchmarks ran on) the card held still with its contacts
+    #: moved 3 mm failed from every start at N = 50 and 100 under the adaptive rule: its first
+    #: step raised the barrier parameter to 25, landed far from the physics, and 300
+    #: iterations never regained feasibility. The monotone rule planned it from the same
+    #: start in 127 (N = 50) and 62 (N = 100) iterations (Mehrotra's probing oracle only from
+    #: the thesis' motion; a barrier capped at 1, in 83 iterations at N = 50).
+    MONOTONE_OPTIONS: ClassVar[dict[str, Any]] = {"ipopt.mu_strategy": "monotone"}
 
     #: Multiples of the default duration tried, in turn, when no motion of the default
     #: length reaches the goal (:meth:`_plan_longer`; not when the caller gave a duration).
@@ -504,15 +520,32 @@ class CardPlanner:
                 self.nlp.translation_goal,
                 self.EFFORT_ROUTE_OPTIONS if self.nlp.solver_name == "ipopt" else None,
             )
-        main, self.nlp = self.nlp, self._effort
-        try:
-            initial, T = guess()
-            first = self._solve(goal, T, initial, None)
-        finally:
-            self.nlp = main
+        first, T = self._solve_with(self._effort, goal, guess)
         if not first["success"]:
             return first, T
         return self._solve(goal, T, dict(first["arrays"]), None), T
+
+    def _via_monotone(self, goal: _Goal, guess: Any) -> tuple[dict[str, Any], float]:
+        """Solve this objective from ``guess()`` with IPOPT's :attr:`MONOTONE_OPTIONS`."""
+        if self._monotone is None:
+            self._monotone = self._build(
+                self.nlp.objective,
+                self.nlp.knots,
+                self.nlp.solver_name,
+                self.nlp.contact_goal,
+                self.nlp.translation_goal,
+                self.MONOTONE_OPTIONS,
+            )
+        return self._solve_with(self._monotone, goal, guess)
+
+    def _solve_with(self, nlp: PlanNLP, goal: _Goal, guess: Any) -> tuple[dict[str, Any], float]:
+        """:meth:`_solve` from ``guess()`` with ``nlp`` in place of this planner's own."""
+        main, self.nlp = self.nlp, nlp
+        try:
+            initial, T = guess()
+            return self._solve(goal, T, initial, None), T
+        finally:
+            self.nlp = main
 
     # --- the initial guess: the thesis' own motion, sampled at the knots ---------------------
 

@@ -410,8 +410,8 @@ def build_hemi_plan_nlp(
     xk, uk = w[:nx], w[nx : nx + nu]
     v4 = ca.reshape(w[nx + nu : nx + nu + 4 * nv], nv, 4)
     hk, x_next = w[nx + nu + 4 * nv : nx + nu + 4 * nv + 6], w[nx + nu + 4 * nv + 6 :]
-    Ts, eps_s = ca.SX.sym("T"), ca.SX.sym("eps")
-    h = Ts / N
+    # The step h = T / N [s] is the interval's input, as for the card (planner.nlp).
+    h, eps_s = ca.SX.sym("h"), ca.SX.sym("eps")
     k1, e1, s1, *_ = stage(xk, uk, v4[:, 0], eps_s)
     k2, e2, *_ = stage(xk + h / 2 * k1, uk, v4[:, 1], eps_s)
     k3, e3, *_ = stage(xk + h / 2 * k2, uk, v4[:, 2], eps_s)
@@ -427,11 +427,11 @@ def build_hemi_plan_nlp(
             terms["nrb"] = nrb_fn(xk, uk, hk)
         for name, weight in weights.items():
             local_f = local_f + weight * h * terms[name]
-    wt = ca.vertcat(w, Ts) if timed else w  # the interval's variables (T when it is one)
-    interval = ca.Function("hemi_interval", [w, Ts, eps_s], [local_g, local_f])
+    wt = ca.vertcat(w, h) if timed else w  # the interval's variables (h when T is one)
+    interval = ca.Function("hemi_interval", [w, h, eps_s], [local_g, local_f])
     duration = T if timed else T_param
     W = ca.vertcat(X[:, :N], U, ca.reshape(V, 4 * nv, N), Hh, X[:, 1:])
-    G, F = interval.map(N)(W, duration, eps)
+    G, F = interval.map(N)(W, duration / N, eps)
     con = Constraints()
     con.add("initial_state", X[:, 0] - x0, 0, 0)
     ne = int(e1.numel())
@@ -466,14 +466,14 @@ def build_hemi_plan_nlp(
             interval,
             wt,
             w,
-            Ts,
+            h,
             eps_s,
             cols,
             x_all,
             P,
             cost,
             g_all,
-            duration,
+            duration / N,
             eps,
             W,
             first_row=nx,

@@ -74,7 +74,8 @@ def test_spinning_fingertips_turn_the_card_without_slip():
     # motion: the contacts do not move on the card and nothing slides.
     planner = CardPlanner(knots=25, contact_goal=True, allow_spin=True)
     start = [[0.0, 0.015], [0.0, -0.015]]
-    plan = planner.plan(np.radians(-40.0), start)
+    # Verified once, below (its re-simulation is the slowest of the card's: nothing slides).
+    plan = planner.plan(np.radians(-40.0), start, verify=False)
     np.testing.assert_allclose(
         plan.contacts_body, np.broadcast_to(start, plan.contacts_body.shape), atol=1e-6
     )
@@ -214,6 +215,31 @@ def test_a_start_that_runs_out_is_abandoned_for_the_least_effort_route():
         assert stages[1][0] == "effort", stages
     assert stages[-1][0] == "nrb"
     assert stages[-1][2]
+
+
+def test_the_last_start_is_the_monotone_barrier_rule():
+    # Where every start fails under IPOPT's adaptive barrier rule (seen on one machine for
+    # the card held still with its contacts moved), the planner tries the first guess once
+    # more under the monotone rule, and that plan is verified like any other. Here the
+    # adaptive solves are made to fail, so the route is taken on every machine.
+    planner = CardPlanner(knots=25, contact_goal=True, objective="effort")
+    solve = planner._stage
+    used = []
+
+    def adaptive_fails(*args, **kwargs):
+        raw = solve(*args, **kwargs)
+        monotone = planner.nlp is planner._monotone
+        used.append(monotone)
+        return raw if monotone else {**raw, "success": False, "status": "Forced_Failure"}
+
+    planner._stage = adaptive_fails
+    goal = [[0.003, 0.018], [-0.003, -0.018]]
+    plan = planner.plan(0.0, goal, duration=6.0, warm=False, verify=False)
+    assert used[-1]
+    assert not all(used)
+    assert plan.verify().ok
+    np.testing.assert_allclose(plan.contacts_body[-1], goal, atol=1e-9)
+    assert planner.nlp is not planner._monotone  # the planner's own NLP is back in place
 
 
 def test_a_goal_too_far_for_the_default_duration_is_planned_over_a_longer_one():
@@ -391,11 +417,13 @@ def test_contacts_moved_with_the_card_held_still_at_100_knots():
     assert abs(plan.pose[-1, 2]) < 1e-8
     if coarse_times:  # the coarse plan was made: the plan's NLP time includes it
         assert plan.solver["solve_time_s"] > coarse_times[-1] > 0.0
-    # The same optimum as at 50 knots, to the discretisation's error.
-    coarse_plan = CardPlanner(knots=50, contact_goal=True, objective="effort").plan(
-        0.0, goal, duration=6.0, warm=False, verify=False
-    )
-    assert plan.objective["value"] == pytest.approx(coarse_plan.objective["value"], rel=5e-3)
+    # The same optimum as at 50 knots, to the discretisation's error (that plan made here as
+    # a start, or made now).
+    coarse = planner._coarse
+    if coarse is None or coarse._last is None:
+        coarse = CardPlanner(knots=50, contact_goal=True, objective="effort")
+        coarse.plan(0.0, goal, duration=6.0, warm=False, verify=False)
+    assert plan.objective["value"] == pytest.approx(float(coarse._last["f"]), rel=5e-3)
 
 
 def test_a_coarse_plan_resampled_is_a_start_at_the_goal():

@@ -1,0 +1,157 @@
+"""Native code for CasADi functions: generated C, compiled once per machine and cached.
+
+The plan NLPs spend most of IPOPT's evaluation time in one interval's Jacobian and Hessian
+(:mod:`planner.interval_derivatives`). CasADi's SX virtual machine evaluates them; the same
+functions as compiled C are 3-4× quicker (measured: the card's neighbour re-solve at N = 50
+26 → 19 ms, a hemi-ellipsoid re-plan 0.85 → 0.29 s). :func:`compiled` generates a function's
+C source with CasADi, compiles it with the machine's C compiler and loads it back with
+:func:`casadi.external`. The library is cached under the hash of its source, compiler and
+flags, so each function compiles once per machine (the card's in about a second, the
+hemi-ellipsoid's Hessian in about 6 s); a later build loads it in milliseconds.
+
+Where no compiler is found, compiling fails, or ``PLANNER_COMPILE=0`` is set, the function
+is returned as it is (the virtual machine: the same values, slower), with a
+:class:`CompileWarning` saying why (once per reason and process). Environment:
+
+- ``PLANNER_COMPILE``: ``0`` to never compile (default ``1``);
+- ``PLANNER_CACHE_DIR``: where the libraries go (default ``$XDG_CACHE_HOME/planner`` or
+  ``~/.cache/planner``);
+- ``CC``: the C compiler (default ``cc``, else ``gcc``, else ``clang`` on the ``PATH``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+import warnings
+from pathlib import Path
+
+import casadi as ca
+
+__all__ = ["FLAGS", "CompileWarning", "cache_dir", "compiled", "compiler"]
+
+#: Flags of every compile. ``-O1``: as fast as ``-O2`` on these functions (measured on the
+#: hemi-ellipsoid's interval Hessian: 0.29 s per re-plan either way), compiled 3.5× quicker
+#: (6 s against 31 s); ``-O0`` compiles in 2.7 s but runs 1.5× slower.
+FLAGS = ("-O1", "-fPIC", "-shared")
+
+#: Seconds one compile may take before it is abandoned (the function then stays interpreted).
+TIMEOUT_S = 600.0
+
+
+class CompileWarning(UserWarning):
+    """A function could not be compiled and runs in CasADi's virtual machine instead."""
+
+
+_warned: set[str] = set()
+
+
+def _warn_once(reason: str) -> None:
+    if reason not in _warned:
+        _warned.add(reason)
+        warnings.warn(
+            f"{reason}; CasADi's virtual machine evaluates the plan NLP's derivatives instead "
+            "(the same values, 3-4x slower; PLANNER_COMPILE=0 silences this)",
+            CompileWarning,
+            stacklevel=3,
+        )
+
+
+def compiler() -> str | None:
+    """The C compiler :func:`compiled` uses: ``$CC``, else the first of ``cc``, ``gcc``,
+    ``clang`` on the ``PATH``; ``None`` if there is none."""
+    cc = os.environ.get("CC")
+    if cc:
+        return shutil.which(cc)
+    for name in ("cc", "gcc", "clang"):
+        found = shutil.which(name)
+        if found:
+            return found
+    return None
+
+
+def cache_dir() -> Path:
+    """Where compiled libraries are kept (see the module docstring)."""
+    given = os.environ.get("PLANNER_CACHE_DIR")
+    if given:
+        return Path(given)
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "planner"
+
+
+def compiled(function: ca.Function) -> ca.Function:
+    """``function`` as compiled C (cached), or ``function`` itself where that is not possible.
+
+    The result has the same inputs, outputs and sparsities; its values agree with the
+    interpreted function's to rounding (the C evaluates the same expression graph).
+    """
+    if os.environ.get("PLANNER_COMPILE", "1").strip() == "0":
+        return function
+    cc = compiler()
+    if cc is None:
+        _warn_once("no C compiler found (cc, gcc or clang; or set CC)")
+        return function
+    name = function.name()
+    generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+    generator.add(function)
+    source = generator.dump()
+    key = hashlib.sha256(
+        "\0".join((source, cc, *FLAGS, ca.CasadiMeta.version(), platform.machine())).encode()
+    ).hexdigest()[:24]
+    directory = cache_dir()
+    library = directory / f"{name}_{key}.so"
+    if not library.exists():
+        try:
+            directory.mkdir(parents=True, exist_ok=True)
+            _compile(cc, name, source, library)
+        except (OSError, subprocess.SubprocessError) as exc:
+            _warn_once(f"compiling {name} failed ({type(exc).__name__}: {_short(exc)})")
+            return function
+    try:
+        loaded = ca.external(name, str(library))
+    except RuntimeError as exc:
+        _warn_once(f"loading the compiled {name} failed ({_short(exc)})")
+        return function
+    if not _same_signature(function, loaded):
+        _warn_once(f"the compiled {name} does not match its source function")
+        return function
+    return loaded
+
+
+def _compile(cc: str, name: str, source: str, library: Path) -> None:
+    """Compile ``source`` into ``library`` atomically: a concurrent build (another process)
+    either finds no library or a whole one."""
+    with tempfile.TemporaryDirectory(prefix="planner-cc-") as scratch:
+        c_file = Path(scratch) / f"{name}.c"
+        c_file.write_text(source)
+        fd, partial = tempfile.mkstemp(prefix=f".{name}-", suffix=".so", dir=library.parent)
+        os.close(fd)
+        try:
+            subprocess.run(
+                [cc, *FLAGS, str(c_file), "-o", partial, "-lm"],
+                check=True,
+                capture_output=True,
+                timeout=TIMEOUT_S,
+            )
+            os.replace(partial, library)
+        finally:
+            if os.path.exists(partial):
+                os.unlink(partial)
+
+
+def _same_signature(a: ca.Function, b: ca.Function) -> bool:
+    if (a.n_in(), a.n_out()) != (b.n_in(), b.n_out()):
+        return False
+    return all(a.sparsity_in(i) == b.sparsity_in(i) for i in range(a.n_in())) and all(
+        a.sparsity_out(i) == b.sparsity_out(i) for i in range(a.n_out())
+    )
+
+
+def _short(exc: BaseException) -> str:
+    stderr = getattr(exc, "stderr", None)
+    text = stderr.decode(errors="replace") if isinstance(stderr, bytes) else str(exc)
+    return " ".join(text.split())[:300]
