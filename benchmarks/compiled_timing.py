@@ -25,8 +25,20 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _report import stamp, write
+from _report import RESULTS, stamp
 
+from planner.bench.report import write_table_csv
+from planner.io import atomic_write_text
+
+DESCRIPTION = (
+    "For the NLP benchmark's headline units (card rotations at N = 50, rotation-plus-contact "
+    "goals at N = 100, the hemi-ellipsoid at N = 25) the default IPOPT planner is built "
+    "twice, once with the interval derivatives compiled (`planner.compiled`) and once with "
+    "`PLANNER_COMPILE=0` (CasADi's virtual machine), and each times the NLP benchmark's cold, "
+    "warm (from the neighbouring goal's plan) and hot (the same goal again) plans, the two "
+    "alternating repeat by repeat so that the machine's drift falls on both. Every plan of "
+    "the first repeat is verified by re-simulation; a plan that fails it counts as not correct."
+)
 UNITS = (("card-rotation", 50), ("card-rotation-contacts", 100), ("hemi", 25))
 MODES = ("compiled", "interpreted")
 
@@ -110,7 +122,7 @@ def main() -> None:
         "",
         stamp(),
         "",
-        __doc__.split("\n\n", 2)[2].strip().replace("\n", " "),
+        DESCRIPTION,
         "",
         f"Median wall-clock time of the plan call [ms] over {args.repeats} repeats and the "
         "set's goals (retries, guesses and smoothing stages included, verification not); "
@@ -150,8 +162,10 @@ def main() -> None:
         "cache; `interpreted`, with `PLANNER_COMPILE=0`.",
         "",
     ]
-    write("compiled_timing", header, rows, "\n".join(lines))
-    print("\n".join(lines))
+    print("\n".join(lines), flush=True)
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    write_table_csv(RESULTS / "compiled_timing.csv", header, rows)
+    atomic_write_text(RESULTS / "compiled_timing.md", "\n".join(lines))
 
 
 if __name__ == "__main__":

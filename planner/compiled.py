@@ -2,12 +2,13 @@
 
 The plan NLPs spend most of IPOPT's evaluation time in one interval's Jacobian and Hessian
 (:mod:`planner.interval_derivatives`). CasADi's SX virtual machine evaluates them; the same
-functions as compiled C are 3-4× quicker (measured: the card's neighbour re-solve at N = 50
-26 → 19 ms, a hemi-ellipsoid re-plan 0.85 → 0.29 s). :func:`compiled` generates a function's
-C source with CasADi, compiles it with the machine's C compiler and loads it back with
-:func:`casadi.external`. The library is cached under the hash of its source, compiler and
-flags, so each function compiles once per machine (the card's in about a second, the
-hemi-ellipsoid's Hessian in about 6 s); a later build loads it in milliseconds.
+functions as compiled C make whole plans 1.3-1.7× quicker for the card and 2.9× for the
+hemi-ellipsoid (``benchmarks/compiled_timing.py``; the same iterations). :func:`compiled`
+generates a function's C source with CasADi, compiles it with the machine's C compiler and
+loads it back with :func:`casadi.external`. The library is cached under the hash of its
+source, compiler and flags, so each function compiles once per machine (a card planner's in
+about 3 s, a hemi-ellipsoid planner's in about 19 s); a later build loads them in
+milliseconds.
 
 Where no compiler is found, compiling fails, or ``PLANNER_COMPILE=0`` is set, the function
 is returned as it is (the virtual machine: the same values, slower), with a
@@ -55,7 +56,7 @@ def _warn_once(reason: str) -> None:
         _warned.add(reason)
         warnings.warn(
             f"{reason}; CasADi's virtual machine evaluates the plan NLP's derivatives instead "
-            "(the same values, 3-4x slower; PLANNER_COMPILE=0 silences this)",
+            "(the same values, plans 1.3-3x slower; PLANNER_COMPILE=0 silences this)",
             CompileWarning,
             stacklevel=3,
         )
