@@ -302,6 +302,14 @@ def _benchmarks(which: str) -> list[str]:
         level=4,
         drop=("Goal sets", "How it is measured", "Per goal set, method, N and start", "Methods"),
     )
+    lines += [
+        "### Compiled interval derivatives",
+        "",
+        "Full report: [compiled_timing.md](compiled_timing.md) (CSV: `compiled_timing.csv`; "
+        "`python benchmarks/compiled_timing.py`, not re-run by `--benchmarks`).",
+        "",
+    ]
+    lines += _embedded("compiled_timing", level=4)
     return lines
 
 

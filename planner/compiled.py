@@ -22,6 +22,7 @@ is returned as it is (the virtual machine: the same values, slower), with a
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import platform
@@ -29,9 +30,15 @@ import shutil
 import subprocess
 import tempfile
 import warnings
+from collections.abc import Iterator
 from pathlib import Path
 
 import casadi as ca
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: no lock (concurrent compiles stay safe, only duplicated)
+    fcntl = None  # type: ignore[assignment]
 
 __all__ = ["FLAGS", "CompileWarning", "cache_dir", "compiled", "compiler"]
 
@@ -108,7 +115,9 @@ def compiled(function: ca.Function) -> ca.Function:
     if not library.exists():
         try:
             directory.mkdir(parents=True, exist_ok=True)
-            _compile(cc, name, source, library)
+            with _exclusive(directory / f".{name}_{key}.lock"):
+                if not library.exists():  # another process may have made it meanwhile
+                    _compile(cc, name, source, library)
         except (OSError, subprocess.SubprocessError) as exc:
             _warn_once(f"compiling {name} failed ({type(exc).__name__}: {_short(exc)})")
             return function
@@ -121,6 +130,21 @@ def compiled(function: ca.Function) -> ca.Function:
         _warn_once(f"the compiled {name} does not match its source function")
         return function
     return loaded
+
+
+@contextlib.contextmanager
+def _exclusive(lock: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``lock`` (POSIX ``flock``; none elsewhere): processes that
+    need the same library wait for one compile instead of each compiling it."""
+    if fcntl is None:
+        yield
+        return
+    with open(lock, "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def _compile(cc: str, name: str, source: str, library: Path) -> None:

@@ -104,7 +104,8 @@ def test_a_failing_compiler_warns_and_leaves_no_partial_library(cache, tmp_path,
     with pytest.warns(CompileWarning, match="compiling f failed.*broken-cc: internal error"):
         assert compiled(source) is source
     assert cache.exists()
-    assert os.listdir(cache) == []  # nothing half-written left behind
+    # Nothing half-written left behind (only the lock that serialises compiles).
+    assert [f for f in os.listdir(cache) if not f.endswith(".lock")] == []
 
 
 @needs_compiler
