@@ -188,7 +188,9 @@ class Runner:
 
     def run(self, angle: float, target: Any, warm: bool) -> Outcome:
         """Plan (``warm``: from this planner's previous plan); failures become outcomes."""
-        nlps = [getattr(self.planner, "nlp", None), getattr(self.planner, "_effort", None)]
+        # The planner's own NLP and those of its fallback routes (built on their first use:
+        # one built during this call is not counted).
+        nlps = [getattr(self.planner, name, None) for name in ("nlp", "_effort", "_monotone")]
         counters = [_Counted(n) for n in nlps if n is not None]
         for c in counters:
             c.nlp.solve = c
