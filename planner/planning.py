@@ -512,13 +512,8 @@ class CardPlanner:
     def _via_effort(self, goal: _Goal, guess: Any) -> tuple[dict[str, Any], float]:
         """Solve the least-effort problem from ``guess()``, then this objective from there."""
         if self._effort is None:
-            self._effort = self._build(
-                "effort",
-                self.nlp.knots,
-                self.nlp.solver_name,
-                self.nlp.contact_goal,
-                self.nlp.translation_goal,
-                self.EFFORT_ROUTE_OPTIONS if self.nlp.solver_name == "ipopt" else None,
+            self._effort = self._rebuilt(
+                "effort", self.EFFORT_ROUTE_OPTIONS if self.nlp.solver_name == "ipopt" else None
             )
         first, T = self._solve_with(self._effort, goal, guess)
         if not first["success"]:
@@ -528,15 +523,19 @@ class CardPlanner:
     def _via_monotone(self, goal: _Goal, guess: Any) -> tuple[dict[str, Any], float]:
         """Solve this objective from ``guess()`` with IPOPT's :attr:`MONOTONE_OPTIONS`."""
         if self._monotone is None:
-            self._monotone = self._build(
-                self.nlp.objective,
-                self.nlp.knots,
-                self.nlp.solver_name,
-                self.nlp.contact_goal,
-                self.nlp.translation_goal,
-                self.MONOTONE_OPTIONS,
-            )
+            self._monotone = self._rebuilt(self.nlp.objective, self.MONOTONE_OPTIONS)
         return self._solve_with(self._monotone, goal, guess)
+
+    def _rebuilt(self, objective: str, solver_options: dict[str, Any] | None) -> PlanNLP:
+        """This planner's NLP built again with ``objective`` and extra ``solver_options``."""
+        return self._build(
+            objective,
+            self.nlp.knots,
+            self.nlp.solver_name,
+            self.nlp.contact_goal,
+            self.nlp.translation_goal,
+            solver_options,
+        )
 
     def _solve_with(self, nlp: PlanNLP, goal: _Goal, guess: Any) -> tuple[dict[str, Any], float]:
         """:meth:`_solve` from ``guess()`` with ``nlp`` in place of this planner's own."""
