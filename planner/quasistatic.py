@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, field
-from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -199,12 +198,23 @@ def solve_instant(
                     f"shape ({instant.jacobian.shape[1]},)",
                 )
             start = (guess / scaled.twist_scale)[instant.free]
-        z, eps = _min_dissipation(scaled, tol, start)
-        solution = (
-            _polish(scaled, z, eps, method)
-            if eps > 0
-            else scaled.solution_from_twist(z, method, 0.0)
+        # From a neighbouring answer, two fast paths: Newton on the exact objective while
+        # every contact slides, the active set held where some stick; else the continuation.
+        exact = None if start is None else _exact_newton(scaled, start)
+        warm = (
+            None if start is None or exact is not None else _warm_active_set(scaled, start, method)
         )
+        if exact is not None:
+            solution = scaled.solution_from_twist(exact, method, 0.0)
+        elif warm is not None:
+            solution = warm
+        else:
+            z, eps = _min_dissipation(scaled, tol, start)
+            solution = (
+                _polish(scaled, z, eps, method)
+                if eps > 0
+                else scaled.solution_from_twist(z, method, 0.0)
+            )
     else:
         solution = _complementarity(scaled, tol)
     # A solution checks itself: a status is not proof.
@@ -333,6 +343,17 @@ class _Scaled:
     def twist(self, z: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.asarray(self.v0_hat + self.E @ z)
 
+    @functools.cached_property
+    def JE_hat(self) -> NDArray[np.float64]:  # noqa: N802 (J_hat E, as in the formulas)
+        """``(3n, kf)`` the contacts' slip rates per free twist component (``J_hat E``)."""
+        return np.asarray(self.J_hat @ self.E)
+
+    @functools.cached_property
+    def lam_weights(self) -> NDArray[np.float64]:
+        """``(n, 3)`` the diagonal of each contact's ``Λ = diag(1, 1, λ²)`` (normalised)."""
+        n = self.lam_hat.size
+        return np.column_stack([np.ones(n), np.ones(n), self.lam_hat**2])
+
     def solution_from_twist(
         self, z: NDArray[np.float64], method: str, eps: float
     ) -> InstantSolution:
@@ -420,6 +441,8 @@ class _Scaled:
 
 @functools.lru_cache(maxsize=64)
 def _objective_fn(n: int, k: int, kf: int) -> ca.Function:
+    """The minimum-dissipation objective built from :mod:`planner.physics` (value, gradient,
+    Hessian): the definition :func:`_objective_numpy` is tested against."""
     z = ca.SX.sym("z", kf)
     u = ca.SX.sym("u", 3 * n)
     J = ca.SX.sym("J", 3 * n, k)
@@ -441,37 +464,27 @@ def _objective_fn(n: int, k: int, kf: int) -> ca.Function:
 def _min_dissipation(
     sc: _Scaled, tol: float, start: NDArray[np.float64] | None = None
 ) -> tuple[NDArray[np.float64], float]:
-    inst = sc.instant
-    n, k = inst.n_contacts, inst.jacobian.shape[1]
-    E = sc.E
-    fn = _objective_fn(n, k, E.shape[1])
-    z = np.zeros(E.shape[1]) if start is None else np.asarray(start, dtype=float)
-    args = (sc.u_hat, sc.J_hat, E, sc.v0_hat, sc.force_hat, sc.lam_hat, sc.wext_hat)
+    z = np.zeros(sc.E.shape[1]) if start is None else np.asarray(start, dtype=float)
     # The continuation stops at a moderate smoothing: below it, the sticking directions'
     # stiffness (F/ε) makes the gradient meaningless in floating point. The active-set polish
     # of the solution then makes the contact conditions exact.
     eps_final = 1e-8
-    if start is not None:
-        # Near the previous answer, with every contact sliding, the exact (unsmoothed)
-        # objective is smooth: plain Newton converges in a few steps.
-        exact = _exact_newton(fn, z, args, sc)
-        if exact is not None:
-            return exact, 0.0
     # From a warm start the coarse stages only move the answer away; start finer.
     stages = (
         np.geomspace(1e-1, eps_final, 12) if start is None else np.geomspace(1e-4, eps_final, 6)
     )
     for eps in stages:
         for _ in range(100):
-            f, g, H = (np.asarray(a, dtype=float) for a in fn(z, *args, eps))
-            g = g.reshape(-1)
+            # numpy, not fn: the same function (tests check it), without CasADi's per-call
+            # overhead, which dominated replays (tens of thousands of calls per plan).
+            f0, g, H = _objective_numpy(sc, z, eps)
             step = _newton_step(H, g)
-            f0 = float(f.reshape(-1)[0])
+            if _newton_converged(sc, g):
+                break
             t = 1.0
             while t > 1e-12:
                 trial = z + t * step
-                f1 = float(fn(trial, *args, eps)[0])
-                if f1 <= f0 + 1e-4 * t * float(g @ step):
+                if _objective_value(sc, trial, eps) <= f0 + 1e-4 * t * float(g @ step):
                     break
                 t *= 0.5
             z = z + t * step
@@ -480,6 +493,65 @@ def _min_dissipation(
             if np.abs(t * step).max(initial=0.0) <= 1e-14 * (1.0 + np.abs(z).max(initial=0.0)):
                 break
     return z, float(stages[-1])
+
+
+def _newton_converged(sc: _Scaled, g: NDArray[np.float64]) -> bool:
+    """Whether the gradient, the free components of the equilibrium residual ``Jᵀw + w_ext``
+    (normalised), is down to 1e-12 of the loads: nothing a further step could improve.
+
+    The step-length test alone is not enough: on a badly conditioned Hessian (two soft
+    fingers slipping in spin against each other) rounding leaves steps of 1e-12 that never
+    shrink, and the solve fell through to the continuation on a converged answer.
+    """
+    scale = 1.0 + float(np.abs(sc.wext_hat).max(initial=0.0))
+    return float(np.abs(g).max(initial=0.0)) <= 1e-12 * scale
+
+
+#: Slip [speed scale] below which a neighbouring answer's contact is taken to stick, for
+#: :func:`_warm_active_set` (the bound below which :func:`_exact_newton` gives up).
+_WARM_STICK = 1e-4
+#: Largest residual (:func:`instant_residuals`) an answer from :func:`_warm_active_set` may
+#: have: it is kept only where it is as exact as the continuation's (1e-12 and below).
+_WARM_RESIDUAL = 1e-10
+
+
+def _warm_active_set(
+    sc: _Scaled, start: NDArray[np.float64], method: str
+) -> InstantSolution | None:
+    """From a neighbouring answer (the previous step's): the exact answer if the contacts
+    that stick there still stick and the rest still slide, else ``None``.
+
+    The active-set Newton of :func:`_polish`, started at ``start`` with the contacts whose
+    slip there is below :data:`_WARM_STICK` held, where their wrenches are determined by
+    equilibrium. Its answer satisfies every contact condition or is refused: those
+    conditions are the optimality conditions of the convex minimum-dissipation problem, so
+    an answer that meets them is its minimum, the one the smoothing continuation finds from
+    scratch (25 ms per instant against about a millisecond here, on the hemi-ellipsoid's
+    replays where a fingertip sticks).
+    """
+    s = (sc.u_hat - sc.J_hat @ sc.twist(start)).reshape(-1, 3)
+    norm = np.sqrt(s[:, 0] ** 2 + s[:, 1] ** 2 + (sc.lam_hat * s[:, 2]) ** 2)
+    held = np.flatnonzero(norm < _WARM_STICK)
+    if not held.size:
+        return None  # every contact slides: exact Newton's case, not this one
+    # Only where the held contacts' wrenches follow from equilibrium alone: where they do
+    # not (two fingers squeezing), the internal load is the continuation's choice, and an
+    # answer from here would differ from it in the wrenches though not in the motion.
+    unknown = [3 * j + c for j in held for c in range(3) if c < 2 or sc.lam_hat[j] > 0]
+    if np.linalg.matrix_rank(sc.J_hat[unknown][:, sc.instant.free]) < len(unknown):
+        return None
+    with np.errstate(all="ignore"):
+        try:
+            # _polish holds the contacts with slip below 100 eps: eps = _WARM_STICK / 100.
+            solution = _polish(sc, start, _WARM_STICK / 100.0, method)
+        except np.linalg.LinAlgError:
+            return None
+        arrays = (solution.object_twist, solution.slips, solution.wrenches, solution.kappa)
+        if not all(np.all(np.isfinite(a)) for a in arrays):
+            return None
+        if solution.max_residual() > _WARM_RESIDUAL:
+            return None
+    return solution
 
 
 def _polish(sc: _Scaled, z: NDArray[np.float64], eps: float, method: str) -> InstantSolution:
@@ -492,7 +564,7 @@ def _polish(sc: _Scaled, z: NDArray[np.float64], eps: float, method: str) -> Ins
     internal forces near the smoothed ones.
     """
     n = sc.instant.n_contacts
-    JE = sc.J_hat @ sc.E
+    JE = sc.JE_hat
     s = (sc.u_hat - sc.J_hat @ sc.twist(z)).reshape(-1, 3)
     lam2 = sc.lam_hat**2
     norm = np.sqrt(s[:, 0] ** 2 + s[:, 1] ** 2 + lam2 * s[:, 2] ** 2)
@@ -600,31 +672,35 @@ def _objective_numpy(
     (tests check they agree); evaluated here without CasADi's call overhead, which dominates
     on problems this small.
     """
-    JE = sc.J_hat @ sc.E  # (3n, kf)
+    JE = sc.JE_hat  # (3n, kf)
     V = sc.twist(z)
     s = (sc.u_hat - sc.J_hat @ V).reshape(-1, 3)
-    lam2 = sc.lam_hat**2
-    weighted = s * np.column_stack([np.ones_like(lam2), np.ones_like(lam2), lam2])  # Λ s
+    weighted = s * sc.lam_weights  # Λ s
     norm = np.sqrt(np.einsum("ij,ij->i", s, weighted) + eps**2)
-    f = float(np.sum(sc.force_hat * norm) - sc.wext_hat @ V)
-    grad_s = sc.force_hat[:, None] * weighted / norm[:, None]  # ∇_s D_i
+    f = float(sc.force_hat @ norm - sc.wext_hat @ V)
+    grad_s = (sc.force_hat / norm)[:, None] * weighted  # ∇_s D_i
     g = -(JE.T @ grad_s.reshape(-1)) - sc.E.T @ sc.wext_hat
-    n = s.shape[0]
-    Hs = np.zeros((3 * n, 3 * n))
-    for i in range(n):
-        lam_diag = np.array([1.0, 1.0, lam2[i]])
-        block = sc.force_hat[i] * (
-            np.diag(lam_diag) / norm[i] - np.outer(weighted[i], weighted[i]) / norm[i] ** 3
-        )
-        Hs[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = block
-    H = JE.T @ Hs @ JE
+    # ∇²_s D_i = f_i (Λ / |s|_ε − Λs (Λs)ᵀ / |s|_ε³), contact by contact, then through JE.
+    blocks = (sc.force_hat / norm)[:, None, None] * (
+        np.einsum("ij,jk->ijk", sc.lam_weights, np.eye(3))
+        - np.einsum("ij,ik->ijk", weighted, weighted) / (norm**2)[:, None, None]
+    )
+    JE3 = JE.reshape(-1, 3, JE.shape[1])
+    H = np.einsum("iak,iab,ibl->kl", JE3, blocks, JE3, optimize=True)
     return f, g, H
 
 
-def _exact_newton(
-    fn: ca.Function, z: NDArray[np.float64], args: tuple[Any, ...], sc: _Scaled
-) -> NDArray[np.float64] | None:
-    """Newton on the exact objective while every contact slides; None if one sticks."""
+def _objective_value(sc: _Scaled, z: NDArray[np.float64], eps: float = 0.0) -> float:
+    """The value of :func:`_objective_numpy` alone (line searches need no more)."""
+    V = sc.twist(z)
+    s = (sc.u_hat - sc.J_hat @ V).reshape(-1, 3)
+    norm = np.sqrt(np.einsum("ij,ij->i", s, s * sc.lam_weights) + eps**2)
+    return float(sc.force_hat @ norm - sc.wext_hat @ V)
+
+
+def _exact_newton(sc: _Scaled, z: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """Newton on the exact objective from a neighbouring answer ``z`` while every contact
+    slides (the objective is smooth there: a few steps); None if one sticks."""
 
     def sliding(z: NDArray[np.float64]) -> bool:
         s = (sc.u_hat - sc.J_hat @ sc.twist(z)).reshape(-1, 3)
@@ -633,16 +709,17 @@ def _exact_newton(
 
     if not sliding(z):
         return None
-    del fn, args  # the numpy evaluation of the same objective is faster here
     for _ in range(30):
         f0, g, H = _objective_numpy(sc, z)
         if not (np.all(np.isfinite(g)) and np.all(np.isfinite(H))):
             return None
         step = _newton_step(H, g)
+        if _newton_converged(sc, g):
+            return z
         t = 1.0
         while t > 1e-6:
             trial = z + t * step
-            if sliding(trial) and _objective_numpy(sc, trial)[0] <= f0 + 1e-4 * t * float(g @ step):
+            if sliding(trial) and _objective_value(sc, trial) <= f0 + 1e-4 * t * float(g @ step):
                 break
             t *= 0.5
         else:

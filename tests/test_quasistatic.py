@@ -276,3 +276,71 @@ def test_residuals_catch_friction_doing_positive_work():
     # Reverse the wrenches and the multipliers: every equation still balances, but κ < 0.
     bad = instant_residuals(inst, sol.object_twist, sol.slips, -sol.wrenches, -sol.kappa)
     assert bad["flow_rule"] > 0.1
+
+
+def _without_continuation(monkeypatch):
+    """Make the smoothing continuation unavailable: an answer must come from a fast path."""
+    import planner.quasistatic as quasistatic
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the smoothing continuation ran")
+
+    monkeypatch.setattr(quasistatic, "_min_dissipation", refuse)
+
+
+def one_sticking_finger(weak_first: float = 1.0) -> tuple[MotionInstant, np.ndarray]:
+    # A strong finger moves rigidly with V; two weaker ones are dragged elsewhere. The strong
+    # one sticks (its wrench follows from equilibrium alone), so the card moves with V.
+    points = np.array([[0.0, R], [0.0, -R], [0.02, 0.0]])
+    J = planar_grasp_jacobian(points, [0.0, 0.0, 0.0])
+    V = np.array([1e-3, -5e-4, 0.1])
+    u = J @ V
+    u[3:6] = [2e-3, 1e-3, 0.0]
+    u[6:] = [-2e-3, 3e-3, 0.0]
+    surfaces = EllipticLimitSurface([MU] * 3, [weak_first * FN, 0.1 * FN, 0.1 * FN], [LAM] * 3)
+    return MotionInstant(J, u, surfaces), V
+
+
+def test_a_neighbouring_answer_with_a_sticking_finger_is_refined_exactly(monkeypatch):
+    # From the previous step's answer (here: a nearby twist) the contacts that stick there are
+    # held and the rest solved exactly, without the continuation; the answer is the motion
+    # the construction prescribes, with the contact conditions exact.
+    inst, V = one_sticking_finger()
+    _without_continuation(monkeypatch)
+    sol = solve_instant(inst, initial_twist=V * (1 + 1e-6) + [2e-10, 0.0, 0.0])
+    np.testing.assert_allclose(sol.object_twist, V, rtol=1e-10, atol=1e-15)
+    assert sol.states.tolist() == [ContactState.STICK, ContactState.SLIDE, ContactState.SLIDE]
+    assert sol.max_residual() < 1e-10
+    assert inst.surfaces.gauge(sol.wrenches)[0] < 1.0
+
+
+def test_a_held_finger_the_load_overcomes_slides_as_from_scratch():
+    # The same start, but the first finger too weak to hold what the others drag: held
+    # still, its wrench would leave its limit surface, so the fast path refuses and the
+    # answer is the one both solvers find from scratch, with that finger sliding.
+    inst, V = one_sticking_finger(weak_first=0.05)
+    warm = solve_instant(inst, initial_twist=V)
+    for method in METHODS:
+        cold = solve_instant(inst, method)
+        np.testing.assert_allclose(warm.object_twist, cold.object_twist, rtol=1e-7, atol=1e-12)
+        np.testing.assert_array_equal(warm.states, cold.states)
+    assert warm.states[0] == ContactState.SLIDE
+    assert warm.max_residual() < 1e-8
+
+
+def test_fingers_slipping_slowly_converge_from_a_neighbour(monkeypatch):
+    # An instant of a spinning-fingertip plan's replay: both fingertips turn with the card
+    # and slide slowly, each near its full moment. The exact objective's Hessian is badly
+    # conditioned there: rounding leaves Newton steps of 1e-12 that never shrink, and Newton
+    # must stop on its gradient (the equilibrium residual) rather than fall through to the
+    # continuation. The complementarity solver (a different method) gives the reference.
+    J = planar_grasp_jacobian([[0.0, R], [0.0, -R]], [0.0, 0.0])
+    surfaces = EllipticLimitSurface([MU, MU], [FN, FN], [LAM, LAM])
+    u = np.array([5.6084e-4, -8.295e-5, -0.164168, -4.3639e-3, -4.1097e-5, -0.164168])
+    inst = MotionInstant(J, u, surfaces)
+    reference = solve_instant(inst, "complementarity")
+    _without_continuation(monkeypatch)
+    sol = solve_instant(inst, initial_twist=[-1.9018e-3, -5.138e-5, -0.16415])
+    np.testing.assert_allclose(sol.object_twist, reference.object_twist, rtol=1e-8, atol=1e-13)
+    assert sol.states.tolist() == [ContactState.SLIDE] * 2
+    assert sol.max_residual() < 1e-10
