@@ -92,6 +92,13 @@ IPOPT_LOOSE_OPTIONS: dict[str, Any] = {
 #: were unchanged.
 IPOPT_CARD_OPTIONS: dict[str, Any] = {"ipopt.perturb_always_cd": "yes"}
 
+#: IPOPT's monotone (Fiacco-McCormick) barrier rule: the planners' last start, where every
+#: start failed under the adaptive rule (:data:`planner.transcription` default). Seen only
+#: on some machines' rounding: the card held still with its contacts moved, and the
+#: hemi-ellipsoid's −20° at N = 100, failed from every start on a 2-core AMD EPYC and not on
+#: an Intel Xeon; the monotone rule planned both.
+IPOPT_MONOTONE_OPTIONS: dict[str, Any] = {"ipopt.mu_strategy": "monotone"}
+
 #: IPOPT's options for the card NLP's cold solves from :data:`AMD_FROM_KNOTS` intervals on:
 #: MUMPS orders the KKT matrix by approximate minimum degree rather than by its own choice
 #: (which matched PORD's times there). Cold rotation goals, solver time at N = 100 / 200 /

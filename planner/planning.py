@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._validation import finite_array, finite_scalar, positive_scalar
 from .exceptions import InputError, SolverError
 from .kinematics import rotation_2d
-from .nlp import MM, PlanarPlanProblem, PlanNLP, build_plan_nlp
+from .nlp import IPOPT_MONOTONE_OPTIONS, MM, PlanarPlanProblem, PlanNLP, build_plan_nlp
 from .plan import Plan, PlanningError, solver_summary
 from .simulate import simulate_force_direction
 from .trajectory import PlanarTrajectory
@@ -407,7 +407,7 @@ class CardPlanner:
     #: iterations never regained feasibility. The monotone rule planned it from the same
     #: start in 127 (N = 50) and 62 (N = 100) iterations (Mehrotra's probing oracle only from
     #: the thesis' motion; a barrier capped at 1, in 83 iterations at N = 50).
-    MONOTONE_OPTIONS: ClassVar[dict[str, Any]] = {"ipopt.mu_strategy": "monotone"}
+    MONOTONE_OPTIONS: ClassVar[dict[str, Any]] = IPOPT_MONOTONE_OPTIONS
 
     #: Multiples of the default duration tried, in turn, when no motion of the default
     #: length reaches the goal (:meth:`_plan_longer`; not when the caller gave a duration).

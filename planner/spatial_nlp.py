@@ -24,7 +24,7 @@ the ``N`` intervals, and IPOPT's derivatives are the interval's own, scattered i
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
@@ -161,6 +161,8 @@ class HemiPlanNLP:
     _neighbour_solver: Any
     _stage: Any
     solves: int = 0
+    #: The solver options it was built with (beyond the defaults), for a rebuild.
+    solver_options: dict[str, Any] = field(default_factory=dict)
 
     def stage(
         self, state: NDArray[np.float64], control: NDArray[np.float64], twist: Any, eps: float
@@ -516,4 +518,5 @@ def build_hemi_plan_nlp(
         _warm_solver=warm,
         _neighbour_solver=neighbour,
         _stage=stage,
+        solver_options=dict(solver_options or {}),
     )

@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._validation import finite_array, finite_scalar, positive_scalar
 from .exceptions import InputError
-from .nlp import MM
+from .nlp import IPOPT_MONOTONE_OPTIONS, MM
 from .plan import PlanningError, solver_summary
 from .spatial import HemiEllipsoidSetup, SpatialTrajectory, simulate_hemi_ellipsoid
 from .spatial_nlp import HemiPlanNLP, HemiPlanProblem, build_hemi_plan_nlp
@@ -51,6 +51,12 @@ class HemiEllipsoidPlanner:
     #: Smoothing homotopy [m/s] (as :attr:`planner.planning.CardPlanner.SMOOTHING`).
     SMOOTHING = (1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6)
 
+    #: IPOPT's options for the last start, the simulator's guess again under the monotone
+    #: barrier rule, where every other start failed: −20° with the contacts at 2.5 cm, at
+    #: N = 100, ran out of 1000 iterations from the simulator's guess on a 2-core AMD EPYC
+    #: (not on an Intel Xeon), and planned in 201 under this rule (35 s, verified).
+    MONOTONE_OPTIONS = IPOPT_MONOTONE_OPTIONS
+
     def __init__(
         self,
         problem: Any = None,
@@ -75,6 +81,9 @@ class HemiEllipsoidPlanner:
         self.nlp: HemiPlanNLP = build_hemi_plan_nlp(
             self.problem, knots, objective=objective, solver=solver
         )
+        # Built on first use (see MONOTONE_OPTIONS), from the NLP it was built for.
+        self._monotone: HemiPlanNLP | None = None
+        self._monotone_of: HemiPlanNLP | None = None
         self._thesis: SpatialTrajectory | None = None
         self._last: dict[str, Any] | None = None
         self._failed: dict[str, Any] = {}
@@ -117,14 +126,21 @@ class HemiEllipsoidPlanner:
         # end (the same goal again: 1 iteration; a goal 5° away: 16-34, N = 25); the previous
         # plan down the whole smoothing ladder, for when that fails (it did on some goals 10°
         # away: a restoration phase, stopped early now); the simulator's guess.
-        starts: list[tuple[dict[str, NDArray[np.float64]], Any]] = []
+        # Last, for IPOPT, the simulator's guess under the monotone barrier rule.
+        starts: list[tuple[dict[str, NDArray[np.float64]], Any, bool]] = []
         if warm and self._last is not None:
             last = self._last
-            starts += [(last["arrays"], (last["lam_x"], last["lam_g"])), (last["arrays"], None)]
-        starts.append((guess, None))
+            starts += [
+                (last["arrays"], (last["lam_x"], last["lam_g"]), False),
+                (last["arrays"], None, False),
+            ]
+        starts.append((guess, None, False))
+        if self.nlp.solver_name == "ipopt":
+            starts.append((guess, None, True))
         failure: dict[str, Any] = {}
-        for initial, multipliers in starts:
-            for raw in self._homotopy(yaw, goal_heights, T, initial, multipliers):
+        for initial, multipliers, monotone in starts:
+            nlp = self._monotone_nlp() if monotone else self.nlp
+            for raw in self._homotopy(nlp, yaw, goal_heights, T, initial, multipliers):
                 plan = self._plan(raw, yaw, goal_heights, T)
                 if not verify:
                     self._last = raw
@@ -151,16 +167,32 @@ class HemiEllipsoidPlanner:
             worst_constraint=failure["worst_constraint"],
         )
 
+    def _monotone_nlp(self) -> HemiPlanNLP:
+        """This planner's NLP built again, with its own options and :attr:`MONOTONE_OPTIONS`
+        (once per NLP)."""
+        if self._monotone is None or self._monotone_of is not self.nlp:
+            nlp = self.nlp
+            self._monotone = build_hemi_plan_nlp(
+                nlp.problem,
+                nlp.knots,
+                objective=dict(nlp.weights),
+                solver=nlp.solver_name,
+                solver_options={**nlp.solver_options, **self.MONOTONE_OPTIONS},
+            )
+            self._monotone_of = nlp
+        return self._monotone
+
     def _homotopy(
         self,
+        nlp: HemiPlanNLP,
         yaw: float,
         heights: NDArray[np.float64],
         T: float,
         initial: dict[str, NDArray[np.float64]],
         multipliers: Any,
     ) -> list[dict[str, Any]]:
-        """Solve down the smoothing ladder (with ``multipliers``, of another goal's plan: at its
-        sharp end only, stopped early); the converged stages, sharpest first.
+        """Solve ``nlp`` down the smoothing ladder (with ``multipliers``, of another goal's
+        plan: at its sharp end only, stopped early); the converged stages, sharpest first.
 
         Each stage starts from the last, until one does not converge; the caller takes the
         sharpest converged stage whose plan verifies.
@@ -171,7 +203,7 @@ class HemiEllipsoidPlanner:
         converged: list[dict[str, Any]] = []
         total, iterations = 0.0, 0
         for eps in stages:
-            raw = self.nlp.solve(
+            raw = nlp.solve(
                 yaw,
                 heights,
                 T,

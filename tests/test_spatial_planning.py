@@ -140,6 +140,33 @@ def test_a_warm_start_solves_at_the_sharp_end_from_the_last_plan():
     np.testing.assert_allclose(warm.heights[-1], 0.025, atol=1e-9)
 
 
+def test_the_last_start_is_the_monotone_barrier_rule():
+    # Where every start fails under IPOPT's adaptive barrier rule (seen on one machine for
+    # −20° at N = 100), the planner tries the simulator's guess once more under the monotone
+    # rule, in its own NLP, and that plan is verified like any other. Here the adaptive
+    # solves fail at once, so the route is taken on every machine.
+    planner = HemiEllipsoidPlanner(knots=10)
+    adaptive = planner.nlp
+    failed = {
+        "success": False,
+        "status": "Forced_Failure",
+        "solve_time_s": 0.0,
+        "iterations": 0,
+        "worst_violation": float("nan"),
+        "worst_constraint": "",
+    }
+    adaptive.solve = lambda *args, **kwargs: dict(failed)
+    plan = planner.plan(np.radians(-20.0), 0.025, warm=False, verify=False)
+    assert planner._monotone is not None
+    assert planner._monotone is not adaptive
+    assert planner._monotone.solves > 0
+    assert planner.nlp is adaptive  # the planner's own NLP stays in place
+    check = plan.verify()
+    assert check.ok, check
+    assert abs(plan.pose[-1, 2] - np.radians(-20.0)) < 1e-8
+    np.testing.assert_allclose(plan.heights[-1], 0.025, atol=1e-9)
+
+
 @pytest.mark.parametrize(
     "options",
     [
