@@ -474,13 +474,15 @@ def _min_dissipation(
         np.geomspace(1e-1, eps_final, 12) if start is None else np.geomspace(1e-4, eps_final, 6)
     )
     for eps in stages:
+        previous = np.inf  # the last iterate's largest gradient component
         for _ in range(100):
             # numpy, not fn: the same function (tests check it), without CasADi's per-call
             # overhead, which dominated replays (tens of thousands of calls per plan).
             f0, g, H = _objective_numpy(sc, z, eps)
             step = _newton_step(H, g)
-            if _newton_converged(sc, g):
+            if _newton_converged(sc, g, previous):
                 break
+            previous = float(np.abs(g).max(initial=0.0))
             t = 1.0
             while t > 1e-12:
                 trial = z + t * step
@@ -495,16 +497,18 @@ def _min_dissipation(
     return z, float(stages[-1])
 
 
-def _newton_converged(sc: _Scaled, g: NDArray[np.float64]) -> bool:
-    """Whether the gradient, the free components of the equilibrium residual ``Jᵀw + w_ext``
-    (normalised), is down to 1e-12 of the loads: nothing a further step could improve.
+def _newton_converged(sc: _Scaled, g: NDArray[np.float64], previous: float) -> bool:
+    """Whether Newton has reached its rounding floor: the gradient (the free components of
+    the equilibrium residual ``Jᵀw + w_ext``, normalised) is below 1e-12 of the loads and
+    no longer halves from one iterate to the next (``previous``, its last largest component).
 
     The step-length test alone is not enough: on a badly conditioned Hessian (two soft
-    fingers slipping in spin against each other) rounding leaves steps of 1e-12 that never
-    shrink, and the solve fell through to the continuation on a converged answer.
+    fingers slipping slowly) rounding leaves steps of 1e-12 that never shrink, and the solve
+    fell through to the continuation on a converged answer.
     """
     scale = 1.0 + float(np.abs(sc.wext_hat).max(initial=0.0))
-    return float(np.abs(g).max(initial=0.0)) <= 1e-12 * scale
+    largest = float(np.abs(g).max(initial=0.0))
+    return largest <= 1e-12 * scale and largest > 0.5 * previous
 
 
 #: Slip [speed scale] below which a neighbouring answer's contact is taken to stick, for
@@ -709,13 +713,15 @@ def _exact_newton(sc: _Scaled, z: NDArray[np.float64]) -> NDArray[np.float64] | 
 
     if not sliding(z):
         return None
+    previous = np.inf  # the last iterate's largest gradient component
     for _ in range(30):
         f0, g, H = _objective_numpy(sc, z)
         if not (np.all(np.isfinite(g)) and np.all(np.isfinite(H))):
             return None
         step = _newton_step(H, g)
-        if _newton_converged(sc, g):
+        if _newton_converged(sc, g, previous):
             return z
+        previous = float(np.abs(g).max(initial=0.0))
         t = 1.0
         while t > 1e-6:
             trial = z + t * step
