@@ -343,6 +343,12 @@ class _Scaled:
     def twist(self, z: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.asarray(self.v0_hat + self.E @ z)
 
+    def slip_norms(self, z: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``(n,)`` each contact's slip size ``√(s_l² + s_m² + λ² s_ω²)`` at the free twist
+        ``z`` (normalised)."""
+        s = (self.u_hat - self.J_hat @ self.twist(z)).reshape(-1, 3)
+        return np.sqrt(s[:, 0] ** 2 + s[:, 1] ** 2 + (self.lam_hat * s[:, 2]) ** 2)
+
     @functools.cached_property
     def JE_hat(self) -> NDArray[np.float64]:  # noqa: N802 (J_hat E, as in the formulas)
         """``(3n, kf)`` the contacts' slip rates per free twist component (``J_hat E``)."""
@@ -533,9 +539,7 @@ def _warm_active_set(
     scratch (25 ms per instant against about a millisecond here, on the hemi-ellipsoid's
     replays where a fingertip sticks).
     """
-    s = (sc.u_hat - sc.J_hat @ sc.twist(start)).reshape(-1, 3)
-    norm = np.sqrt(s[:, 0] ** 2 + s[:, 1] ** 2 + (sc.lam_hat * s[:, 2]) ** 2)
-    held = np.flatnonzero(norm < _WARM_STICK)
+    held = np.flatnonzero(sc.slip_norms(start) < _WARM_STICK)
     if not held.size:
         return None  # every contact slides: exact Newton's case, not this one
     # Only where the held contacts' wrenches follow from equilibrium alone: where they do
@@ -707,9 +711,7 @@ def _exact_newton(sc: _Scaled, z: NDArray[np.float64]) -> NDArray[np.float64] | 
     slides (the objective is smooth there: a few steps); None if one sticks."""
 
     def sliding(z: NDArray[np.float64]) -> bool:
-        s = (sc.u_hat - sc.J_hat @ sc.twist(z)).reshape(-1, 3)
-        norm = np.sqrt(s[:, 0] ** 2 + s[:, 1] ** 2 + (sc.lam_hat * s[:, 2]) ** 2)
-        return bool(np.all(norm > 1e-4))
+        return bool(np.all(sc.slip_norms(z) > _WARM_STICK))
 
     if not sliding(z):
         return None
