@@ -265,6 +265,9 @@ class PlanNLP:
     contact_goal: bool
     translation_goal: bool = False
     solves: int = 0
+    #: IPOPT's derivative functions (``grad_f``, ``jac_g``, ``hess_lag``; see
+    #: :func:`planner.interval_derivatives.interval_derivatives`), for the Newton re-solve.
+    derivatives: dict[str, Any] | None = None
     #: The built solvers by (warm start, loose), and those still to build on first use.
     _variants: dict[tuple[bool, bool], Any] = field(default_factory=dict)
     _pending: dict[tuple[bool, bool], Callable[[], Any]] = field(default_factory=dict)
@@ -304,6 +307,35 @@ class PlanNLP:
         """The inverse of :meth:`unpack`."""
         return self.variables.pack(arrays)
 
+    def parameters(
+        self,
+        theta_goal: float,
+        duration: float,
+        *,
+        contacts_goal: NDArray[np.float64] | None = None,
+        position_goal: NDArray[np.float64] | None = None,
+        smoothing: float = 3e-6,
+    ) -> NDArray[np.float64]:
+        """The NLP's parameter vector (scaled units) for a goal; arguments as :meth:`solve`'s."""
+        p = self.problem
+        n = p.n_contacts
+        cg = _goal_parameter(
+            "contacts_goal", contacts_goal, self.contact_goal, (n, 2), "final contact points [m]"
+        )
+        pg = _goal_parameter(
+            "position_goal", position_goal, self.translation_goal, (2,), "final (x, y) [m]"
+        )
+        return np.concatenate(
+            [
+                [finite_scalar("theta_goal", theta_goal), positive_scalar("duration", duration)],
+                np.r_[np.asarray(p.pose[:2]) * MM, p.pose[2]],
+                np.asarray(p.contacts_body, dtype=float).reshape(-1) * MM,
+                cg.reshape(-1) * MM,
+                [positive_scalar("smoothing", smoothing) * MM],
+                pg * MM,
+            ]
+        )
+
     def solve(
         self,
         theta_goal: float,
@@ -334,23 +366,12 @@ class PlanNLP:
                 at the given point with a small barrier, stops after 60 iterations), for a
                 start at or next to a solution.
         """
-        p = self.problem
-        n = p.n_contacts
-        cg = _goal_parameter(
-            "contacts_goal", contacts_goal, self.contact_goal, (n, 2), "final contact points [m]"
-        )
-        pg = _goal_parameter(
-            "position_goal", position_goal, self.translation_goal, (2,), "final (x, y) [m]"
-        )
-        params = np.concatenate(
-            [
-                [finite_scalar("theta_goal", theta_goal), positive_scalar("duration", duration)],
-                np.r_[np.asarray(p.pose[:2]) * MM, p.pose[2]],
-                np.asarray(p.contacts_body, dtype=float).reshape(-1) * MM,
-                cg.reshape(-1) * MM,
-                [positive_scalar("smoothing", smoothing) * MM],
-                pg * MM,
-            ]
+        params = self.parameters(
+            theta_goal,
+            duration,
+            contacts_goal=contacts_goal,
+            position_goal=position_goal,
+            smoothing=smoothing,
         )
         x0 = self.pack(initial) if initial is not None else self.variables.midpoint()
         args: dict[str, Any] = {"x0": x0, "p": params}
@@ -538,6 +559,7 @@ def build_plan_nlp(
     # variable (the minimum-time objective's T) has no stage, and fatrop then runs unstructured.
     structured = solver == "fatrop" and not timed
     stages: StageOrder | None = None
+    derivatives: dict[str, Any] | None = None
     if solver == "ipopt":
         # The Jacobian and Hessian from the interval's own derivatives (see above).
         cols = interval_columns(var, N, nx, nu, timed)
@@ -610,6 +632,7 @@ def build_plan_nlp(
         build_time_s=time.perf_counter() - t_build,
         contact_goal=contact_goal,
         translation_goal=translation_goal,
+        derivatives=derivatives,
         _variants=built,
         _pending=pending,
     )

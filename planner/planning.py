@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._validation import finite_array, finite_scalar, positive_scalar
 from .exceptions import InputError, SolverError
 from .kinematics import rotation_2d
+from .kkt_newton import DUAL_TOL, PRIMAL_TOL, KKTNewton
 from .nlp import IPOPT_MONOTONE_OPTIONS, MM, PlanarPlanProblem, PlanNLP, build_plan_nlp
 from .plan import Plan, PlanningError, solver_summary
 from .simulate import simulate_force_direction
@@ -122,12 +123,15 @@ class CardPlanner:
         self._effort: PlanNLP | None = None
         self._monotone: PlanNLP | None = None
         self._guesses: dict[int, PlanarTrajectory] = {}
+        self._newton: KKTNewton | None = None
 
     def prepare(self) -> None:
         """Build now the solvers this planner's plans use, which some solvers (fatrop) build
-        when first used: a plan's first solve then costs no build."""
+        when first used (and the Newton re-solver of warm plans): a plan's first solve then
+        costs no build."""
         # Intermediate stages are loose; a final stage is loose too unless the planner is tight.
         self.nlp.prepare(loose=(True, False) if self._tight else (True,))
+        self._newton_solver()
 
     def _build(
         self,
@@ -183,12 +187,14 @@ class CardPlanner:
             duration = positive_scalar("duration", duration)
         self._coarse_solve_s = 0.0  # the NLP time of a coarse plan made as a guess, if any
         guesses = self._initial_guesses(goal, duration)
+        newton: dict[str, Any] | None = None
         if warm and self._last is not None:
             # The new goal's own duration (the thesis' time to turn that far): reusing the
             # previous plan's would make the solver waste motion over too long a time. The
             # guess itself (a simulation) is made only if the warm start fails.
             T = self._duration(goal, duration)
-            initial, multipliers = self._last["arrays"], (self._last["lam_x"], self._last["lam_g"])
+            initial, multipliers = _retimed(self._last, T, self.problem)
+            newton = self._newton_resolve(goal, T, initial, multipliers)
         else:
             initial, T = guesses[0]()
             multipliers = None
@@ -196,7 +202,12 @@ class CardPlanner:
         # at the final smoothing at once, down the homotopy only if that fails.
         direct = self.DIRECT and multipliers is None and goal.contacts is None
         direct = direct and goal.position is None
-        raw = self._solve(goal, T, initial, multipliers, direct=direct)
+        if newton is not None and newton["success"]:
+            raw = newton
+        else:
+            raw = self._solve(goal, T, initial, multipliers, direct=direct)
+            if newton is not None:  # the failed Newton re-solve's time is the plan's too
+                raw = {**raw, "solve_time_s": raw["solve_time_s"] + newton["solve_time_s"]}
         if direct and not raw["success"]:
             raw = self._solve(goal, T, initial, None)
         for retry in self._retries(goal, guesses, warm=multipliers is not None):
@@ -432,6 +443,17 @@ class CardPlanner:
     #: at N = 200 and 1.7-25 s at N = 400 (contact goals; from the coarse plan 0.4-0.6 s).
     COARSE_FIRST_KNOTS = 200
 
+    #: Whether a warm plan (from this planner's previous one) first tries Newton's method on
+    #: the NLP's KKT conditions (:mod:`planner.kkt_newton`) before IPOPT. At N = 50, for
+    #: −60° with the contacts moved, from the plan of −55° (re-timed, see :func:`_retimed`):
+    #: 5 Newton iterations, about 17 ms, to IPOPT's optimum (objective equal to 1e-6), where
+    #: IPOPT's warm start took 3 iterations and 38 ms.
+    NEWTON_RESOLVE = True
+
+    #: The Newton re-solve's KKT tolerances ``(primal_tol, dual_tol)`` where the final stage
+    #: is tight (spinning fingertips, whose IPOPT final stage runs at its tolerance 1e-8).
+    NEWTON_TIGHT_TOLERANCES: ClassVar[tuple[float, float]] = (1e-9, 1e-8)
+
     #: Later homotopy stages start at the previous stage's solution and multipliers with the
     #: solver's warm-start options (:attr:`~planner.nlp.PlanNLP.solve`'s ``warm_start``).
     WARM_STAGES = True
@@ -508,6 +530,48 @@ class CardPlanner:
             warm_start=warm,
             loose=loose,
         )
+
+    def _newton_resolve(
+        self,
+        goal: _Goal,
+        T: float,
+        initial: dict[str, NDArray[np.float64]],
+        multipliers: tuple[NDArray[np.float64], NDArray[np.float64]],
+    ) -> dict[str, Any] | None:
+        """Newton's method on the NLP's KKT conditions at the final smoothing from the
+        neighbouring plan (:mod:`planner.kkt_newton`), or ``None`` where it does not apply
+        (:attr:`NEWTON_RESOLVE` off, another solver than IPOPT, the minimum-time objective).
+        Its raw solution succeeds only if it converged; the caller then solves with IPOPT."""
+        newton = self._newton_solver()
+        if newton is None:
+            return None
+        parameters = self.nlp.parameters(
+            goal.theta,
+            T,
+            contacts_goal=goal.contacts,
+            position_goal=goal.position,
+            smoothing=self.SMOOTHING[-1],
+        )
+        # A tight planner's (spinning fingertips') tolerances as its IPOPT's (see _tight).
+        primal_tol, dual_tol = self.NEWTON_TIGHT_TOLERANCES if self._tight else (None, None)
+        return newton.solve(
+            parameters,
+            self.nlp.pack(initial),
+            *multipliers,
+            primal_tol=PRIMAL_TOL if primal_tol is None else primal_tol,
+            dual_tol=DUAL_TOL if dual_tol is None else dual_tol,
+        )
+
+    def _newton_solver(self) -> KKTNewton | None:
+        """The Newton re-solver of this planner's NLP (built on first use), or ``None``."""
+        if not self.NEWTON_RESOLVE:
+            return None
+        if self._newton is None or self._newton.nlp is not self.nlp:
+            try:
+                self._newton = KKTNewton(self.nlp)
+            except InputError:  # not an IPOPT NLP, or the minimum-time objective
+                return None
+        return self._newton
 
     def _via_effort(self, goal: _Goal, guess: Any) -> tuple[dict[str, Any], float]:
         """Solve the least-effort problem from ``guess()``, then this objective from there."""
@@ -715,6 +779,33 @@ class CardPlanner:
             objective={"name": self.nlp.objective, "value": raw["f"]},
             solver=solver_summary(raw, self.nlp),
         )
+
+
+def _retimed(
+    last: dict[str, Any], duration: float, problem: PlanarPlanProblem
+) -> tuple[dict[str, NDArray[np.float64]], tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """A plan's (scaled) arrays and multipliers as the start of a motion of ``duration`` [s].
+
+    The physics is rate independent: the same path over a longer time is the same motion
+    with every rate (fingertip velocities and spins, stage twists, the NRB helper) scaled by
+    the old duration over the new, and the objective (the step times rates squared) scales
+    by the same ratio, the multipliers with it. Started as it was, a plan of another
+    duration was far from the new one: Newton's method diverged on a 10% longer motion of
+    the same goal, and converged in one iteration from the re-timed plan; IPOPT's warm start
+    took 7 iterations where it took 3 from the re-timed one (N = 50, −60° with contacts).
+    """
+    ratio = float(last["duration"]) / float(duration)
+    arrays = last["arrays"]
+    rates = 2 * problem.n_contacts + problem.n_spin  # the controls that are rates
+    U = np.array(arrays["U"], dtype=float)
+    U[:rates] *= ratio
+    retimed = {
+        **arrays,
+        "U": U,
+        "V": np.asarray(arrays["V"]) * ratio,
+        "H": np.asarray(arrays["H"]) * ratio,
+    }
+    return retimed, (np.asarray(last["lam_x"]) * ratio, np.asarray(last["lam_g"]) * ratio)
 
 
 def _resampled(

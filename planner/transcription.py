@@ -25,6 +25,7 @@ __all__ = [
     "Variables",
     "nlp_solver_options",
     "run_nlp_solver",
+    "worst_violation",
 ]
 
 #: CasADi NLP solvers a plan NLP accepts by name.
@@ -246,6 +247,22 @@ def _status(stats: dict[str, Any]) -> tuple[str, bool]:
     return str(stats.get("return_status", stats.get("success"))), bool(stats.get("success", False))
 
 
+def worst_violation(
+    x: NDArray[np.float64], g: NDArray[np.float64], variables: Variables, constraints: Constraints
+) -> tuple[float, str]:
+    """The largest violation of the constraints' and the variables' bounds at ``x`` (with
+    constraint values ``g``), and the name of the constraint (or ``"variable bounds"``)."""
+    lbg, ubg = constraints.bounds()
+    violation = np.maximum(lbg - g, 0.0) + np.maximum(g - ubg, 0.0)
+    bound_violation = np.maximum(variables.lower - x, 0.0) + np.maximum(x - variables.upper, 0.0)
+    worst = int(np.argmax(violation)) if violation.size else 0
+    worst_value = float(violation.max(initial=0.0))
+    worst_name = constraints.name(worst)
+    if bound_violation.max(initial=0.0) > worst_value:
+        worst_value, worst_name = float(bound_violation.max()), "variable bounds"
+    return worst_value, worst_name
+
+
 def run_nlp_solver(
     solver: Any,
     name: str,
@@ -273,13 +290,7 @@ def run_nlp_solver(
     stats = solver.stats()
     x = np.asarray(sol["x"], dtype=float).reshape(-1)
     g = np.asarray(sol["g"], dtype=float).reshape(-1)
-    violation = np.maximum(lbg - g, 0.0) + np.maximum(g - ubg, 0.0)
-    bound_violation = np.maximum(variables.lower - x, 0.0) + np.maximum(x - variables.upper, 0.0)
-    worst = int(np.argmax(violation)) if violation.size else 0
-    worst_value = float(violation.max(initial=0.0))
-    worst_name = constraints.name(worst)
-    if bound_violation.max(initial=0.0) > worst_value:
-        worst_value, worst_name = float(bound_violation.max()), "variable bounds"
+    worst_value, worst_name = worst_violation(x, g, variables, constraints)
     status, solved = _status(stats)
     ok = solved and np.all(np.isfinite(x))
     return {

@@ -55,13 +55,16 @@ def test_csv_has_the_long_format_columns(run):
         ("ipopt", "cold"),
         ("ipopt", "warm"),
         ("ipopt", "hot"),
+        ("ipopt", "track"),
         ("baseline", "cold"),
         ("no-such-solver", "cold"),
         ("no-such-solver", "warm"),
         ("no-such-solver", "hot"),
+        ("no-such-solver", "track"),
         ("fake:crash", "cold"),
         ("fake:crash", "warm"),
         ("fake:crash", "hot"),
+        ("fake:crash", "track"),
     }
     assert {r["goal_set"] for r in rows} == {"card-rotation"}
     assert {r["knots"] for r in rows} == {"10"}
@@ -72,8 +75,8 @@ def test_the_library_default_plans_are_correct(run):
     mine = [r for r in rows if r["method"] == "ipopt"]
     assert all(r["success"] == "1" and r["correct"] == "1" for r in mine)
     assert all(float(r["solve_s"]) > 0 and float(r["build_s"]) > 0 for r in mine)
-    # A hot start re-solves the goal's own plan: warm-started at its solution, IPOPT may need
-    # no iteration at all.
+    # A hot start re-solves the goal's own plan: started at its solution, Newton's method (or
+    # IPOPT) may need no iteration at all.
     assert all(int(r["iterations"]) > 0 for r in mine if r["start"] != "hot")
     assert all(int(r["iterations"]) >= 0 for r in mine)
 
@@ -97,9 +100,9 @@ def test_failing_methods_are_recorded_as_failures(run):
         picked = [r for r in rows if r["method"] == name]
         assert picked
         assert all(r["success"] == "0" and r["correct"] == "0" for r in picked)
-        assert all(why in r["status"] for r in picked if r["start"] != "hot")
+        assert all(why in r["status"] for r in picked if r["start"] not in ("hot", "track"))
         # A goal with no cold plan has nothing to re-solve from: said so, not crashed.
-        assert all(r["status"] for r in picked if r["start"] == "hot")
+        assert all(r["status"] for r in picked if r["start"] in ("hot", "track"))
         assert result.summary[(name, 10, "cold")]["sgm_s"] == pytest.approx(TINY.time_limit_s)
 
 

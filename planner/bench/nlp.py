@@ -3,7 +3,7 @@
 Goal sets (:data:`~planner.bench.nlp_sets.GOAL_SETS`): card rotations, rotations with contact
 goals, contacts moved with the card held still, hemi-ellipsoid yaw and height goals. For each
 goal set × knot count ``N`` × method the planner is built once (construction timed apart) and
-every goal is planned from three starts:
+every goal is planned from three starts (card goals from four):
 
 - **cold**: from the simulator's guess, ``plan(goal, warm=False)``;
 - **warm**: the goal's neighbour planned cold first (untimed), then
@@ -11,7 +11,10 @@ every goal is planned from three starts:
 - **hot**: right after the goal's cold plan, ``plan(goal, warm=True)`` again: a re-solve of
   the same goal from its own plan (the card's planner: one solve at the final smoothing from
   the previous arrays and multipliers; the hemi-ellipsoid's: its warm path, the smoothing
-  ladder from the previous arrays).
+  ladder from the previous arrays);
+- **track** (card goals): then ``plan(goal.track, warm=True)``: one cycle of a 100 Hz
+  replanning loop, the goal moved a little further (:data:`~planner.bench.nlp_sets.TRACK_DEG`,
+  :data:`~planner.bench.nlp_sets.TRACK_M`) and planned from the goal's plan.
 
 Plans are made with ``verify=False`` and then judged by ``plan.verify()`` (re-simulation by
 the converged simulator): **success** = a plan came back (no :class:`~planner.plan.PlanningError`),
@@ -286,6 +289,14 @@ def _unit(
                 else Outcome(None, float("nan"), float("nan"), 0, "no cold plan to start from")
             )
             rows.append(_row(goal_set, goal, knots, "hot", method, build_s, hot))
+        if "track" in method.starts and goal.track is not None:
+            # One cycle of a replanning loop: the goal a little further, from this goal's plan.
+            track = (
+                runner.run(*goal.track, True)
+                if cold.plan is not None
+                else Outcome(None, float("nan"), float("nan"), 0, "no cold plan to start from")
+            )
+            rows.append(_row(goal_set, goal, knots, "track", method, build_s, track))
     return rows
 
 

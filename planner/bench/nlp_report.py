@@ -147,7 +147,7 @@ def headline(rows: Sequence[Row], preset: NLPBenchSettings) -> dict[str, Any]:
             out["objective_ratio_max"] = float(np.max(ratio))
             out["objective_no_worse"] = int(np.sum(ratio <= 1.0 + 1e-6))
     target = _pick(rows, method=DEFAULT, set="card-rotation-contacts", knots=100)
-    for start in ("cold", "warm", "hot"):
+    for start in ("cold", "warm", "hot", "track"):
         s = stats([r for r in target if r[START] == start], preset)
         if s.get("rows"):
             out[f"n100_contacts_{start}_median_s"] = s["median_s"]
@@ -160,6 +160,10 @@ def headline(rows: Sequence[Row], preset: NLPBenchSettings) -> dict[str, Any]:
     hot = stats(_pick(rows, method=DEFAULT, knots=50, start="hot", set=frozenset(card)), preset)
     if hot.get("rows"):
         out["n50_hot_median_s"] = hot["median_s"]
+    track = stats(_pick(rows, method=DEFAULT, knots=50, start="track", set=frozenset(card)), preset)
+    if track.get("rows"):
+        out["n50_track_median_s"] = track["median_s"]
+        out["n50_track_correct_rate"] = track["correct_rate"]
     return out
 
 
@@ -229,17 +233,30 @@ def _goal_lines(head: dict[str, Any], preset: NLPBenchSettings) -> list[str]:
             f"- **N = 100 rotation+contact card goal < 20 ms median**: cold "
             f"{_ms(t)} ms (correct {_pct(head['n100_contacts_cold_correct_rate'])}); warm "
             f"{_ms(head.get('n100_contacts_warm_median_s', np.nan))} ms, hot "
-            f"{_ms(head.get('n100_contacts_hot_median_s', np.nan))} ms — "
+            f"{_ms(head.get('n100_contacts_hot_median_s', np.nan))} ms, track "
+            f"{_ms(head.get('n100_contacts_track_median_s', np.nan))} ms — cold "
             f"{_met(bool(np.isfinite(t) and t < 0.02))}."
         )
     if "n50_warm_median_s" in head:
         t = head["n50_warm_median_s"]
+        text = (
+            f"- **Neighbouring-goal re-solve at N = 50 < 10 ms median** (card sets). From the "
+            f"plan of a neighbour 5° (2 mm) away (*warm*): {_ms(t)} ms per plan call "
+            f"({_ms(head['n50_warm_median_nlp_s'])} ms of it in the solvers; correct "
+            f"{_pct(head['n50_warm_correct_rate'])}) — "
+            f"{_met(bool(np.isfinite(t) and t < 0.01))}"
+        )
+        if "n50_track_median_s" in head:
+            u = head["n50_track_median_s"]
+            text += (
+                f". One cycle of a 100 Hz loop, the goal 0.5° (0.1 mm) further from the goal's "
+                f"own plan (*track*): {_ms(u)} ms (correct "
+                f"{_pct(head['n50_track_correct_rate'])}) — "
+                f"{_met(bool(np.isfinite(u) and u < 0.01))}"
+            )
         lines.append(
-            f"- **Neighbouring-goal re-solve at N = 50 < 10 ms median** (warm start, card "
-            f"sets): {_ms(t)} ms per plan call ({_ms(head['n50_warm_median_nlp_s'])} ms of it "
-            f"in IPOPT; correct {_pct(head['n50_warm_correct_rate'])}); the same goal "
-            f"re-solved (hot) {_ms(head.get('n50_hot_median_s', np.nan))} ms — "
-            f"{_met(bool(np.isfinite(t) and t < 0.01))}."
+            text + f". The same goal re-solved (*hot*): "
+            f"{_ms(head.get('n50_hot_median_s', np.nan))} ms."
         )
     return lines or ["- No library-default rows in this run."]
 
@@ -313,7 +330,12 @@ def render_markdown(
         "the hemi-ellipsoid goes down the whole smoothing ladder from the neighbour's "
         "arrays, the card starts cold). *hot*: right after the "
         "goal's cold plan, `plan(goal, warm=True)` again, a re-solve of the same goal from "
-        "its own solution.",
+        "its own solution. *track* (card goals): then `plan(next goal, warm=True)`, one "
+        "cycle of a 100 Hz replanning loop: the goal's rotation 0.5° further (a goal turning "
+        "at 50°/s), or its contacts 0.1 mm further (10 mm/s). The card planner's warm plans "
+        "first try Newton's method on the NLP's KKT conditions from the previous plan, "
+        "re-timed to the new duration (`planner.kkt_newton`), and IPOPT's warm start if "
+        "that does not converge.",
         "- **Time** (`solve_s`): wall-clock time of the `plan(..., verify=False)` call, "
         "retries, initial guess and smoothing stages included; `nlp_s` is the part spent "
         "inside the NLP solver. Verification is timed separately (`verify_s`).",

@@ -39,12 +39,16 @@ class Goal:
         angle: Final rotation (card) or yaw (hemi-ellipsoid) [rad].
         target: Card: ``(2, 2)`` final contacts [m] or ``None``; hemi: ``(3,)`` heights [m].
         neighbour: ``(angle, target)`` of the neighbouring goal planned before a warm start.
+        track: ``(angle, target)`` of the goal one cycle of a 100 Hz replanning loop further
+            along (from the neighbour through this goal): the *track* start plans it from
+            this goal's plan; ``None``: no track start.
     """
 
     name: str
     angle: float
     target: Any
     neighbour: tuple[float, Any]
+    track: tuple[float, Any] | None = None
 
 
 @dataclass(frozen=True)
@@ -70,6 +74,12 @@ class GoalSet:
     description: str = ""
 
 
+#: One cycle of a 100 Hz replanning loop (the *track* start): the goal's rotation moves
+#: 0.5° (a goal turning at 50°/s), or its contacts 0.1 mm (at 10 mm/s).
+TRACK_DEG = 0.5
+TRACK_M = 1e-4
+
+
 def _deg(x: float) -> float:
     return float(np.radians(x))
 
@@ -85,7 +95,13 @@ GOAL_SETS: dict[str, GoalSet] = {
             "card-rotation",
             "card",
             tuple(
-                Goal(f"{d:g}deg", _deg(d), None, (_deg(d + 5 if d < -10 else d - 5), None))
+                Goal(
+                    f"{d:g}deg",
+                    _deg(d),
+                    None,
+                    (_deg(d + 5 if d < -10 else d - 5), None),
+                    (_deg(d - TRACK_DEG if d < -10 else d + TRACK_DEG), None),
+                )
                 for d in (-45.0, -10.0, -75.0)
             ),
             description="final rotation only (nrb objective, the planner's duration)",
@@ -99,12 +115,14 @@ GOAL_SETS: dict[str, GoalSet] = {
                     _deg(-30),
                     _c(0.003, 0.015),
                     (_deg(-35), _c(0.003, 0.015)),
+                    (_deg(-30 + TRACK_DEG), _c(0.003, 0.015)),
                 ),
                 Goal(
                     "-60deg c(6,18)mm",
                     _deg(-60),
                     _c(0.006, 0.018),
                     (_deg(-55), _c(0.006, 0.018)),
+                    (_deg(-60 - TRACK_DEG), _c(0.006, 0.018)),
                 ),
             ),
             planner={"contact_goal": True},
@@ -113,7 +131,15 @@ GOAL_SETS: dict[str, GoalSet] = {
         GoalSet(
             "card-held-still",
             "card",
-            (Goal("0deg c(3,18)mm", 0.0, _c(0.003, 0.018), (0.0, _c(0.003, 0.016))),),
+            (
+                Goal(
+                    "0deg c(3,18)mm",
+                    0.0,
+                    _c(0.003, 0.018),
+                    (0.0, _c(0.003, 0.016)),
+                    (0.0, _c(0.003, 0.018 + TRACK_M)),
+                ),
+            ),
             planner={"contact_goal": True, "objective": "effort"},
             duration=6.0,
             description="contacts moved with the card held still (θ = 0, effort, 6 s)",
@@ -160,7 +186,8 @@ class Outcome:
 
 
 class _Counted:
-    """Wraps a built NLP's ``solve`` to add up the solver's time and iterations."""
+    """Wraps a built NLP's (or a Newton re-solver's) ``solve`` to add up the solver's time and
+    iterations."""
 
     def __init__(self, nlp: Any) -> None:
         self.nlp, self.solve = nlp, nlp.solve
@@ -190,7 +217,9 @@ class Runner:
         """Plan (``warm``: from this planner's previous plan); failures become outcomes."""
         # The planner's own NLP and those of its fallback routes (built on their first use:
         # one built during this call is not counted).
-        nlps = [getattr(self.planner, name, None) for name in ("nlp", "_effort", "_monotone")]
+        # The card planner's Newton re-solver (planner.kkt_newton) is one of its solvers too.
+        names = ("nlp", "_effort", "_monotone", "_newton")
+        nlps = [getattr(self.planner, name, None) for name in names]
         counters = [_Counted(n) for n in nlps if n is not None]
         for c in counters:
             c.nlp.solve = c
@@ -229,7 +258,7 @@ class NLPMethod:
         make: Builds the runner (its exceptions are recorded as failures of every goal).
         problems: The problems (``"card"``, ``"hemi"``) it applies to.
         max_knots: Largest ``N`` it is run at.
-        starts: The starts it is run from (``"cold"``, ``"warm"``, ``"hot"``).
+        starts: The starts it is run from (``"cold"``, ``"warm"``, ``"hot"``, ``"track"``).
         goal_sets: The goal sets it is run on (``None``: every set of its problems).
     """
 
@@ -238,7 +267,7 @@ class NLPMethod:
     make: Callable[[GoalSet, int], Runner]
     problems: tuple[str, ...] = ("card", "hemi")
     max_knots: int = 400
-    starts: tuple[str, ...] = ("cold", "warm", "hot")
+    starts: tuple[str, ...] = ("cold", "warm", "hot", "track")
     goal_sets: tuple[str, ...] | None = None
 
 

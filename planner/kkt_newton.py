@@ -1,0 +1,492 @@
+r"""Newton's method on the card NLP's optimality conditions, from a neighbouring solution.
+
+A replanning loop re-solves the plan NLP (:mod:`planner.nlp`) for a goal next to one it has
+just solved. IPOPT cannot do that quickly: a call that takes no iteration at all costs about
+7 ms at N = 50 on a 2-core machine, and each iteration factorises the whole KKT matrix (about
+2400 rows) with pivoting. Here the re-solve is Newton's method on the KKT conditions
+
+.. math::  ∇f + J^T λ_g + λ_x = 0, \quad g_A(x) = b_A, \quad x_B = b_B,
+
+with the active set ``A`` (inequality rows at a bound) and ``B`` (variables at a bound)
+chosen, at every iterate, by the primal-dual active-set rule from the iterate and its
+multipliers (a row is active where ``λ + (g - b)`` points outward), starting from the
+neighbour's solution and multipliers.
+
+**One step is cheap because of the NLP's structure.** Each interval's 12 stage twists and 3
+NRB helpers appear only in that interval's rows, and its 12 equilibrium rows determine the
+stage twists (the physics has one twist per state). Those 27 unknowns per interval are
+eliminated by a batched dense solve (the interval's block is invertible: its equilibrium
+Jacobian in the twists is, and the NRB objective is strictly convex in its helper); what
+remains (states, controls, the multipliers of continuity, speed, initial and goal rows; about
+1000 unknowns at N = 50) is a band matrix of half-width about 20 in interval order, solved by
+LAPACK's banded LU with partial pivoting (``dgbsv``).
+
+**Damped where the physics is flat.** The contacts' smoothed dissipation is nearly flat
+along a slip, so the KKT matrix is nearly singular (condition numbers of 1e12 were seen at
+N = 10) and a full step can be huge. Every step is regularised proximally (``+δ_x`` on the
+variables, ``-δ`` on the active rows, against the current multipliers: the fixed point is
+exact), and a step that makes the KKT residual grow more than :data:`RESIDUAL_GROWTH` times
+is computed again with ``δ_x`` :data:`DAMPING_FACTOR` times larger (Levenberg-Marquardt).
+
+**A re-solve is a solution only if it says so.** It converges when, at one iterate, every
+KKT condition holds to :data:`PRIMAL_TOL` / :data:`DUAL_TOL` (scaled units): stationarity,
+every constraint and bound, multipliers of the right sign on active rows, zero on the others.
+Those are the conditions IPOPT stops on, at tolerances no looser than the card planner's
+final IPOPT stage. It gives up, and says so in its status, when the damping needed exceeds
+:data:`MAX_DAMPING` (outside Newton's region of convergence: a goal too far from the
+neighbour's), when the linear algebra fails, or after :data:`MAX_ITERATIONS` steps. The
+caller (:meth:`planner.planning.CardPlanner.plan`) then solves with IPOPT as before.
+
+Newton's method follows the neighbour's local minimum as the goal moves (its KKT point
+continues smoothly where the minimum is regular); it does not search, so it is used only
+from a neighbour, and its plan is verified like any other. Measured at N = 50 (2-core AMD
+EPYC), from the re-timed plan of a goal 5° away: 3 to 5 steps, 17 to 24 ms, to IPOPT's
+optimum (objective equal to 1e-7), where IPOPT's warm start took 3 to 7 iterations and 38
+to 86 ms; the same goal again: 1 to 2 ms.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+from scipy.linalg import lapack
+
+from ._validation import positive_scalar
+from .exceptions import InputError
+from .transcription import worst_violation
+
+__all__ = ["DUAL_TOL", "MAX_ITERATIONS", "PRIMAL_TOL", "KKTNewton"]
+
+#: Largest violation of a constraint or bound at a solution (scaled units: mm, mm/s, N·mm):
+#: IPOPT's acceptable constraint violation in the card planner's final (loose) stage.
+PRIMAL_TOL = 1e-6
+#: Largest stationarity residual at a solution, relative to ``1 + max |∇f|`` (IPOPT's loose
+#: stage stops at 1e-5).
+DUAL_TOL = 1e-6
+#: Newton steps (taken or computed again) before the re-solve gives up (converging re-solves
+#: from a neighbour 5° away took 3 to 6 at N = 50).
+MAX_ITERATIONS = 10
+#: A step is taken if the KKT residual (each part over its tolerance) at least does not grow
+#: more than this many times (a first step from a neighbour's plan may: 1.5× at N = 50);
+#: otherwise it is computed again with the variables' regularisation :data:`DAMPING_FACTOR`
+#: times larger (and that is lowered again after every step taken).
+RESIDUAL_GROWTH = 10.0
+DAMPING_FACTOR = 100.0
+#: The re-solve gives up when the damping needed exceeds this.
+MAX_DAMPING = 1.0
+
+#: Proximal regularisation of the active rows in every Newton step (see :meth:`KKTNewton._step`).
+CONSTRAINT_REGULARISATION = 1e-8
+
+#: Proximal regularisation of the variables in a Newton step, ``(H + δ_x I) dx``: the
+#: smallest (see :data:`RESIDUAL_GROWTH` for when it is raised).
+PRIMAL_REGULARISATION = 1e-9
+
+#: Per interval: the stage twists (12), the equilibrium rows (12) and the NRB helper (3).
+_ELIMINATED = 27
+_TWISTS_ROWS = 24
+
+
+class _Buffered:
+    """A CasADi function called through a buffer bound to numpy arrays: converting a call's
+    outputs from DM took 3 ms at N = 50, twice the evaluation itself."""
+
+    def __init__(self, function: ca.Function) -> None:
+        self._buffer, self._trigger = function.buffer()
+        self._args = [np.zeros(function.nnz_in(i)) for i in range(function.n_in())]
+        self._out = [np.zeros(function.nnz_out(i)) for i in range(function.n_out())]
+        for i, a in enumerate(self._args):
+            self._buffer.set_arg(i, memoryview(a))  # type: ignore[call-arg, arg-type]
+        for i, r in enumerate(self._out):
+            self._buffer.set_res(i, memoryview(r))  # type: ignore[call-arg, arg-type]
+
+    def __call__(self, *args: NDArray[np.float64]) -> list[NDArray[np.float64]]:
+        """The outputs (dense nonzeros, copies) at ``args``."""
+        for slot, value in zip(self._args, args, strict=True):
+            slot[:] = value
+        self._trigger()
+        return [r.copy() for r in self._out]
+
+
+@dataclass(frozen=True)
+class _Entries:
+    """Where a group of KKT-matrix entries go: ``target[i]`` takes ``values[source[i]]``."""
+
+    target: NDArray[np.int64]
+    source: NDArray[np.int64]
+
+
+class KKTNewton:
+    """Newton's method on a built card NLP's KKT conditions (see the module docstring).
+
+    Args:
+        nlp: A :class:`~planner.nlp.PlanNLP` built for IPOPT (whose derivative functions this
+            uses), with a fixed duration (not the ``"time"`` objective).
+
+    Raises:
+        InputError: The NLP has no derivative functions or not the structure above.
+    """
+
+    def __init__(self, nlp: Any) -> None:
+        d = getattr(nlp, "derivatives", None)
+        if d is None:
+            raise InputError("nlp", nlp.solver_name, "a plan NLP built for IPOPT")
+        if nlp.objective == "time":
+            raise InputError("nlp", "objective 'time'", "a fixed duration (T not a variable)")
+        self.nlp = nlp
+        var, con = nlp.variables, nlp.constraints
+        p = nlp.problem
+        n, N = p.n_contacts, nlp.knots
+        nx, nu = 3 + 2 * n, 2 * n + p.n_spin + p.n_fn
+        nv = var.size
+        self.lbg, self.ubg = con.bounds()
+        ng = self.lbg.size
+        self.lbx, self.ubx = var.lower, var.upper
+        m = 12 + nx + n  # an interval's rows: equilibrium, continuity, speeds
+        first = nx  # the initial state's rows come first
+        x_sym = ca.MX.sym("x", nv)
+        p_sym = ca.MX.sym("p", int(d["grad_f"].size1_in(1)))
+        lam = ca.MX.sym("lam_g", ng)
+        f, gf = d["grad_f"](x_sym, p_sym)
+        g, J = d["jac_g"](x_sym, p_sym)
+        H = d["hess_lag"](x_sym, p_sym, 1.0, lam)
+        self._J_sp, self._H_sp = J.sparsity(), H.sparsity()
+        nz = (ca.sparsity_cast(M, ca.Sparsity.dense(M.nnz(), 1)) for M in (J, H))
+        parts = [ca.densify(e) for e in (f, gf, g)]
+        self._first = _Buffered(ca.Function("kkt_first", [x_sym, p_sym], [*parts, next(nz)]))
+        self._hessian = _Buffered(ca.Function("kkt_hessian", [x_sym, p_sym, lam], [next(nz)]))
+
+        def block(name: str, k: int, size: int) -> NDArray[np.int64]:
+            return var.layout[name][0] + k * size + np.arange(size)
+
+        # Unified indices: variable i is i, constraint row r is nv + r.
+        rows = nv + first + m * np.arange(N)[:, None]
+        eliminated = np.stack(
+            [
+                np.r_[block("V", k, 12), rows[k, 0] + np.arange(12), block("H", k, 3)]
+                for k in range(N)
+            ]
+        )
+        local = [  # per interval, the kept unknowns its eliminated block couples to
+            np.r_[block("X", k, nx), block("U", k, nu), rows[k, 0] + 12 + np.arange(nx)]
+            for k in range(N)
+        ]
+        kept = [nv + np.arange(first)]  # the initial state's multipliers, then interval order
+        for k in range(N):
+            speed = rows[k, 0] + 12 + nx + np.arange(n)
+            kept += [block("X", k, nx), block("U", k, nu), speed, local[k][nx + nu :]]
+        kept += [block("X", N, nx), nv + np.arange(first + m * N, ng)]
+        kept_all = np.concatenate(kept)
+        fixed = np.flatnonzero(self.lbx == self.ubx)
+        cover = np.concatenate([eliminated.reshape(-1), kept_all, fixed])
+        if cover.size != nv + ng or np.unique(cover).size != nv + ng:
+            raise InputError("nlp", "an unexpected layout", "the card NLP of planner.nlp")
+        twists = eliminated[:, np.r_[0:12, 24:27]]
+        if np.any(np.isfinite(self.lbx[twists])) or np.any(np.isfinite(self.ubx[twists])):
+            raise InputError("nlp", "bounded stage twists", "unbounded stage twists and helpers")
+        self.nv, self.ng, self.N = nv, ng, N
+        self._eliminated, self._kept, self._fixed = eliminated, kept_all, fixed
+        nS = kept_all.size
+        # Role of each unified index: its interval and place in the eliminated blocks, or
+        # its place in the kept system, or -1 (a fixed variable).
+        e_interval = np.full(nv + ng, -1)
+        e_place = np.full(nv + ng, -1)
+        e_interval[eliminated.reshape(-1)] = np.repeat(np.arange(N), _ELIMINATED)
+        e_place[eliminated.reshape(-1)] = np.tile(np.arange(_ELIMINATED), N)
+        k_place = np.full(nv + ng, -1)
+        k_place[kept_all] = np.arange(nS)
+        # Each kept unknown's interval and place among the unknowns an eliminated block
+        # couples to (the intervals' sets are disjoint).
+        owner = np.full(nv + ng, -1)
+        slot = np.full(nv + ng, -1)
+        for k in range(N):
+            owner[local[k]], slot[local[k]] = k, np.arange(local[k].size)
+        self._local = np.stack([k_place[idx] for idx in local])  # (N, nL) kept places
+        nL = self._local.shape[1]
+        # The KKT matrix's entries, from J's and H's nonzeros (values = [J nz, H nz]).
+        jr, jc = (np.asarray(a, dtype=np.int64) for a in self._J_sp.get_triplet())
+        hr, hc = (np.asarray(a, dtype=np.int64) for a in self._H_sp.get_triplet())
+        nJ = jr.size
+        off = hr != hc
+        R = np.r_[nv + jr, jc, hr, hc[off]]
+        C = np.r_[jc, nv + jr, hc, hr[off]]
+        src = np.r_[np.arange(nJ), np.arange(nJ), nJ + np.arange(hr.size), nJ + np.flatnonzero(off)]
+        use = (k_place[R] >= 0) | (e_interval[R] >= 0)
+        use &= (k_place[C] >= 0) | (e_interval[C] >= 0)  # no fixed variable's entries
+        R, C, src = R[use], C[use], src[use]
+        eR, eC = e_interval[R], e_interval[C]
+        both = (eR >= 0) & (eC >= 0)
+        if np.any(eR[both] != eC[both]):
+            raise InputError("nlp", "coupled intervals", "intervals coupled only by states")
+        in_A = both
+        in_B = (eR >= 0) & (eC < 0)  # K[E, L]; K[L, E] is its transpose
+        in_C = (eR < 0) & (eC < 0)
+        b_local = slot[C[in_B]]
+        if np.any(owner[C[in_B]] != eR[in_B]):
+            raise InputError("nlp", "an unexpected coupling", "the card NLP of planner.nlp")
+        E2 = _ELIMINATED * _ELIMINATED
+        # The NRB helper couples to no twist or equilibrium row (only to the state and
+        # controls, through the objective): its 3 × 3 blocks are then solved apart.
+        pa, pb = e_place[R[in_A]], e_place[C[in_A]]
+        self._split = not np.any((pa < _TWISTS_ROWS) != (pb < _TWISTS_ROWS))
+        self._A = _Entries(
+            eR[in_A] * E2 + e_place[R[in_A]] * _ELIMINATED + e_place[C[in_A]], src[in_A]
+        )
+        self._B = _Entries((eR[in_B] * _ELIMINATED + e_place[R[in_B]]) * nL + b_local, src[in_B])
+        cr, cc = k_place[R[in_C]], k_place[C[in_C]]
+        local_r = np.repeat(self._local, nL, axis=1).reshape(-1)
+        local_c = np.tile(self._local, (1, nL)).reshape(-1)
+        bw = int(max(np.abs(cr - cc).max(), np.abs(local_r - local_c).max()))
+        self.kl = self.ku = bw
+        self._ldab = 2 * bw + bw + 1
+        self._nS = nS
+
+        def band(i: NDArray[np.int64], j: NDArray[np.int64]) -> NDArray[np.int64]:
+            # LAPACK's band storage for dgbsv (kl extra rows on top), column-major, flat.
+            return j * self._ldab + (2 * bw + i - j)
+
+        self._C = _Entries(band(cr, cc), src[in_C])
+        self._S = band(local_r, local_c)
+        every = np.arange(nS)
+        self._S_diagonal = band(every, every)
+        # Each kept row's places in the band (-1 outside the matrix), to replace pinned rows.
+        columns = every[:, None] + np.arange(-bw, bw + 1)[None, :]
+        rows_of = np.broadcast_to(every[:, None], columns.shape)
+        self._band_rows = np.where(
+            (columns >= 0) & (columns < nS), band(rows_of, np.clip(columns, 0, nS - 1)), -1
+        )
+        # Where the regularisation goes: +δ_x on variables, -δ on rows.
+        self._S_is_variable = kept_all < nv
+        place = np.arange(_ELIMINATED)
+        self._A_diagonal = (
+            np.arange(N)[:, None] * E2 + place[None, :] * (_ELIMINATED + 1)
+        ).reshape(-1)
+        self._A_is_variable = np.tile((place < 12) | (place >= _TWISTS_ROWS), N)
+        self._jr, self._jc = jr, jc
+        self._hr, self._hc, self._h_off = hr, hc, off
+        self._eq = self.lbg == self.ubg
+        self._fixed_mask = np.zeros(nv, dtype=bool)
+        self._fixed_mask[fixed] = True
+
+    def solve(
+        self,
+        parameters: NDArray[np.float64],
+        x0: NDArray[np.float64],
+        lam_x0: NDArray[np.float64],
+        lam_g0: NDArray[np.float64],
+        *,
+        primal_tol: float = PRIMAL_TOL,
+        dual_tol: float = DUAL_TOL,
+    ) -> dict[str, Any]:
+        """Newton's method from ``(x0, lam_x0, lam_g0)`` for the NLP's ``parameters``.
+
+        ``primal_tol`` [scaled units] and ``dual_tol`` [relative] are the KKT tolerances
+        (defaults :data:`PRIMAL_TOL`, :data:`DUAL_TOL`).
+
+        Returns the raw solution in :func:`planner.transcription.run_nlp_solver`'s format;
+        ``success`` only if every KKT condition holds to the tolerances (``status``
+        ``"Newton_Converged"``), else ``status`` says why it stopped (``"Newton_Diverged"``,
+        ``"Newton_Singular"``, ``"Maximum_Iterations_Exceeded"``).
+        """
+        t0 = time.perf_counter()
+        x = np.array(x0, dtype=float)
+        x[self._fixed_mask] = self.lbx[self._fixed_mask]
+        lam_x = np.array(lam_x0, dtype=float)
+        lam_g = np.array(lam_g0, dtype=float)
+        status, iterations = "Maximum_Iterations_Exceeded", 0
+        tolerances = (
+            positive_scalar("primal_tol", primal_tol),
+            positive_scalar("dual_tol", dual_tol),
+        )
+        f, gf, g, jnz = self._first(x, parameters)
+        residual, converged = self._residual(x, lam_x, lam_g, gf, g, jnz, tolerances)
+        damping = PRIMAL_REGULARISATION
+        while not converged:
+            if iterations == MAX_ITERATIONS:
+                break
+            if damping > MAX_DAMPING or not np.isfinite(residual):
+                status = "Newton_Diverged"
+                break
+            iterations += 1
+            (hnz,) = self._hessian(x, parameters, lam_g)
+            step = self._step(x, lam_x, lam_g, gf, g, jnz, hnz, damping)
+            if step is None:
+                status = "Newton_Singular"
+                break
+            trial = self._first(step[0], parameters)
+            trial_residual, trial_converged = self._residual(
+                step[0], step[1], step[2], trial[1], trial[2], trial[3], tolerances
+            )
+            if not trial_residual <= RESIDUAL_GROWTH * residual:
+                # A step along a nearly flat direction of the smoothed physics: damp and
+                # try again from the same iterate (Levenberg-Marquardt).
+                damping *= DAMPING_FACTOR
+                continue
+            damping = max(PRIMAL_REGULARISATION, damping / DAMPING_FACTOR)
+            (x, lam_x, lam_g), (f, gf, g, jnz) = step, trial
+            residual, converged = trial_residual, trial_converged
+        if converged:
+            status = "Newton_Converged"
+        success = status == "Newton_Converged"
+        worst, where = worst_violation(x, g, self.nlp.variables, self.nlp.constraints)
+        return {
+            "x": x,
+            "arrays": self.nlp.variables.unpack(x),
+            "lam_x": lam_x,
+            "lam_g": lam_g,
+            "f": float(f[0]),
+            "status": status,
+            "success": bool(success),
+            "iterations": iterations,
+            "solve_time_s": time.perf_counter() - t0,
+            "worst_violation": worst,
+            "worst_constraint": where,
+        }
+
+    def _jacobian_t(
+        self, jnz: NDArray[np.float64], lam: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """``Jᵀ λ`` from J's nonzeros."""
+        return np.asarray(np.bincount(self._jc, jnz * lam[self._jr], self.nv), dtype=float)
+
+    def _active(
+        self,
+        value: NDArray[np.float64],
+        lam: NDArray[np.float64],
+        lo: NDArray[np.float64],
+        hi: NDArray[np.float64],
+    ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+        """The primal-dual active-set rule: (at the upper bound, at the lower bound)."""
+        with np.errstate(invalid="ignore"):
+            upper = np.isfinite(hi) & (lam + (value - hi) > 0.0)
+            lower = np.isfinite(lo) & (lam + (value - lo) < 0.0) & ~upper
+        return upper, lower
+
+    def _residual(
+        self,
+        x: NDArray[np.float64],
+        lam_x: NDArray[np.float64],
+        lam_g: NDArray[np.float64],
+        gf: NDArray[np.float64],
+        g: NDArray[np.float64],
+        jnz: NDArray[np.float64],
+        tolerances: tuple[float, float],
+    ) -> tuple[float, bool]:
+        """The KKT residual's size (the largest of its parts, each against its tolerance),
+        and whether every condition holds."""
+        stationarity = gf + self._jacobian_t(jnz, lam_g) + lam_x
+        primal_tol, dual_tol = tolerances
+        dual = float(np.abs(stationarity).max()) / (dual_tol * (1.0 + float(np.abs(gf).max())))
+        with np.errstate(invalid="ignore"):
+            primal = max(
+                float(np.max(np.maximum(self.lbg - g, g - self.ubg), initial=0.0)),
+                float(np.max(np.maximum(self.lbx - x, x - self.ubx), initial=0.0)),
+            )
+            # A multiplier may be non-zero only at its bound, and only pushing outward.
+            sign = 0.0
+            for value, lam, lo, hi in (
+                (g, lam_g, self.lbg, self.ubg),
+                (x, lam_x, self.lbx, self.ubx),
+            ):
+                free = lo < hi
+                at_hi = np.abs(value - hi) <= primal_tol
+                at_lo = np.abs(value - lo) <= primal_tol
+                wrong = np.where(lam > 0, ~at_hi, np.where(lam < 0, ~at_lo, False)) & free
+                sign = max(sign, float(np.abs(lam[wrong]).max(initial=0.0)))
+        scaled = max(dual, primal / primal_tol, sign / dual_tol)
+        return scaled, bool(scaled <= 1.0)
+
+    def _step(
+        self,
+        x: NDArray[np.float64],
+        lam_x: NDArray[np.float64],
+        lam_g: NDArray[np.float64],
+        gf: NDArray[np.float64],
+        g: NDArray[np.float64],
+        jnz: NDArray[np.float64],
+        hnz: NDArray[np.float64],
+        damping: float = PRIMAL_REGULARISATION,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None:
+        """One Newton step on the KKT conditions with the active set of this iterate; the new
+        ``(x, lam_x, lam_g)``, or ``None`` if the step's linear algebra failed."""
+        nv, N, nS = self.nv, self.N, self._nS
+        values = np.r_[jnz, hnz]
+        g_up, g_lo = self._active(g, lam_g, self.lbg, self.ubg)
+        x_up, x_lo = self._active(x, lam_x, self.lbx, self.ubx)
+        g_up |= self._eq
+        x_up |= self._fixed_mask
+        # Right-hand side on the unified index: -∇f for the variables, -(g - b) for active
+        # rows, 0 for inactive rows (their multiplier is set to 0), b - x at active bounds.
+        row_target = np.where(g_up, self.ubg, np.where(g_lo, self.lbg, 0.0))
+        row_active = g_up | g_lo
+        # Active rows are regularised proximally, J dx - δ (λ⁺ - λ) = b - g: the card's
+        # equilibrium rows are nearly dependent where both fingers slide in parallel (the
+        # smoothed dissipation is flat along a slip), and the fixed point is still exact.
+        proximal = CONSTRAINT_REGULARISATION * lam_g
+        rhs = np.r_[-gf, np.where(row_active, row_target - g - proximal, 0.0)]
+        x_active = x_up | x_lo
+        x_target = np.where(x_up, self.ubx, self.lbx)
+        rhs[:nv][x_active] = (x_target - x)[x_active]
+        identity = np.r_[x_active, ~row_active]  # rows replaced by "this unknown = rhs"
+        # The eliminated blocks: A_k z_k + B_k y_L = r_k per interval (the regularisation on
+        # their diagonals: δ_x on the twists and helpers, -δ on the equilibrium rows).
+        # (Only the twists and equilibrium rows are a 24 × 24 block with the helper's 3 × 3
+        # apart: 25% fewer operations, the dense solves being most of a step's time.)
+        E = _ELIMINATED
+        nL = self._local.shape[1]
+        A = np.zeros(N * E * E)
+        A[self._A.target] = values[self._A.source]
+        A[self._A_diagonal] += np.where(self._A_is_variable, damping, -CONSTRAINT_REGULARISATION)
+        B = np.zeros(N * E * nL)
+        B[self._B.target] = values[self._B.source]
+        A3, B3 = A.reshape(N, E, E), B.reshape(N, E, nL)
+        r_A = rhs[self._eliminated]
+        right = np.concatenate([B3, r_A[:, :, None]], axis=2)
+        try:
+            if self._split:
+                solved = np.empty_like(right)
+                t = _TWISTS_ROWS
+                solved[:, :t] = np.linalg.solve(A3[:, :t, :t], right[:, :t])
+                solved[:, t:] = np.linalg.solve(A3[:, t:, t:], right[:, t:])
+            else:
+                solved = np.linalg.solve(A3, right)
+        except np.linalg.LinAlgError:
+            return None
+        # The kept system S y = r_S, S = C - Σ B_kᵀ A_k⁻¹ B_k, in band storage.
+        reduced = B3.transpose(0, 2, 1) @ solved  # (N, nL, nL + 1)
+        ab = np.zeros(nS * self._ldab)
+        ab[self._C.target] = values[self._C.source]
+        ab[self._S] -= reduced[:, :, :nL].reshape(-1)
+        ab[self._S_diagonal] += np.where(self._S_is_variable, damping, -CONSTRAINT_REGULARISATION)
+        r_S = rhs[self._kept]
+        r_S[self._local.reshape(-1)] -= reduced[:, :, nL].reshape(-1)  # disjoint per interval
+        pinned = np.flatnonzero(identity[self._kept])
+        if pinned.size:
+            row = self._band_rows[pinned].reshape(-1)
+            ab[row[row >= 0]] = 0.0
+            ab[self._S_diagonal[pinned]] = 1.0
+            r_S[pinned] = rhs[self._kept[pinned]]
+        band = ab.reshape(nS, self._ldab).T
+        _, _, y, info = lapack.dgbsv(self.kl, self.ku, band, r_S, overwrite_ab=True)
+        if info != 0 or not np.all(np.isfinite(y)):
+            return None
+        z = solved[:, :, nL] - np.einsum("kij,kj->ki", solved[:, :, :nL], y[self._local])
+        step = np.zeros(nv + self.ng)
+        step[self._kept] = y
+        step[self._eliminated.reshape(-1)] = z.reshape(-1)
+        dx, lam_g_new = step[:nv], step[nv:]
+        lam_g_new[~row_active] = 0.0  # exactly: the pinned rows' solution is 0 to rounding
+        x_new = x + dx
+        # The bounds' multipliers from the stationarity of their rows (the full step's).
+        # H dx from H's upper triangle (both halves; the diagonal once).
+        Hdx = np.bincount(self._hr, hnz * dx[self._hc], minlength=nv)
+        off = self._h_off
+        Hdx += np.bincount(self._hc[off], hnz[off] * dx[self._hr[off]], minlength=nv)
+        stationarity = gf + Hdx + self._jacobian_t(jnz, lam_g_new)
+        lam_x_new = np.where(x_active, -stationarity, 0.0)
+        return x_new, lam_x_new, lam_g_new
