@@ -268,7 +268,6 @@ class KKTNewton:
         ).reshape(-1)
         self._A_is_variable = np.tile((place < 12) | (place >= _TWISTS_ROWS), N)
         self._jr, self._jc = jr, jc
-        self._hr, self._hc, self._h_off = hr, hc, off
         self._eq = self.lbg == self.ubg
         self._fixed_mask = np.zeros(nv, dtype=bool)
         self._fixed_mask[fixed] = True
@@ -304,8 +303,11 @@ class KKTNewton:
             positive_scalar("dual_tol", dual_tol),
         )
         f, gf, g, jnz = self._first(x, parameters)
-        residual, converged = self._residual(x, lam_x, lam_g, gf, g, jnz, tolerances)
+        residual, converged = self._residual(
+            x, lam_x, lam_g, gf, g, self._jacobian_t(jnz, lam_g), tolerances
+        )
         damping = PRIMAL_REGULARISATION
+        hnz: NDArray[np.float64] | None = None
         while not converged:
             if iterations == MAX_ITERATIONS:
                 break
@@ -313,14 +315,18 @@ class KKTNewton:
                 status = "Newton_Diverged"
                 break
             iterations += 1
-            (hnz,) = self._hessian(x, parameters, lam_g)
+            if hnz is None:  # a step computed again (damped) reuses the iterate's Hessian
+                (hnz,) = self._hessian(x, parameters, lam_g)
             step = self._step(x, lam_x, lam_g, gf, g, jnz, hnz, damping)
             if step is None:
                 status = "Newton_Singular"
                 break
-            trial = self._first(step[0], parameters)
+            x_trial, at_bound, lam_g_trial = step
+            trial = self._first(x_trial, parameters)
+            jt_lam = self._jacobian_t(trial[3], lam_g_trial)
+            lam_x_trial = np.where(at_bound, -(trial[1] + jt_lam), 0.0)
             trial_residual, trial_converged = self._residual(
-                step[0], step[1], step[2], trial[1], trial[2], trial[3], tolerances
+                x_trial, lam_x_trial, lam_g_trial, trial[1], trial[2], jt_lam, tolerances
             )
             if not trial_residual <= RESIDUAL_GROWTH * residual:
                 # A step along a nearly flat direction of the smoothed physics: damp and
@@ -328,7 +334,8 @@ class KKTNewton:
                 damping *= DAMPING_FACTOR
                 continue
             damping = max(PRIMAL_REGULARISATION, damping / DAMPING_FACTOR)
-            (x, lam_x, lam_g), (f, gf, g, jnz) = step, trial
+            (x, lam_x, lam_g), (f, gf, g, jnz) = (x_trial, lam_x_trial, lam_g_trial), trial
+            hnz = None
             residual, converged = trial_residual, trial_converged
         if converged:
             status = "Newton_Converged"
@@ -374,12 +381,12 @@ class KKTNewton:
         lam_g: NDArray[np.float64],
         gf: NDArray[np.float64],
         g: NDArray[np.float64],
-        jnz: NDArray[np.float64],
+        jt_lam: NDArray[np.float64],
         tolerances: tuple[float, float],
     ) -> tuple[float, bool]:
         """The KKT residual's size (the largest of its parts, each against its tolerance),
-        and whether every condition holds."""
-        stationarity = gf + self._jacobian_t(jnz, lam_g) + lam_x
+        and whether every condition holds (``jt_lam``: ``Jᵀ λ_g``)."""
+        stationarity = gf + jt_lam + lam_x
         primal_tol, dual_tol = tolerances
         dual = float(np.abs(stationarity).max()) / (dual_tol * (1.0 + float(np.abs(gf).max())))
         with np.errstate(invalid="ignore"):
@@ -411,9 +418,12 @@ class KKTNewton:
         jnz: NDArray[np.float64],
         hnz: NDArray[np.float64],
         damping: float = PRIMAL_REGULARISATION,
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None:
-        """One Newton step on the KKT conditions with the active set of this iterate; the new
-        ``(x, lam_x, lam_g)``, or ``None`` if the step's linear algebra failed."""
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.float64]] | None:
+        """One Newton step on the KKT conditions with the active set of this iterate: the new
+        ``x``, which variables it holds at a bound, and the new ``lam_g``; ``None`` if the
+        step's linear algebra failed. (:meth:`solve` then takes the bounds' multipliers that
+        make those variables' stationarity rows hold at the new point, whose signs the
+        convergence test checks.)"""
         nv, N, nS = self.nv, self.N, self._nS
         values = np.r_[jnz, hnz]
         g_up, g_lo = self._active(g, lam_g, self.lbg, self.ubg)
@@ -481,12 +491,4 @@ class KKTNewton:
         step[self._eliminated.reshape(-1)] = z.reshape(-1)
         dx, lam_g_new = step[:nv], step[nv:]
         lam_g_new[~row_active] = 0.0  # exactly: the pinned rows' solution is 0 to rounding
-        x_new = x + dx
-        # The bounds' multipliers from the stationarity of their rows (the full step's).
-        # H dx from H's upper triangle (both halves; the diagonal once).
-        Hdx = np.bincount(self._hr, hnz * dx[self._hc], minlength=nv)
-        off = self._h_off
-        Hdx += np.bincount(self._hc[off], hnz[off] * dx[self._hr[off]], minlength=nv)
-        stationarity = gf + Hdx + self._jacobian_t(jnz, lam_g_new)
-        lam_x_new = np.where(x_active, -stationarity, 0.0)
-        return x_new, lam_x_new, lam_g_new
+        return x + dx, x_active, lam_g_new

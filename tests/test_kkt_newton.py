@@ -100,7 +100,7 @@ def test_the_step_is_the_whole_kkt_systems(neighbour):
     (hnz,) = newton._hessian(x, params, lam_g)
     step = newton._step(x, lam_x, lam_g, gf, g, jnz, hnz)
     assert step is not None
-    x_new, lam_x_new, lam_g_new = step
+    x_new, at_bound, lam_g_new = step
     g_up, g_lo = newton._active(g, lam_g, newton.lbg, newton.ubg)
     # The test exercises active speed rows and pinned (inactive) ones.
     assert np.count_nonzero(g_up & speed) >= 3
@@ -132,9 +132,10 @@ def test_the_step_is_the_whole_kkt_systems(neighbour):
     assert backward < 1e-12
     for a, b in ((ours[:nv], dense[:nv]), (ours[nv:], dense[nv:])):
         assert np.abs(a - b).max() <= 1e-6 * np.abs(b).max()
-    # Inactive rows' multipliers are exactly zero; bounds' multipliers only where active.
+    # Inactive rows' multipliers are exactly zero; the step holds the active bounds.
     assert np.all(lam_g_new[~active_g] == 0.0)
-    assert np.all(lam_x_new[~active_x] == 0.0)
+    assert np.array_equal(at_bound, active_x)
+    assert np.allclose(x_new[active_x], b_x[active_x], rtol=0.0, atol=1e-12)
 
 
 def test_the_same_goal_converges_at_once(neighbour):
