@@ -15,8 +15,9 @@ neighbour's solution and multipliers.
 **One step is cheap because of the NLP's structure.** Each interval's 12 stage twists and 3
 NRB helpers appear only in that interval's rows, and its 12 equilibrium rows determine the
 stage twists (the physics has one twist per state). Those 27 unknowns per interval are
-eliminated by a batched dense solve (the interval's block is invertible: its equilibrium
-Jacobian in the twists is, and the NRB objective is strictly convex in its helper); what
+eliminated by batched dense solves (the interval's block is invertible: its equilibrium
+Jacobian in the twists is, and the NRB objective is strictly convex in its helper; under the
+slip and effort objectives the helper is free and its block is the regularisation alone); what
 remains (states, controls, the multipliers of continuity, speed, initial and goal rows; about
 1000 unknowns at N = 50) is a band matrix of half-width about 20 in interval order, solved by
 LAPACK's banded LU with partial pivoting (``dgbsv``).
@@ -31,18 +32,24 @@ is computed again with ``δ_x`` :data:`DAMPING_FACTOR` times larger (Levenberg-M
 **A re-solve is a solution only if it says so.** It converges when, at one iterate, every
 KKT condition holds to :data:`PRIMAL_TOL` / :data:`DUAL_TOL` (scaled units): stationarity,
 every constraint and bound, multipliers of the right sign on active rows, zero on the others.
-Those are the conditions IPOPT stops on, at tolerances no looser than the card planner's
-final IPOPT stage. It gives up, and says so in its status, when the damping needed exceeds
-:data:`MAX_DAMPING` (outside Newton's region of convergence: a goal too far from the
-neighbour's), when the linear algebra fails, or after :data:`MAX_ITERATIONS` steps. The
-caller (:meth:`planner.planning.CardPlanner.plan`) then solves with IPOPT as before.
+Those are the conditions IPOPT stops on, at tolerances no looser than the regular stopping
+test of the card planner's final IPOPT stage (see :data:`PRIMAL_TOL`). It gives up, and says
+so in its status, when the damping needed exceeds :data:`MAX_DAMPING` (outside Newton's
+region of convergence: a goal too far from the neighbour's), when the linear algebra fails,
+or after :data:`MAX_ITERATIONS` steps. The caller
+(:meth:`planner.planning.CardPlanner.plan`) then solves with IPOPT as before.
+
+Where the contacts stick (spinning fingertips turning the card rigidly) the smoothed
+dissipation is linear only within ε of zero slip, and from a neighbour 1° away Newton's
+method diverged (``tests/test_kkt_newton.py``): such plans fall back to IPOPT.
 
 Newton's method follows the neighbour's local minimum as the goal moves (its KKT point
 continues smoothly where the minimum is regular); it does not search, so it is used only
 from a neighbour, and its plan is verified like any other. Measured at N = 50 (2-core AMD
-EPYC), from the re-timed plan of a goal 5° away: 3 to 5 steps, 17 to 24 ms, to IPOPT's
-optimum (objective equal to 1e-7), where IPOPT's warm start took 3 to 7 iterations and 38
-to 86 ms; the same goal again: 1 to 2 ms.
+EPYC), from the re-timed plan of a goal 5° away: 3 to 5 steps, 11 to 25 ms, where IPOPT's
+warm start took 3 to 7 iterations and 38 to 86 ms (on −58° at N = 10 the two objectives
+agree to 1e-7: ``tests/test_kkt_newton.py``); for a goal 0.5° further, 2 to 3 steps, about
+10 ms; the same goal again: 1 to 2 ms.
 """
 
 from __future__ import annotations
@@ -62,14 +69,16 @@ from .transcription import worst_violation
 
 __all__ = ["DUAL_TOL", "MAX_ITERATIONS", "PRIMAL_TOL", "KKTNewton"]
 
-#: Largest violation of a constraint or bound at a solution (scaled units: mm, mm/s, N·mm):
-#: IPOPT's acceptable constraint violation in the card planner's final (loose) stage.
+#: Largest violation of a constraint or bound at a solution, absolute in the NLP's scaled
+#: units (mm, mm/s, rad, N, N·mm, (mm/s)²). IPOPT's regular stop in the card planner's final
+#: (loose) stage allows 1e-4 (its ``constr_viol_tol``) and 1e-5 in its scaled test; its
+#: "acceptable" stop 1e-7.
 PRIMAL_TOL = 1e-6
-#: Largest stationarity residual at a solution, relative to ``1 + max |∇f|`` (IPOPT's loose
-#: stage stops at 1e-5).
+#: Largest stationarity residual at a solution, and largest wrong-signed multiplier, relative
+#: to ``1 + max |∇f|`` (IPOPT's loose stage stops at 1e-5, scaled).
 DUAL_TOL = 1e-6
 #: Newton steps (taken or computed again) before the re-solve gives up (converging re-solves
-#: from a neighbour 5° away took 3 to 6 at N = 50).
+#: from a neighbour 5° away took 3 to 7 at N = 50 and 100).
 MAX_ITERATIONS = 10
 #: A step is taken if the KKT residual (each part over its tolerance) at least does not grow
 #: more than this many times (a first step from a neighbour's plan may: 1.5× at N = 50);
@@ -183,6 +192,10 @@ class KKTNewton:
         kept += [block("X", N, nx), nv + np.arange(first + m * N, ng)]
         kept_all = np.concatenate(kept)
         fixed = np.flatnonzero(self.lbx == self.ubx)
+        if fixed.size != 1 or fixed[0] != var.layout["T"][0]:
+            # Only the duration's slot (not a variable here) may be fixed: a control fixed
+            # by equal bounds (fn_bounds=(f, f)) would sit in the kept system.
+            raise InputError("nlp", "fixed controls", "bounds lo < hi on every control")
         cover = np.concatenate([eliminated.reshape(-1), kept_all, fixed])
         if cover.size != nv + ng or np.unique(cover).size != nv + ng:
             raise InputError("nlp", "an unexpected layout", "the card NLP of planner.nlp")
@@ -405,8 +418,12 @@ class KKTNewton:
                 at_lo = np.abs(value - lo) <= primal_tol
                 wrong = np.where(lam > 0, ~at_hi, np.where(lam < 0, ~at_lo, False)) & free
                 sign = max(sign, float(np.abs(lam[wrong]).max(initial=0.0)))
-        scaled = max(dual, primal / primal_tol, sign / dual_tol)
-        return scaled, bool(scaled <= 1.0)
+        scaled = max(dual, primal / primal_tol, sign / (dual_tol * (1.0 + float(np.abs(gf).max()))))
+        # max() drops a NaN that is not its first argument: a non-finite part, or a NaN in a
+        # variable no function depends on (the NRB helper of the slip objective), fails here.
+        finite = np.isfinite(scaled) and np.all(np.isfinite(x)) and np.all(np.isfinite(g))
+        finite = finite and np.all(np.isfinite(stationarity))
+        return (scaled if finite else np.inf), bool(finite and scaled <= 1.0)
 
     def _step(
         self,

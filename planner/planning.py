@@ -193,7 +193,7 @@ class CardPlanner:
             # previous plan's would make the solver waste motion over too long a time. The
             # guess itself (a simulation) is made only if the warm start fails.
             T = self._duration(goal, duration)
-            initial, multipliers = _retimed(self._last, T, self.problem)
+            initial, multipliers = _retimed(self._last, T, self.nlp)
             newton = self._newton_resolve(goal, T, initial, multipliers)
         else:
             initial, T = guesses[0]()
@@ -781,21 +781,39 @@ class CardPlanner:
         )
 
 
+#: How each objective scales when a motion is re-timed (rates times ``r``, the step times
+#: ``1/r``): as ``r**a`` (the step times rates squared: ``a = 1``; the step times a slip
+#: distance rate, one-homogeneous: ``a = 0``).
+_OBJECTIVE_POWER = {"nrb": 1, "effort": 1, "slip": 0}
+
+
 def _retimed(
-    last: dict[str, Any], duration: float, problem: PlanarPlanProblem
+    last: dict[str, Any], duration: float, nlp: PlanNLP
 ) -> tuple[dict[str, NDArray[np.float64]], tuple[NDArray[np.float64], NDArray[np.float64]]]:
     """A plan's (scaled) arrays and multipliers as the start of a motion of ``duration`` [s].
 
-    The physics is rate independent: the same path over a longer time is the same motion
-    with every rate (fingertip velocities and spins, stage twists, the NRB helper) scaled by
-    the old duration over the new, and the objective (the step times rates squared) scales
-    by the same ratio, the multipliers with it. Started as it was, a plan of another
-    duration was far from the new one: Newton's method diverged on a 10% longer motion of
-    the same goal, and converged in one iteration from the re-timed plan; IPOPT's warm start
-    took 7 iterations where it took 3 from the re-timed one (N = 50, −60° with contacts).
+    The quasistatic physics is rate independent: the same path over another time is the same
+    motion with every rate (fingertip velocities and spins, stage twists, the NRB helper)
+    scaled by ``r`` = the old duration over the new. Equilibrium (up to the smoothing ε) and
+    continuity hold as before; the speed limits and spin bounds, which are on rates, may not
+    (Newton's active sets and IPOPT take them up). With the objective scaling as ``r**a``
+    (:data:`_OBJECTIVE_POWER`), stationarity holds again with the multipliers of the
+    equilibrium, continuity, goal and contact-bound rows scaled by ``r**a``, of the speed
+    rows (squared rates) by ``r**(a - 2)`` and of the spin bounds by ``r**(a - 1)``.
+
+    Started as it was, a plan of another duration was far from the new one: Newton's method
+    diverged on a 10% longer motion of the same goal, and converged in one iteration from
+    the re-timed plan; IPOPT's warm start took 7 iterations where it took 3 from the
+    re-timed one (N = 50, −60° with contacts). The minimum-time objective's plan is returned
+    as it is (its duration is a variable of the NLP).
     """
-    ratio = float(last["duration"]) / float(duration)
     arrays = last["arrays"]
+    lam_x, lam_g = np.asarray(last["lam_x"]), np.asarray(last["lam_g"])
+    if nlp.objective not in _OBJECTIVE_POWER:
+        return dict(arrays), (lam_x, lam_g)
+    problem = nlp.problem
+    ratio = float(last["duration"]) / float(duration)
+    a = _OBJECTIVE_POWER[nlp.objective]
     rates = 2 * problem.n_contacts + problem.n_spin  # the controls that are rates
     U = np.array(arrays["U"], dtype=float)
     U[:rates] *= ratio
@@ -805,7 +823,15 @@ def _retimed(
         "V": np.asarray(arrays["V"]) * ratio,
         "H": np.asarray(arrays["H"]) * ratio,
     }
-    return retimed, (np.asarray(last["lam_x"]) * ratio, np.asarray(last["lam_g"]) * ratio)
+    scale_g = np.full(lam_g.shape, ratio**a)
+    for name, begin, stop in nlp.constraints.blocks:
+        if name.startswith("speed"):
+            scale_g[begin:stop] = ratio ** (a - 2)
+    scale_x = np.full(lam_x.shape, ratio**a)
+    start, (nu, N) = nlp.variables.layout["U"]
+    spin = start + np.arange(nu * N).reshape(nu, N, order="F")[2 * problem.n_contacts : rates]
+    scale_x[spin.reshape(-1)] = ratio ** (a - 1)
+    return retimed, (lam_x * scale_x, lam_g * scale_g)
 
 
 def _resampled(

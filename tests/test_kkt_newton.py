@@ -29,13 +29,15 @@ def neighbour():
 def _start(planner, last, theta):
     goal = planner._goal(theta, CONTACTS, None)
     T = planner._duration(goal, None)
-    initial, multipliers = _retimed(last, T, planner.problem)
+    initial, multipliers = _retimed(last, T, planner.nlp)
     params = planner.nlp.parameters(theta, T, contacts_goal=CONTACTS, smoothing=3e-6)
     return goal, T, initial, multipliers, params
 
 
 def _kkt_residuals(nlp, x, lam_x, lam_g, params):
-    """Stationarity, constraint and bound violations from the NLP's own CasADi functions."""
+    """From the NLP's own CasADi functions: stationarity (relative), the largest constraint
+    or bound violation, and the largest multiplier of a wrong sign or off its bound
+    (CasADi's convention: λ > 0 pushes at an upper bound, λ < 0 at a lower one)."""
     d = nlp.derivatives
     _, gf = d["grad_f"](x, params)
     g, J = d["jac_g"](x, params)
@@ -43,9 +45,15 @@ def _kkt_residuals(nlp, x, lam_x, lam_g, params):
     J = np.asarray(J)  # dense: N = 10
     stationarity = gf + J.T @ lam_g + lam_x
     lbg, ubg = nlp.constraints.bounds()
-    primal = max(np.max(np.maximum(lbg - g, g - ubg)), np.max(nlp.variables.lower - x))
-    primal = max(primal, np.max(x - nlp.variables.upper))
-    return np.abs(stationarity).max() / (1 + np.abs(gf).max()), primal
+    lbx, ubx = nlp.variables.lower, nlp.variables.upper
+    primal = max(np.max(np.maximum(lbg - g, g - ubg)), np.max(lbx - x), np.max(x - ubx))
+    wrong = 0.0
+    for value, lam, lo, hi in ((g, lam_g, lbg, ubg), (x, lam_x, lbx, ubx)):
+        free = lo < hi
+        off_hi = (lam > 0) & ~(np.abs(value - hi) <= 1e-6) & free
+        off_lo = (lam < 0) & ~(np.abs(value - lo) <= 1e-6) & free
+        wrong = max(wrong, np.abs(lam[off_hi | off_lo]).max(initial=0.0))
+    return np.abs(stationarity).max() / (1 + np.abs(gf).max()), primal, wrong
 
 
 def test_a_neighbouring_goal_converges_to_ipopts_optimum(neighbour):
@@ -59,9 +67,10 @@ def test_a_neighbouring_goal_converges_to_ipopts_optimum(neighbour):
     assert raw["status"] == "Newton_Converged"
     assert 1 <= raw["iterations"] <= 8
     # The KKT conditions, recomputed from the NLP's CasADi functions.
-    dual, primal = _kkt_residuals(nlp, raw["x"], raw["lam_x"], raw["lam_g"], params)
+    dual, primal, wrong = _kkt_residuals(nlp, raw["x"], raw["lam_x"], raw["lam_g"], params)
     assert dual < 1e-6
-    assert primal < 1e-7
+    assert primal < 1e-6
+    assert wrong < 1e-6
     # IPOPT from the same start, at its tight tolerance: the same point and objective.
     ipopt = nlp.solve(
         theta,
@@ -147,6 +156,10 @@ def test_the_same_goal_converges_at_once(neighbour):
     raw = KKTNewton(nlp).solve(params, last["x"], last["lam_x"], last["lam_g"])
     assert raw["success"]
     assert raw["iterations"] <= 2
+    dual, primal, wrong = _kkt_residuals(nlp, raw["x"], raw["lam_x"], raw["lam_g"], params)
+    assert dual < 1e-6
+    assert primal < 1e-6
+    assert wrong < 1e-6
     assert np.abs(raw["x"] - last["x"]).max() < 1e-3  # IPOPT stopped at its loose tolerance
 
 
@@ -188,7 +201,7 @@ def test_the_retimed_plan_is_the_same_motion():
     last = planner._last
     nlp = planner.nlp
     T = 1.3 * last["duration"]
-    initial, _ = _retimed(last, T, planner.problem)
+    initial, _ = _retimed(last, T, planner.nlp)
     before = nlp.parameters(np.radians(-40), last["duration"], smoothing=3e-6)
     after = nlp.parameters(np.radians(-40), T, smoothing=3e-6)
     jac_g = nlp.derivatives["jac_g"]
@@ -205,9 +218,122 @@ def test_the_retimed_plan_is_the_same_motion():
     assert np.allclose(g1[speed], g0[speed] / 1.3**2, rtol=1e-12)
 
 
+@pytest.mark.parametrize("objective", ["nrb", "slip"])
+def test_the_retimed_multipliers_keep_stationarity(objective):
+    """The objective scales as r (nrb: rates squared times the step) or not at all (slip:
+    a one-homogeneous dissipation): the multipliers scaled to match keep the plan's
+    stationarity as small as it was; scaled as the other objective's, they do not."""
+    planner = CardPlanner(knots=10, objective=objective)
+    planner.plan(np.radians(-40), verify=False)
+    last = planner._last
+    nlp = planner.nlp
+    T = 1.3 * last["duration"]
+    before = nlp.parameters(np.radians(-40), last["duration"], smoothing=3e-6)
+    after = nlp.parameters(np.radians(-40), T, smoothing=3e-6)
+    initial, (lam_x, lam_g) = _retimed(last, T, nlp)
+    x = nlp.pack(initial)
+    dual0 = _kkt_residuals(nlp, last["x"], last["lam_x"], last["lam_g"], before)[0]
+    dual1 = _kkt_residuals(nlp, x, lam_x, lam_g, after)[0]
+    r = last["duration"] / T
+    other = r if objective == "slip" else 1.0  # the other objective's main scaling
+    own = r if objective == "nrb" else 1.0
+    wrong = _kkt_residuals(nlp, x, lam_x * other / own, lam_g * other / own, after)[0]
+    assert dual1 < max(10 * dual0, 1e-4)
+    assert wrong > 10 * dual1
+
+
+def test_the_convergence_test_refuses_what_is_not_a_kkt_point(neighbour):
+    """At the neighbour's own solution the test passes; a multiplier of the wrong sign, a
+    bound violated, or a NaN anywhere (even in a variable nothing depends on) fails it."""
+    planner, last = neighbour
+    nlp = planner.nlp
+    newton = KKTNewton(nlp)
+    params = nlp.parameters(
+        np.radians(-55), last["duration"], contacts_goal=CONTACTS, smoothing=3e-6
+    )
+    solved = newton.solve(params, last["x"], last["lam_x"], last["lam_g"])
+    x, lam_x, lam_g = solved["x"], solved["lam_x"], solved["lam_g"]
+
+    def verdict(x, lam_x, lam_g):
+        _, gf, g, jnz = newton._first(x, params)
+        jt = newton._jacobian_t(jnz, lam_g)
+        return newton._residual(x, lam_x, lam_g, gf, g, jt, (1e-6, 1e-6))
+
+    assert verdict(x, lam_x, lam_g)[1]
+    # A speed row pushed as if it were at its limit (it is not): stationarity then fails
+    # too unless the bound multiplier absorbs it; either way it is no KKT point.
+    speed = next(b for n, b, _ in nlp.constraints.blocks if n.startswith("speed"))
+    pushed = lam_g.copy()
+    pushed[speed] = 1.0
+    assert not verdict(x, lam_x, pushed)[1]
+    # A contact beyond the card's edge.
+    start, _ = nlp.variables.layout["X"]
+    outside = x.copy()
+    outside[start + 3] = nlp.variables.upper[start + 3] + 1e-3
+    assert not verdict(outside, lam_x, lam_g)[1]
+    # A NaN in the NRB helper (the objective here depends on it) and one in a stage twist.
+    for name in ("H", "V"):
+        bad = x.copy()
+        bad[nlp.variables.layout[name][0]] = np.nan
+        residual, converged = verdict(bad, lam_x, lam_g)
+        assert not converged
+        assert residual == np.inf
+
+
+def test_planned_normal_forces_re_solve_by_newton():
+    """The normal-force controls' bounds go through the active sets too (slip objective,
+    whose NRB helper is free)."""
+    planner = CardPlanner(knots=10, objective="slip", fn_bounds=(0.5, 2.0))
+    planner.plan(np.radians(-40), verify=False)
+    plan = planner.plan(np.radians(-41))  # warm; verified inside plan()
+    assert plan.solver["status"] == "Newton_Converged", plan.solver
+    assert plan.verify().ok
+    assert np.all(plan.normal_force >= 0.5 - 1e-6)
+    assert np.all(plan.normal_force <= 2.0 + 1e-6)
+
+
+def test_spinning_fingertips_fall_back_to_ipopt():
+    """Spinning fingertips' plans stick (a rigid motion): the smoothed dissipation is then
+    linear only within ε of zero slip, and Newton's method from a neighbour 1° away
+    diverged. It says so, and the plan is IPOPT's, verified."""
+    planner = CardPlanner(knots=10, contact_goal=True, allow_spin=True)
+    planner.plan(np.radians(-40), CONTACTS, verify=False)
+    last = dict(planner._last)
+    goal = planner._goal(np.radians(-41), CONTACTS, None)
+    T = planner._duration(goal, None)
+    initial, multipliers = _retimed(last, T, planner.nlp)
+    raw = planner._newton_resolve(goal, T, initial, multipliers)
+    assert raw is not None
+    assert not raw["success"]
+    assert raw["status"] == "Newton_Diverged"
+    planner._last = last
+    plan = planner.plan(np.radians(-41), CONTACTS)  # verified inside plan()
+    assert not plan.solver["status"].startswith("Newton")
+
+
+def test_a_minimum_time_plan_warm_starts_as_it_was():
+    """The minimum-time objective's duration is a variable: its warm start is not
+    re-timed, and it plans with IPOPT."""
+    planner = CardPlanner(knots=10, objective="time")
+    planner.plan(np.radians(-40), verify=False)
+    last = dict(planner._last)
+    initial, (lam_x, lam_g) = _retimed(last, 0.5 * last["duration"], planner.nlp)
+    assert np.array_equal(lam_x, last["lam_x"])
+    for name, array in last["arrays"].items():
+        assert np.array_equal(initial[name], array)
+    assert np.array_equal(lam_g, last["lam_g"])
+    plan = planner.plan(np.radians(-42))
+    assert not plan.solver["status"].startswith("Newton")
+    assert plan.verify().ok
+
+
 def test_nlps_it_does_not_apply_to_are_refused():
     with pytest.raises(InputError, match="objective 'time'"):
         KKTNewton(CardPlanner(knots=5, objective="time").nlp)
+    with pytest.raises(InputError, match="IPOPT"):
+        KKTNewton(CardPlanner(knots=5, solver="sqpmethod").nlp)
+    with pytest.raises(InputError, match="fixed controls"):
+        KKTNewton(CardPlanner(knots=5, fn_bounds=(1.0, 1.0)).nlp)
     planner = CardPlanner(knots=5)
     newton = KKTNewton(planner.nlp)
     x = planner.nlp.variables.midpoint()
