@@ -164,7 +164,7 @@ class KKTNewton:
         f, gf = d["grad_f"](x_sym, p_sym)
         g, J = d["jac_g"](x_sym, p_sym)
         H = d["hess_lag"](x_sym, p_sym, 1.0, lam)
-        self._J_sp, self._H_sp = J.sparsity(), H.sparsity()
+        J_sparsity, H_sparsity = J.sparsity(), H.sparsity()
         nz = (ca.sparsity_cast(M, ca.Sparsity.dense(M.nnz(), 1)) for M in (J, H))
         parts = [ca.densify(e) for e in (f, gf, g)]
         self._first = _Buffered(ca.Function("kkt_first", [x_sym, p_sym], [*parts, next(nz)]))
@@ -203,7 +203,7 @@ class KKTNewton:
         if np.any(np.isfinite(self.lbx[twists])) or np.any(np.isfinite(self.ubx[twists])):
             raise InputError("nlp", "bounded stage twists", "unbounded stage twists and helpers")
         self.nv, self.ng, self.N = nv, ng, N
-        self._eliminated, self._kept, self._fixed = eliminated, kept_all, fixed
+        self._eliminated, self._kept = eliminated, kept_all
         nS = kept_all.size
         # Role of each unified index: its interval and place in the eliminated blocks, or
         # its place in the kept system, or -1 (a fixed variable).
@@ -222,8 +222,8 @@ class KKTNewton:
         self._local = np.stack([k_place[idx] for idx in local])  # (N, nL) kept places
         nL = self._local.shape[1]
         # The KKT matrix's entries, from J's and H's nonzeros (values = [J nz, H nz]).
-        jr, jc = (np.asarray(a, dtype=np.int64) for a in self._J_sp.get_triplet())
-        hr, hc = (np.asarray(a, dtype=np.int64) for a in self._H_sp.get_triplet())
+        jr, jc = (np.asarray(a, dtype=np.int64) for a in J_sparsity.get_triplet())
+        hr, hc = (np.asarray(a, dtype=np.int64) for a in H_sparsity.get_triplet())
         nJ = jr.size
         off = hr != hc
         R = np.r_[nv + jr, jc, hr, hc[off]]
