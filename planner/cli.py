@@ -576,6 +576,12 @@ def _run_verify(args: argparse.Namespace) -> int:
         f" contacts off the plan by up to {check.contact_error * 1e3:.3e} mm, largest "
         f"residual {check.max_residual:.2e}"
     )
+    if np.isfinite(check.objective):
+        print(
+            f"  objective {plan.objective.get('name')}: {plan.objective.get('value', np.nan):.6g}"
+            f" as planned, {check.objective:.6g} re-simulated, "
+            f"{check.goal_corrected_objective:.6g} referred to the goal"
+        )
     return 0 if check.ok else 1
 
 

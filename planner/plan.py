@@ -71,6 +71,19 @@ class Verification:
             position goal, 0.2 mm for the final position by default).
         position_error: |re-simulated final position − goal position| [m] (the planned final
             position when the plan has no position goal).
+        objective: The plan's objective evaluated on the re-simulated motion, in the units of
+            ``plan.objective["value"]`` (the NLP's, lengths in mm): the continuous integral
+            (:meth:`planner.trajectory.PlanarTrajectory.objective_integral`, interval by
+            interval) of what the NLP sums over its knots. NaN when the plan names no
+            objective. Plans of different transcriptions compare by this, not by their NLPs'
+            own sums.
+        goal_corrected_objective: :attr:`objective` referred to the goal: plus, to first
+            order, what reaching the goal exactly would change, ``Σ (∂f*/∂b)(b − b̂)`` over
+            the goal's parts ``b`` (rotation, and contacts and position where they are goals)
+            with ``b̂`` the re-simulated motion's and ``∂f*/∂b`` the plan's
+            ``objective["goal_sensitivity"]`` (its NLP's multipliers). A plan that stops
+            short of the goal also spends less; this is what compares such plans. NaN
+            without a sensitivity.
     """
 
     rotation_error: float
@@ -79,6 +92,8 @@ class Verification:
     max_residual: float
     ok: bool
     position_error: float = 0.0
+    objective: float = float("nan")
+    goal_corrected_objective: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -172,9 +187,17 @@ class Plan:
             ("position_tol", position_tol),
         ):
             positive_scalar(name, tol)
+        from .nlp import MM
+
         pose = self.pose[0].copy()
         contacts = self.contacts_body[0].copy()
         worst_c = worst_p = worst_r = 0.0
+        objective_name = str(self.objective.get("name"))
+        # The NLP's objective weights (planner.nlp: r_i = max(|c_i(0)|, λ_i)) and units
+        # (lengths in mm: nrb and effort are squared speeds times time, slip a length).
+        r_char = np.maximum(np.linalg.norm(self.contacts_body[0], axis=-1), self.lam)
+        unit = {"nrb": MM**2, "effort": MM**2, "slip": MM, "time": 1.0}.get(objective_name)
+        objective = 0.0 if unit is not None else float("nan")
         for k in range(self.knots):
             h = float(self.t[k + 1] - self.t[k])
             tr = simulate_planar_motion(
@@ -190,6 +213,8 @@ class Plan:
             )
             pose, contacts = tr.pose[-1], tr.contacts_body[-1]
             worst_r = max(worst_r, tr.max_residual())
+            if unit is not None:
+                objective += unit * tr.objective_integral(objective_name, r_char)
             worst_c = max(
                 worst_c, float(np.max(np.linalg.norm(contacts - self.contacts_body[k + 1], axis=1)))
             )
@@ -204,7 +229,10 @@ class Plan:
             and worst_r < 1e-6
             and (goal_position is None or pos_err <= position_tol)
         )
-        return Verification(rot_err, worst_c, worst_p, worst_r, ok, pos_err)
+        corrected = objective + _goal_correction(
+            self.objective.get("goal_sensitivity"), self.goal, pose, contacts
+        )
+        return Verification(rot_err, worst_c, worst_p, worst_r, ok, pos_err, objective, corrected)
 
     # --- the file ------------------------------------------------------------------------------
 
@@ -245,6 +273,25 @@ class Plan:
     def save(self, path: str | Path) -> Path:
         """Write the plan file atomically (JSON, ``"format": "planner.plan/1"``)."""
         return atomic_write_text(path, json.dumps(self.to_dict(), allow_nan=False, indent=1))
+
+
+def _goal_correction(
+    sensitivity: dict[str, Any] | None,
+    goal: dict[str, Any],
+    pose: NDArray[np.float64],
+    contacts: NDArray[np.float64],
+) -> float:
+    """``Σ (∂f*/∂b)(b − b̂)`` over the goal's parts (see
+    :attr:`Verification.goal_corrected_objective`); NaN without a sensitivity."""
+    if not isinstance(sensitivity, dict) or sensitivity.get("theta") is None:
+        return float("nan")
+    total = float(sensitivity["theta"]) * (float(goal["theta"]) - float(pose[2]))
+    for key, reached in (("contacts", contacts), ("position", pose[:2])):
+        slope, target = sensitivity.get(key), goal.get(key)
+        if slope is not None and target is not None:
+            miss = np.asarray(target, dtype=float) - np.asarray(reached, dtype=float)
+            total += float(np.sum(np.asarray(slope, dtype=float) * miss))
+    return total
 
 
 def solver_summary(raw: dict[str, Any], nlp: Any, **extra: Any) -> dict[str, Any]:

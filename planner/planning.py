@@ -29,6 +29,7 @@ from .nlp import IPOPT_MONOTONE_OPTIONS, MM, PlanarPlanProblem, PlanNLP, build_p
 from .plan import Plan, PlanningError, solver_summary
 from .simulate import simulate_force_direction
 from .trajectory import PlanarTrajectory
+from .transcription import goal_sensitivity
 
 __all__ = ["CardPlanner"]
 
@@ -221,7 +222,8 @@ class CardPlanner:
         T_used = float(raw["arrays"]["T"][0, 0]) if self.nlp.objective == "time" else T
         if self._coarse_solve_s:
             raw = {**raw, "solve_time_s": raw["solve_time_s"] + self._coarse_solve_s}
-        plan = self._plan(raw, goal, T_used)
+        sensitivity = goal_sensitivity(raw["lam_g"], self.nlp.constraints, length_scale=MM)
+        plan = self._plan(raw, goal, T_used, sensitivity)
         if verify:
             check = plan.verify()
             if not check.ok and multipliers is not None:
@@ -726,7 +728,16 @@ class CardPlanner:
 
     # --- from the NLP's arrays to a Plan -----------------------------------------------------
 
-    def _plan(self, raw: dict[str, Any], goal: _Goal, T: float) -> Plan:
+    def _plan(
+        self,
+        raw: dict[str, Any],
+        goal: _Goal,
+        T: float,
+        sensitivity: dict[str, Any] | None = None,
+    ) -> Plan:
+        """The plan of a raw solution; ``sensitivity``: the objective's goal sensitivity
+        (:func:`planner.transcription.goal_sensitivity`), kept in ``plan.objective``."""
+
         a = raw["arrays"]
         p = self.problem
         n, N = p.n_contacts, self.nlp.knots
@@ -776,7 +787,11 @@ class CardPlanner:
             lam=p.lam.copy(),
             goal={"theta": goal.theta, "contacts": goal.contacts, "position": goal.position},
             problem={"name": p.name, "parameters": p.parameters},
-            objective={"name": self.nlp.objective, "value": raw["f"]},
+            objective={
+                "name": self.nlp.objective,
+                "value": raw["f"],
+                **({} if sensitivity is None else {"goal_sensitivity": sensitivity}),
+            },
             solver=solver_summary(raw, self.nlp),
         )
 

@@ -14,10 +14,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
+from ._validation import positive_array
 from .decomposition import project_batch
-from .exceptions import InputError
+from .exceptions import InputError, UnknownNameError
 from .friction import EllipticLimitSurface
 from .io import atomic_write_text, write_csv
 from .kinematics import contact_weights, planar_grasp_jacobian, rotation_2d
@@ -26,6 +27,9 @@ from .quasistatic import MotionInstant, instant_residuals
 __all__ = ["FORMAT", "PlanarTrajectory"]
 
 FORMAT = "planner.trajectory/1"
+
+# The plan objectives (planner.nlp.OBJECTIVES) a motion can be scored by.
+_OBJECTIVE_INTEGRANDS = ("effort", "nrb", "slip", "time")
 
 _ARRAYS = (
     "t",
@@ -122,6 +126,56 @@ class PlanarTrajectory:
         """``(N, n, 2)`` fingertip velocities in the world [m/s]."""
         R = rotation_2d(self.pose[:, 2])
         return np.asarray(np.einsum("kij,knj->kni", R, self.fingertip_twists[..., :2]))
+
+    def objective_integral(
+        self, objective: str, characteristic_length: ArrayLike | None = None
+    ) -> float:
+        """A plan objective (:data:`planner.nlp.OBJECTIVES`) integrated over this motion, SI.
+
+        The integrand at every sample, integrated by Simpson's rule over the samples
+        (irregular spacing; the motion's controls must be smooth between samples, as within
+        one interval of a plan):
+
+        - ``"nrb"``: ``½ v_nrbᵀ W v_nrb`` of the fingertip twists [m²/s² → m²/s], ``W`` =
+          ``diag(1, 1, r_i²)`` with ``r_i`` = ``characteristic_length`` [m] (default: the
+          plan NLP's ``max(|c_i(t_0)|, λ_i)``, fixed over the motion);
+        - ``"effort"``: ``Σ_i |u_i|²`` of the world fingertip velocities [m²/s² → m²/s];
+        - ``"slip"``: ``Σ_i √(s_x² + s_y² + (λ_i s_θ)²)``, the slip speed (unsmoothed) [m/s → m];
+        - ``"time"``: the duration [s].
+
+        Raises:
+            UnknownNameError: An unknown objective.
+            InputError: A ``characteristic_length`` that is not ``(n,)`` positive numbers.
+        """
+        from scipy.integrate import simpson
+
+        if objective not in _OBJECTIVE_INTEGRANDS:
+            raise UnknownNameError("objective", str(objective), _OBJECTIVE_INTEGRANDS)
+        if objective == "time":
+            return float(self.t[-1] - self.t[0])
+        if objective == "nrb":
+            if characteristic_length is None:
+                r = np.maximum(np.linalg.norm(self.contacts_body[0], axis=-1), self.lam)
+            else:
+                r = positive_array("characteristic_length", characteristic_length)
+            if r.shape != (self.n_contacts,):
+                raise InputError(
+                    "characteristic_length", f"array of shape {r.shape}", f"({self.n_contacts},)"
+                )
+            J = planar_grasp_jacobian(self.contacts_body, np.zeros(self.contacts_body.shape[:2]))
+            W = contact_weights(np.maximum(r, 1e-12))
+            split = project_batch(J, self.fingertip_twists.reshape(len(self.t), -1), W)
+            integrand = split.nrb_cost()
+        elif objective == "effort":
+            integrand = np.sum(self.fingertip_velocities_world() ** 2, axis=(1, 2))
+        else:
+            s = self.slips
+            integrand = np.sum(
+                np.sqrt(s[..., 0] ** 2 + s[..., 1] ** 2 + (self.lam * s[..., 2]) ** 2), axis=1
+            )
+        if len(self.t) < 2:
+            return 0.0
+        return float(simpson(integrand, x=self.t))
 
     def decomposition(self):  # type: ignore[no-untyped-def]
         """RB/NRB split of the fingertip twists at every sample (eq. A.3 weights, ``r = |c_i|``)."""

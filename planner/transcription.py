@@ -23,6 +23,7 @@ __all__ = [
     "WARM_START_OPTIONS",
     "Constraints",
     "Variables",
+    "goal_sensitivity",
     "nlp_solver_options",
     "run_nlp_solver",
     "worst_violation",
@@ -211,6 +212,13 @@ class Constraints:
         """``(lbg, ubg)``."""
         return np.concatenate(self.lower), np.concatenate(self.upper)
 
+    def multipliers(self, lam_g: NDArray[np.float64], name: str) -> NDArray[np.float64] | None:
+        """The multipliers of the block ``name`` (``None`` if there is no such block)."""
+        for block, start, stop in self.blocks:
+            if block == name:
+                return np.asarray(lam_g[start:stop], dtype=float)
+        return None
+
     def name(self, index: int) -> str:
         """The block and row of constraint ``index``, e.g. ``"goal_contacts[1]"``."""
         for name, start, stop in self.blocks:
@@ -245,6 +253,39 @@ def _status(stats: dict[str, Any]) -> tuple[str, bool]:
         status = FATROP_STATUS[flag]
         return status, status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
     return str(stats.get("return_status", stats.get("success"))), bool(stats.get("success", False))
+
+
+def goal_sensitivity(
+    lam_g: NDArray[np.float64],
+    constraints: Constraints,
+    *,
+    length_scale: float,
+    objective_scale: float = 1.0,
+) -> dict[str, Any]:
+    """How the optimal objective changes with the goal, from the multipliers of its rows.
+
+    A goal row ``g(x) − b = 0`` with multiplier ``λ`` (Lagrangian ``f + λᵀg``) has
+    ``∂f*/∂b = −λ``. Returns ``theta`` [objective per rad] (row ``goal_rotation``),
+    ``contacts`` ``(n, 2)`` [objective per m] (``goal_contacts``) and ``position`` ``(2,)``
+    [objective per m] (``goal_translation``), each ``None`` where the NLP has no such row, as
+    JSON-ready numbers. ``length_scale``: the NLP's lengths per metre (1e3 for mm);
+    ``objective_scale``: the plan's objective units per NLP objective unit.
+    """
+    out: dict[str, Any] = {}
+    for key, name, scale in (
+        ("theta", "goal_rotation", 1.0),
+        ("contacts", "goal_contacts", length_scale),
+        ("position", "goal_translation", length_scale),
+    ):
+        lam = constraints.multipliers(lam_g, name)
+        if lam is None or lam.size == 0:
+            out[key] = None
+            continue
+        value = -lam * scale * objective_scale
+        out[key] = float(value[0]) if key == "theta" else value.reshape(-1, 2).tolist()
+    if out["position"] is not None:
+        out["position"] = out["position"][0]
+    return out
 
 
 def worst_violation(

@@ -94,6 +94,25 @@ def test_correct_flags_agree_with_the_verification(run):
             assert r["correct"] == "0"
 
 
+def test_plans_carry_their_re_simulated_objectives(run):
+    result, rows, _ = run
+    for r in rows:
+        if r["success"] != "1":
+            assert np.isnan(float(r["replayed_objective"])), r
+            continue
+        # The NLP's knot sum is first order in the step: at N = 10 within a few percent.
+        nlp, replayed = float(r["objective"]), float(r["replayed_objective"])
+        assert replayed == pytest.approx(nlp, rel=0.02), r
+        # Referred to the goal: the miss is within 0.1° for a correct plan, so the
+        # correction is small; a plan that stops short is charged for it (larger).
+        corrected = float(r["goal_corrected_objective"])
+        assert np.isfinite(corrected), r
+        if r["correct"] == "1":
+            assert corrected == pytest.approx(replayed, rel=0.01), r
+    if "objective_pairs" in result.headline:
+        assert result.headline["objective_pairs"] <= result.headline["pairs"]
+
+
 def test_failing_methods_are_recorded_as_failures(run):
     result, rows, _ = run
     for name, why in (("no-such-solver", "build raised"), ("fake:crash", "RuntimeError")):

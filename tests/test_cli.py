@@ -216,6 +216,13 @@ def test_plan_and_verify_a_card_goal(tmp_path, capsys):
     code, text, _ = run(capsys, "verify", str(target))
     assert code == 0
     assert "holds" in text
+    # The objective as planned and re-simulated: the same to the knot sum's first-order error.
+    line = next(li for li in text.splitlines() if "objective nrb" in li)
+    planned, replayed = (
+        float(line.split(": ")[1].split()[0]),
+        float(line.split(", ")[1].split()[0]),
+    )
+    assert replayed == pytest.approx(planned, rel=0.01)
     # A plan file whose controls were tampered with no longer holds: exit status 1.
     import json
 

@@ -70,13 +70,17 @@ CSV_COLUMNS = (
     "nlp_s",
     "verify_s",
     "objective",
+    "replayed_objective",
+    "goal_corrected_objective",
     "rotation_error",
     "contact_error",
     "status",
 )
 """Columns of ``nlp_benchmark.csv``: one row per goal × knots × start × method. Times [s];
 ``rotation_error`` [rad] and ``contact_error`` [m] from the verification (NaN without a plan);
-``objective`` in the library's units (lengths in mm)."""
+``objective`` in the library's units (lengths in mm): the NLP's own value, then the same
+objective on the re-simulated motion (``replayed_objective``) and that referred to the goal
+(``goal_corrected_objective``; see :class:`planner.plan.Verification`)."""
 
 
 @dataclass(frozen=True)
@@ -215,7 +219,7 @@ def _row(
 ) -> tuple[Any, ...]:
     """One CSV row: the outcome, judged by the plan's own re-simulation."""
     correct, verify_s = False, float("nan")
-    rot = con = objective = float("nan")
+    rot = con = objective = replayed = corrected = float("nan")
     status = out.status
     if out.plan is not None:
         objective = float(out.plan.objective.get("value", np.nan))
@@ -228,6 +232,8 @@ def _row(
             correct = bool(check.ok)
             rot = float(getattr(check, "rotation_error", getattr(check, "yaw_error", np.nan)))
             con = float(check.contact_error)
+            replayed = float(getattr(check, "objective", np.nan))
+            corrected = float(getattr(check, "goal_corrected_objective", np.nan))
         verify_s = time.perf_counter() - t0
     return (
         goal_set.name,
@@ -243,6 +249,8 @@ def _row(
         out.nlp_s,
         verify_s,
         objective,
+        replayed,
+        corrected,
         rot,
         con,
         status,

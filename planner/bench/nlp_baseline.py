@@ -35,7 +35,7 @@ from ..exceptions import InputError, SolverError
 from ..nlp import MM
 from ..plan import Plan, PlanningError
 from ..planning import CardPlanner
-from ..transcription import Constraints, Variables, run_nlp_solver
+from ..transcription import Constraints, Variables, goal_sensitivity, run_nlp_solver
 
 __all__ = ["BASELINE_OPTIONS", "BaselineCardPlanner"]
 
@@ -175,6 +175,10 @@ class BaselineCardPlanner:
             "V": np.repeat(a["V"] * np.array([[MM], [MM], [1.0]]), 4, axis=1),
         }
         # The objective in the library's units (lengths in mm: both objectives are quadratic).
-        plan = ref._plan({**raw, "arrays": scaled, "f": raw["f"] * MM**2}, goal, T)
+        # Its own goal rows are in SI, its objective in the library's units times 1e-6.
+        sensitivity = goal_sensitivity(
+            raw["lam_g"], self.constraints, length_scale=1.0, objective_scale=MM**2
+        )
+        plan = ref._plan({**raw, "arrays": scaled, "f": raw["f"] * MM**2}, goal, T, sensitivity)
         solver = dict(plan.solver, name=self.solver_name, build_time_s=self.build_time_s)
         return dataclasses.replace(plan, solver=solver)

@@ -25,7 +25,12 @@ Row = tuple[Any, ...]
 DEFAULT = "ipopt"
 BASELINE = "baseline"
 SET, GOAL, KNOTS, START, METHOD, SUCCESS, CORRECT, ITER, BUILD, SOLVE, NLP_S = range(11)
-OBJECTIVE = 12
+OBJECTIVE, REPLAYED, CORRECTED = 12, 13, 14
+STATUS = 17
+#: A default plan's objective is "no worse" than the baseline's up to this ratio above 1:
+#: the goal correction is first order, and a 0.1° miss leaves about 5e-6 of a card
+#: rotation's objective in its second-order term (and as much in the sensitivity's error).
+OBJECTIVE_RTOL = 1e-5
 
 
 def _pick(rows: Sequence[Row], **where: Any) -> list[Row]:
@@ -139,13 +144,21 @@ def headline(rows: Sequence[Row], preset: NLPBenchSettings) -> dict[str, Any]:
             ratio = np.array([float(q[SOLVE]) / float(p[SOLVE]) for p, q in right])
             out["both_correct_pairs"] = len(right)
             out["both_correct_speedup_median"] = float(np.median(ratio))
-        both = [(p, q) for p, q in pairs if p[SUCCESS] and q[SUCCESS]]
-        if both:
-            ratio = np.array([float(p[OBJECTIVE]) / float(q[OBJECTIVE]) for p, q in both])
-            out["objective_pairs"] = len(both)
-            out["objective_ratio_median"] = float(np.median(ratio))
-            out["objective_ratio_max"] = float(np.max(ratio))
-            out["objective_no_worse"] = int(np.sum(ratio <= 1.0 + 1e-6))
+        # The objectives compare where both plans are correct, on their re-simulated motions
+        # referred to the goal: the NLPs' own sums differ by transcription, and a plan that
+        # stops short of the goal (within the verification's 0.1°) also spends less.
+        for key, column, where in (
+            ("objective", CORRECTED, right),
+            ("replayed", REPLAYED, right),
+            ("nlp_objective", OBJECTIVE, [(p, q) for p, q in pairs if p[SUCCESS] and q[SUCCESS]]),
+        ):
+            ratio = np.array([float(p[column]) / float(q[column]) for p, q in where])
+            ratio = ratio[np.isfinite(ratio)]
+            if ratio.size:
+                out[f"{key}_pairs"] = int(ratio.size)
+                out[f"{key}_ratio_median"] = float(np.median(ratio))
+                out[f"{key}_ratio_max"] = float(np.max(ratio))
+                out[f"{key}_no_worse"] = int(np.sum(ratio <= 1.0 + OBJECTIVE_RTOL))
     target = _pick(rows, method=DEFAULT, set="card-rotation-contacts", knots=100)
     for start in ("cold", "warm", "hot", "track"):
         s = stats([r for r in target if r[START] == start], preset)
@@ -196,14 +209,25 @@ def _goal_lines(head: dict[str, Any], preset: NLPBenchSettings) -> list[str]:
         )
         if "objective_ratio_median" in head:
             text += (
-                f"; objective default/baseline where both returned a plan "
-                f"({head['objective_pairs']} pairs): median {head['objective_ratio_median']:.4g}, "
-                f"worst {head['objective_ratio_max']:.4g}, no worse in "
+                f"; objective default/baseline where both plans are correct, re-simulated "
+                f"and referred to the goal ({head['objective_pairs']} pairs): median "
+                f"{head['objective_ratio_median']:.6g}, worst {head['objective_ratio_max']:.6g}, "
+                f"no worse (ratio ≤ 1 + {OBJECTIVE_RTOL:g}) in "
                 f"{head['objective_no_worse']}/{head['objective_pairs']}"
             )
             no_worse = head["objective_no_worse"] == head["objective_pairs"]
         else:
             no_worse = False
+        for key, what in (
+            ("replayed", "re-simulated only"),
+            ("nlp_objective", "the NLPs' own values, where both returned a plan"),
+        ):
+            if f"{key}_ratio_median" in head:
+                text += (
+                    f" ({what}: median {head[f'{key}_ratio_median']:.6g}, worst "
+                    f"{head[f'{key}_ratio_max']:.6g}, {head[f'{key}_no_worse']}/"
+                    f"{head[f'{key}_pairs']} no worse)"
+                )
         if "both_correct_pairs" in head:
             text += (
                 f"; where both plans are correct ({head['both_correct_pairs']} pairs) the "
@@ -425,7 +449,7 @@ def render_markdown(
     failures = [r for r in rows if not r[CORRECT]]
     seen: dict[tuple[str, str], int] = {}
     for r in failures:
-        key = (r[METHOD], "returned a plan that failed verification" if r[SUCCESS] else r[15])
+        key = (r[METHOD], "returned a plan that failed verification" if r[SUCCESS] else r[STATUS])
         seen[key] = seen.get(key, 0) + 1
     if seen:
         lines += [
