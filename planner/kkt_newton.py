@@ -122,6 +122,30 @@ class _Buffered:
         return [r.copy() for r in self._out]
 
 
+def _inverse_3(M: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """Inverses of a stack of 3 × 3 matrices by cofactors (the NRB helpers' blocks: symmetric
+    positive definite, ``Σ J_iᵀ W J_i + δ`` or ``δ I``), a third of ``np.linalg.solve``'s
+    time on these; ``None`` if one is singular or not finite."""
+    a, b, c = M[:, 0, 0], M[:, 0, 1], M[:, 0, 2]
+    d, e, f = M[:, 1, 0], M[:, 1, 1], M[:, 1, 2]
+    g, h, i = M[:, 2, 0], M[:, 2, 1], M[:, 2, 2]
+    inverse = np.empty_like(M)
+    inverse[:, 0, 0] = e * i - f * h
+    inverse[:, 0, 1] = c * h - b * i
+    inverse[:, 0, 2] = b * f - c * e
+    inverse[:, 1, 0] = f * g - d * i
+    inverse[:, 1, 1] = a * i - c * g
+    inverse[:, 1, 2] = c * d - a * f
+    inverse[:, 2, 0] = d * h - e * g
+    inverse[:, 2, 1] = b * g - a * h
+    inverse[:, 2, 2] = a * e - b * d
+    det = a * inverse[:, 0, 0] + b * inverse[:, 1, 0] + c * inverse[:, 2, 0]
+    if not np.all(np.isfinite(det)) or np.any(det == 0.0):
+        return None
+    inverse /= det[:, None, None]
+    return inverse
+
+
 @dataclass(frozen=True)
 class _Entries:
     """Where a group of KKT-matrix entries go: ``target[i]`` takes ``values[source[i]]``."""
@@ -442,7 +466,7 @@ class KKTNewton:
         make those variables' stationarity rows hold at the new point, whose signs the
         convergence test checks.)"""
         nv, N, nS = self.nv, self.N, self._nS
-        values = np.r_[jnz, hnz]
+        values = np.concatenate((jnz, hnz))
         g_up, g_lo = self._active(g, lam_g, self.lbg, self.ubg)
         x_up, x_lo = self._active(x, lam_x, self.lbx, self.ubx)
         g_up |= self._eq
@@ -455,11 +479,11 @@ class KKTNewton:
         # equilibrium rows are nearly dependent where both fingers slide in parallel (the
         # smoothed dissipation is flat along a slip), and the fixed point is still exact.
         proximal = CONSTRAINT_REGULARISATION * lam_g
-        rhs = np.r_[-gf, np.where(row_active, row_target - g - proximal, 0.0)]
+        rhs = np.concatenate((-gf, np.where(row_active, row_target - g - proximal, 0.0)))
         x_active = x_up | x_lo
         x_target = np.where(x_up, self.ubx, self.lbx)
         rhs[:nv][x_active] = (x_target - x)[x_active]
-        identity = np.r_[x_active, ~row_active]  # rows replaced by "this unknown = rhs"
+        identity = np.concatenate((x_active, ~row_active))  # rows: "this unknown = rhs"
         # The eliminated blocks: A_k z_k + B_k y_L = r_k per interval (the regularisation on
         # their diagonals: δ_x on the twists and helpers, -δ on the equilibrium rows).
         # (Only the twists and equilibrium rows are a 24 × 24 block with the helper's 3 × 3
@@ -479,7 +503,10 @@ class KKTNewton:
                 solved = np.empty_like(right)
                 t = _TWISTS_ROWS
                 solved[:, :t] = np.linalg.solve(A3[:, :t, :t], right[:, :t])
-                solved[:, t:] = np.linalg.solve(A3[:, t:, t:], right[:, t:])
+                helper = _inverse_3(A3[:, t:, t:])
+                if helper is None:
+                    return None
+                np.matmul(helper, right[:, t:], out=solved[:, t:])
             else:
                 solved = np.linalg.solve(A3, right)
         except np.linalg.LinAlgError:

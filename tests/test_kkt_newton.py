@@ -340,3 +340,21 @@ def test_nlps_it_does_not_apply_to_are_refused():
     params = planner.nlp.parameters(-0.5, 1.0, smoothing=3e-6)
     with pytest.raises(InputError, match="primal_tol"):
         newton.solve(params, x, np.zeros_like(x), np.zeros(newton.ng), primal_tol=0.0)
+
+
+def test_the_helper_blocks_inverse_by_cofactors():
+    from planner.kkt_newton import _inverse_3
+
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(7, 3, 3))
+    M = A @ A.transpose(0, 2, 1) + 1e-9 * np.eye(3)  # SPD, and as small as δ I
+    M[0] = 1e-9 * np.eye(3)
+    inverse = _inverse_3(M)
+    assert inverse is not None
+    np.testing.assert_allclose(inverse @ M, np.broadcast_to(np.eye(3), M.shape), atol=1e-9)
+    singular = M.copy()
+    singular[2] = np.outer([1.0, 2.0, 3.0], [1.0, 2.0, 3.0])
+    assert _inverse_3(singular) is None
+    nan = M.copy()
+    nan[1, 0, 0] = np.nan
+    assert _inverse_3(nan) is None
