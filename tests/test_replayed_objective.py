@@ -18,30 +18,11 @@ from planner.kinematics import rotation_2d
 from planner.planning import CardPlanner
 from planner.simulate import simulate_planar_motion
 
-C0 = np.array([[0.0, 0.015], [0.0, -0.015]])
-PARAMS = {"mu": [0.38, 0.38], "fn": [1.0, 1.0], "lam": [0.0065, 0.0065]}
-
-
-def _rigid_grasp():
-    # Fingertips glued to a card turning at 0.2 rad/s about p and drifting at (1, 2) mm/s.
-    omega, drift, p = 0.2, np.array([1e-3, 2e-3]), np.array([0.004, -0.002])
-
-    def velocity(t: float) -> np.ndarray:
-        centre = p + drift * t
-        points = centre + (C0 - p) @ rotation_2d(omega * t).T
-        return drift + omega * np.stack([-(points[:, 1] - centre[1]), points[:, 0] - centre[0]], 1)
-
-    return simulate_planar_motion(
-        contacts_body=C0,
-        fingertip_velocity=velocity,
-        duration=2.0,
-        fingertip_spin=[omega, omega],
-        **PARAMS,
-    ), (omega, drift, p)
+from .test_simulate_motion import C0, PARAMS, rigid_grasp_motion
 
 
 def test_a_rigid_grasp_wastes_no_motion_and_slips_nowhere():
-    tr, (omega, drift, p) = _rigid_grasp()
+    tr, (omega, drift, p) = rigid_grasp_motion()
     effort = tr.objective_integral("effort")
     assert tr.objective_integral("nrb") < 1e-12 * effort
     assert tr.objective_integral("slip") < 1e-9
@@ -71,7 +52,7 @@ def test_constant_fingertip_velocities_have_the_closed_form_effort():
 
 
 def test_bad_objective_arguments_are_refused():
-    tr, _ = _rigid_grasp()
+    tr, _ = rigid_grasp_motion()
     with pytest.raises(UnknownNameError, match="objective"):
         tr.objective_integral("distance")
     with pytest.raises(InputError, match="characteristic_length"):

@@ -18,9 +18,9 @@ C0 = np.array([[0.0, 0.015], [0.0, -0.015]])
 PARAMS = {"mu": [0.38, 0.38], "fn": [1.0, 1.0], "lam": [0.0065, 0.0065]}
 
 
-def test_rigid_grasp_moves_the_object_without_slip():
-    # Fingertips that translate and spin as if glued to a card turning at 0.2 rad/s about a
-    # point p and drifting at (1, 2) mm/s: the card follows exactly, nothing slips.
+def rigid_grasp_motion() -> tuple[PlanarTrajectory, tuple[float, np.ndarray, np.ndarray]]:
+    """Fingertips that translate and spin as if glued to a card turning at ω = 0.2 rad/s about
+    a point p and drifting at (1, 2) mm/s, for 2 s: the motion and ``(ω, drift, p)``."""
     omega, drift, p = 0.2, np.array([1e-3, 2e-3]), np.array([0.004, -0.002])
 
     def velocity(t: float) -> np.ndarray:
@@ -35,6 +35,12 @@ def test_rigid_grasp_moves_the_object_without_slip():
         fingertip_spin=[omega, omega],
         **PARAMS,
     )
+    return tr, (omega, drift, p)
+
+
+def test_rigid_grasp_moves_the_object_without_slip():
+    # The card follows the glued fingertips exactly, nothing slips.
+    tr, (omega, drift, p) = rigid_grasp_motion()
     assert np.all(tr.states == ContactState.STICK)
     np.testing.assert_allclose(
         tr.contacts_body, np.broadcast_to(C0, tr.contacts_body.shape), atol=1e-12
