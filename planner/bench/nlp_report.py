@@ -28,8 +28,9 @@ SET, GOAL, KNOTS, START, METHOD, SUCCESS, CORRECT, ITER, BUILD, SOLVE, NLP_S = r
 OBJECTIVE, REPLAYED, CORRECTED = 12, 13, 14
 STATUS = 17
 #: A default plan's objective is "no worse" than the baseline's up to this ratio above 1:
-#: the goal correction is first order, and a 0.1° miss leaves about 5e-6 of a card
-#: rotation's objective in its second-order term (and as much in the sensitivity's error).
+#: the goal correction is first order. Held to a goal 0.3° away, a card rotation's
+#: corrected objective was off by 7e-5 (relative), falling faster than the miss
+#: (tests/test_replayed_objective.py): about 8e-6 at the verification's 0.1°.
 OBJECTIVE_RTOL = 1e-5
 
 
