@@ -74,9 +74,9 @@ class Verification:
         objective: The plan's objective evaluated on the re-simulated motion, in the units of
             ``plan.objective["value"]`` (the NLP's, lengths in mm): the continuous integral
             (:meth:`planner.trajectory.PlanarTrajectory.objective_integral`, interval by
-            interval) of what the NLP sums over its knots. NaN when the plan names no
-            objective. Plans of different transcriptions compare by this, not by their NLPs'
-            own sums.
+            interval) of what the NLP sums over its knots (slip: unsmoothed, where the NLP's
+            dissipation adds about ``T·n·ε``). NaN when the plan names no objective. Plans
+            of different transcriptions compare by this, not by their NLPs' own sums.
         goal_corrected_objective: :attr:`objective` referred to the goal: plus, to first
             order, what reaching the goal exactly would change, ``Σ (∂f*/∂b)(b − b̂)`` over
             the goal's parts ``b`` (rotation, and contacts and position where they are goals)
@@ -115,7 +115,10 @@ class Plan:
         goal: The goal: ``theta`` [rad], ``contacts`` ``(n, 2)`` in the object frame [m] or
             ``None``, ``position`` ``(2,)`` of the object's centre in the world [m] or ``None``.
         problem: Name and parameters of the problem.
-        objective: Objective name and value.
+        objective: Objective name and value (the NLP's, lengths in mm), and
+            ``goal_sensitivity``: ``∂f*/∂b`` of the value to the goal's parts (``theta`` per
+            rad; ``contacts`` ``(n, 2)``, ``position`` ``(2,)`` per m, ``None`` where not a
+            goal), from the NLP's goal-row multipliers.
         solver: Name, status, success, iterations, solve_time_s.
     """
 
@@ -283,7 +286,11 @@ def _goal_correction(
 ) -> float:
     """``Σ (∂f*/∂b)(b − b̂)`` over the goal's parts (see
     :attr:`Verification.goal_corrected_objective`); NaN without a sensitivity."""
-    if not isinstance(sensitivity, dict) or sensitivity.get("theta") is None:
+    if (
+        not isinstance(sensitivity, dict)
+        or sensitivity.get("theta") is None
+        or goal.get("theta") is None
+    ):
         return float("nan")
     total = float(sensitivity["theta"]) * (float(goal["theta"]) - float(pose[2]))
     for key, reached in (("contacts", contacts), ("position", pose[:2])):

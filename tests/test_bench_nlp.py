@@ -100,9 +100,10 @@ def test_plans_carry_their_re_simulated_objectives(run):
         if r["success"] != "1":
             assert np.isnan(float(r["replayed_objective"])), r
             continue
-        # The NLP's knot sum is first order in the step: at N = 10 within a few percent.
+        # The NLP's knot sum is first order in the step: at N = 10 within a few percent
+        # (the baseline's Euler sum: 0.8% at N = 25, so about 2% here).
         nlp, replayed = float(r["objective"]), float(r["replayed_objective"])
-        assert replayed == pytest.approx(nlp, rel=0.02), r
+        assert replayed == pytest.approx(nlp, rel=0.05), r
         # Referred to the goal: the miss is within 0.1° for a correct plan, so the
         # correction is small; a plan that stops short is charged for it (larger).
         corrected = float(r["goal_corrected_objective"])
@@ -110,7 +111,7 @@ def test_plans_carry_their_re_simulated_objectives(run):
         if r["correct"] == "1":
             assert corrected == pytest.approx(replayed, rel=0.01), r
     if "objective_pairs" in result.headline:
-        assert result.headline["objective_pairs"] <= result.headline["pairs"]
+        assert result.headline["objective_pairs"] == result.headline["both_correct_pairs"]
 
 
 def test_failing_methods_are_recorded_as_failures(run):

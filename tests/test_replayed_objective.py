@@ -148,3 +148,15 @@ def test_without_a_sensitivity_the_correction_is_not_invented(planner):
     assert np.isnan(check.goal_corrected_objective)
     nameless = dataclasses.replace(plan, objective={})
     assert np.isnan(nameless.verify().objective)
+
+
+def test_an_effort_plan_replays_its_own_objective():
+    # Effort is Σ|u|² with u held over each interval: the NLP's knot sum is then exact, and
+    # the re-simulated integral (SI, times 1e6 to the NLP's mm units) must equal it.
+    planner = CardPlanner(knots=20, contact_goal=True, objective="effort")
+    plan = planner.plan(0.0, [[0.003, 0.017], [-0.003, -0.017]], duration=6.0, verify=False)
+    check = plan.verify()
+    assert check.ok
+    assert check.objective == pytest.approx(plan.objective["value"], rel=1e-9)
+    exact = 1e6 * float(np.sum(np.diff(plan.t)[:, None, None] * plan.velocity**2))
+    assert check.objective == pytest.approx(exact, rel=1e-9)

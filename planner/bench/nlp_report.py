@@ -29,8 +29,10 @@ OBJECTIVE, REPLAYED, CORRECTED = 12, 13, 14
 STATUS = 17
 #: A default plan's objective is "no worse" than the baseline's up to this ratio above 1:
 #: the goal correction is first order. Held to a goal 0.3° away, a card rotation's
-#: corrected objective was off by 7e-5 (relative), falling faster than the miss
-#: (tests/test_replayed_objective.py): about 8e-6 at the verification's 0.1°.
+#: corrected objective was off by 7e-5 (relative), and by 0.34 times that at half the miss
+#: (tests/test_replayed_objective.py): about 1e-5 at the verification's 0.1° at that rate
+#: (2.3e-5 if it fell only as the miss). Simpson's rule over the re-simulation's samples
+#: adds up to ~1e-5 on coarsely sampled motions (a plan's intervals are sampled finer).
 OBJECTIVE_RTOL = 1e-5
 
 
@@ -154,12 +156,13 @@ def headline(rows: Sequence[Row], preset: NLPBenchSettings) -> dict[str, Any]:
             ("nlp_objective", OBJECTIVE, [(p, q) for p, q in pairs if p[SUCCESS] and q[SUCCESS]]),
         ):
             ratio = np.array([float(p[column]) / float(q[column]) for p, q in where])
-            ratio = ratio[np.isfinite(ratio)]
             if ratio.size:
+                # A pair without a finite value counts, and is not "no worse".
+                finite = ratio[np.isfinite(ratio)]
                 out[f"{key}_pairs"] = int(ratio.size)
-                out[f"{key}_ratio_median"] = float(np.median(ratio))
-                out[f"{key}_ratio_max"] = float(np.max(ratio))
-                out[f"{key}_no_worse"] = int(np.sum(ratio <= 1.0 + OBJECTIVE_RTOL))
+                out[f"{key}_ratio_median"] = float(np.median(finite)) if finite.size else np.nan
+                out[f"{key}_ratio_max"] = float(np.max(finite)) if finite.size else np.nan
+                out[f"{key}_no_worse"] = int(np.sum(finite <= 1.0 + OBJECTIVE_RTOL))
     target = _pick(rows, method=DEFAULT, set="card-rotation-contacts", knots=100)
     for start in ("cold", "warm", "hot", "track"):
         s = stats([r for r in target if r[START] == start], preset)
