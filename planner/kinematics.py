@@ -29,6 +29,7 @@ from .exceptions import InputError
 __all__ = [
     "contact_frame",
     "contact_weights",
+    "nrb_characteristic_length",
     "planar_grasp_jacobian",
     "rotation_2d",
     "spatial_grasp_jacobian",
@@ -211,6 +212,18 @@ def spatial_grasp_jacobian(
     J[..., 1, 3:] = np.cross(r, m)
     J[..., 2, 3:] = nrm
     return J.reshape(*lead, 3 * n, 6)
+
+
+def nrb_characteristic_length(contacts_body: ArrayLike, lam: ArrayLike) -> NDArray[np.float64]:
+    """The plan objective's length per contact, ``r_i = max(|c_i|, λ_i)`` [m] (``(n,)``): the
+    spin weight of the NRB norm (:func:`contact_weights`), taken at the motion's start.
+
+    Args:
+        contacts_body: ``(n, 2)`` contact points in the object frame [m].
+        lam: ``(n,)`` λ [m] per contact.
+    """
+    c = finite_array("contacts_body", contacts_body)
+    return np.asarray(np.maximum(np.linalg.norm(c, axis=-1), finite_array("lam", lam)))
 
 
 def contact_weights(

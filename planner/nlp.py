@@ -52,6 +52,7 @@ from . import physics
 from ._validation import finite_array, finite_scalar, positive_scalar
 from .exceptions import InputError, SolverError, UnknownNameError
 from .interval_derivatives import interval_columns, interval_derivatives
+from .kinematics import nrb_characteristic_length
 from .stage_order import StageOrder, StageOrderedSolver, stage_order, stage_ordered_nlp
 from .transcription import (
     WARM_START_OPTIONS,
@@ -440,7 +441,7 @@ def build_plan_nlp(
     mu = np.asarray(p.mu, float)
     lam = np.asarray(p.lam, float) * MM  # mm
     hx, hy = (h * MM - p.margin * MM for h in p.half_extent)
-    r_char = np.maximum(np.linalg.norm(np.asarray(p.contacts_body), axis=1) * MM, lam)
+    r_char = nrb_characteristic_length(p.contacts_body, p.lam) * MM
 
     var = Variables()
     X, U = var.add("X", nx, N + 1), var.add("U", nu, N)

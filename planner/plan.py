@@ -20,7 +20,12 @@ from ._validation import positive_scalar
 from .decomposition import Decomposition, project_batch
 from .exceptions import InputError, PlannerError
 from .io import atomic_write_text
-from .kinematics import contact_weights, planar_grasp_jacobian, rotation_2d
+from .kinematics import (
+    contact_weights,
+    nrb_characteristic_length,
+    planar_grasp_jacobian,
+    rotation_2d,
+)
 
 if TYPE_CHECKING:
     from .spatial_plan import SpatialPlan
@@ -198,7 +203,7 @@ class Plan:
         objective_name = str(self.objective.get("name"))
         # The NLP's objective weights (planner.nlp: r_i = max(|c_i(0)|, λ_i)) and units
         # (lengths in mm: nrb and effort are squared speeds times time, slip a length).
-        r_char = np.maximum(np.linalg.norm(self.contacts_body[0], axis=-1), self.lam)
+        r_char = nrb_characteristic_length(self.contacts_body[0], self.lam)
         unit = {"nrb": MM**2, "effort": MM**2, "slip": MM, "time": 1.0}.get(objective_name)
         objective = 0.0 if unit is not None else float("nan")
         for k in range(self.knots):

@@ -21,15 +21,18 @@ from .decomposition import project_batch
 from .exceptions import InputError, UnknownNameError
 from .friction import EllipticLimitSurface
 from .io import atomic_write_text, write_csv
-from .kinematics import contact_weights, planar_grasp_jacobian, rotation_2d
+from .kinematics import (
+    contact_weights,
+    nrb_characteristic_length,
+    planar_grasp_jacobian,
+    rotation_2d,
+)
+from .nlp import OBJECTIVES
 from .quasistatic import MotionInstant, instant_residuals
 
 __all__ = ["FORMAT", "PlanarTrajectory"]
 
 FORMAT = "planner.trajectory/1"
-
-# The plan objectives (planner.nlp.OBJECTIVES) a motion can be scored by.
-_OBJECTIVE_INTEGRANDS = ("effort", "nrb", "slip", "time")
 
 _ARRAYS = (
     "t",
@@ -149,23 +152,20 @@ class PlanarTrajectory:
         """
         from scipy.integrate import simpson
 
-        if objective not in _OBJECTIVE_INTEGRANDS:
-            raise UnknownNameError("objective", str(objective), _OBJECTIVE_INTEGRANDS)
+        if objective not in OBJECTIVES:
+            raise UnknownNameError("objective", str(objective), OBJECTIVES)
         if objective == "time":
             return float(self.t[-1] - self.t[0])
         if objective == "nrb":
             if characteristic_length is None:
-                r = np.maximum(np.linalg.norm(self.contacts_body[0], axis=-1), self.lam)
+                r = nrb_characteristic_length(self.contacts_body[0], self.lam)
             else:
                 r = positive_array("characteristic_length", characteristic_length)
             if r.shape != (self.n_contacts,):
                 raise InputError(
                     "characteristic_length", f"array of shape {r.shape}", f"({self.n_contacts},)"
                 )
-            J = planar_grasp_jacobian(self.contacts_body, np.zeros(self.contacts_body.shape[:2]))
-            W = contact_weights(np.maximum(r, 1e-12))
-            split = project_batch(J, self.fingertip_twists.reshape(len(self.t), -1), W)
-            integrand = split.nrb_cost()
+            integrand = self.decomposition(np.maximum(r, 1e-12)).nrb_cost()
         elif objective == "effort":
             integrand = np.sum(self.fingertip_velocities_world() ** 2, axis=(1, 2))
         else:
@@ -177,11 +177,15 @@ class PlanarTrajectory:
             return 0.0
         return float(simpson(integrand, x=self.t))
 
-    def decomposition(self):  # type: ignore[no-untyped-def]
-        """RB/NRB split of the fingertip twists at every sample (eq. A.3 weights, ``r = |c_i|``)."""
+    def decomposition(self, characteristic_length: ArrayLike | None = None):  # type: ignore[no-untyped-def]
+        """RB/NRB split of the fingertip twists at every sample (eq. A.3 weights, ``r = |c_i|``
+        at each sample, or the given ``(n,)`` lengths [m] throughout)."""
         J = planar_grasp_jacobian(self.contacts_body, np.zeros(self.contacts_body.shape[:2]))
-        r = np.maximum(np.linalg.norm(self.contacts_body, axis=-1), 1e-12)
-        W = np.stack([contact_weights(ri) for ri in r])
+        if characteristic_length is None:
+            r = np.maximum(np.linalg.norm(self.contacts_body, axis=-1), 1e-12)
+            W = np.stack([contact_weights(ri) for ri in r])
+        else:
+            W = contact_weights(characteristic_length)
         return project_batch(J, self.fingertip_twists.reshape(len(self.t), -1), W)
 
     def residuals(self) -> dict[str, NDArray[np.float64]]:
