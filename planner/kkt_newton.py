@@ -45,7 +45,9 @@ method diverged (``tests/test_kkt_newton.py``): such plans fall back to IPOPT.
 
 Newton's method follows the neighbour's local minimum as the goal moves (its KKT point
 continues smoothly where the minimum is regular); it does not search, so it is used only
-from a neighbour, and its plan is verified like any other. Measured at N = 50 (2-core AMD
+from a neighbour (a neighbouring goal's plan, or the previous stage of the planner's
+smoothing homotopy: :attr:`planner.planning.CardPlanner.NEWTON_STAGES`), and its plan is
+verified like any other. Measured at N = 50 (2-core AMD
 EPYC), from the re-timed plan of a goal 5° away: 3 to 5 steps, 11 to 25 ms, where IPOPT's
 warm start took 3 to 7 iterations and 38 to 86 ms (on −58° at N = 10 the two objectives
 agree to 1e-7: ``tests/test_kkt_newton.py``); for a goal 0.5° further, 2 to 3 steps, about

@@ -124,7 +124,8 @@ class CardPlanner:
         self._effort: PlanNLP | None = None
         self._monotone: PlanNLP | None = None
         self._guesses: dict[int, PlanarTrajectory] = {}
-        self._newton: KKTNewton | None = None
+        # The Newton re-solvers of this planner's NLPs (by id: the NLPs live as long).
+        self._newton: dict[int, tuple[PlanNLP, KKTNewton | None]] = {}
 
     def prepare(self) -> None:
         """Build now the solvers this planner's plans use, which some solvers (fatrop) build
@@ -456,6 +457,11 @@ class CardPlanner:
     #: is tight (spinning fingertips, whose IPOPT final stage runs at its tolerance 1e-8).
     NEWTON_TIGHT_TOLERANCES: ClassVar[tuple[float, float]] = (1e-9, 1e-8)
 
+    #: Whether a homotopy stage after a converged one first tries Newton's method from that
+    #: solution (:meth:`_newton_resolve` at the stage's smoothing), IPOPT if it does not
+    #: converge. IPOPT took one iteration for such a stage, but about 35 ms at N = 100.
+    NEWTON_STAGES = True
+
     #: Later homotopy stages start at the previous stage's solution and multipliers with the
     #: solver's warm-start options (:attr:`~planner.nlp.PlanNLP.solve`'s ``warm_start``).
     WARM_STAGES = True
@@ -478,7 +484,9 @@ class CardPlanner:
         several times over.
 
         With ``multipliers`` (a warm start from a neighbouring plan) or ``direct`` (a guess
-        that is already a physical motion to the goal) only the final stage is solved.
+        that is already a physical motion to the goal) only the final stage is solved. A
+        stage after a converged one is solved by Newton's method where it converges
+        (:attr:`NEWTON_STAGES`).
         """
         start = multipliers is not None or direct
         pending = list(self.SMOOTHING[-1:] if start else self.SMOOTHING)
@@ -490,9 +498,17 @@ class CardPlanner:
         while pending:
             eps = pending.pop(0)
             loose = eps != self.SMOOTHING[-1] or not self._tight  # see _tight
-            raw = self._stage(goal, T, eps, initial, multipliers, warm, loose)
-            total += raw["solve_time_s"]
-            iterations += max(raw["iterations"], 0)
+            raw = {}
+            if solved is not None and warm and self.NEWTON_STAGES:
+                # A stage after a converged one starts next to its solution: Newton's method
+                # first (IPOPT if it does not converge).
+                raw = self._newton_resolve(goal, T, initial, multipliers, eps) or {}
+                total += raw.get("solve_time_s", 0.0)
+                iterations += raw.get("iterations", 0)
+            if not raw.get("success"):
+                raw = self._stage(goal, T, eps, initial, multipliers, warm, loose)
+                total += raw["solve_time_s"]
+                iterations += max(raw["iterations"], 0)
             if not raw["success"] and solved is not None and eps not in retried:
                 retried.add(eps)
                 pending[:0] = [float(np.sqrt(solved[0] * eps)), eps]
@@ -539,23 +555,27 @@ class CardPlanner:
         T: float,
         initial: dict[str, NDArray[np.float64]],
         multipliers: tuple[NDArray[np.float64], NDArray[np.float64]],
+        smoothing: float | None = None,
     ) -> dict[str, Any] | None:
-        """Newton's method on the NLP's KKT conditions at the final smoothing from the
-        neighbouring plan (:mod:`planner.kkt_newton`), or ``None`` where it does not apply
-        (:attr:`NEWTON_RESOLVE` off, another solver than IPOPT, the minimum-time objective).
-        Its raw solution succeeds only if it converged; the caller then solves with IPOPT."""
+        """Newton's method on the NLP's KKT conditions at ``smoothing`` [m/s] (default the
+        final one) from a neighbouring solution (:mod:`planner.kkt_newton`), or ``None``
+        where it does not apply (:attr:`NEWTON_RESOLVE` off, another solver than IPOPT, the
+        minimum-time objective). Its raw solution succeeds only if it converged; the caller
+        then solves with IPOPT."""
         newton = self._newton_solver()
         if newton is None:
             return None
+        eps = self.SMOOTHING[-1] if smoothing is None else smoothing
         parameters = self.nlp.parameters(
             goal.theta,
             T,
             contacts_goal=goal.contacts,
             position_goal=goal.position,
-            smoothing=self.SMOOTHING[-1],
+            smoothing=eps,
         )
-        # A tight planner's (spinning fingertips') tolerances as its IPOPT's (see _tight).
-        primal_tol, dual_tol = self.NEWTON_TIGHT_TOLERANCES if self._tight else (None, None)
+        # A tight planner's (spinning fingertips') final tolerances as its IPOPT's (_tight).
+        tight = self._tight and eps == self.SMOOTHING[-1]
+        primal_tol, dual_tol = self.NEWTON_TIGHT_TOLERANCES if tight else (None, None)
         return newton.solve(
             parameters,
             self.nlp.pack(initial),
@@ -565,15 +585,18 @@ class CardPlanner:
         )
 
     def _newton_solver(self) -> KKTNewton | None:
-        """The Newton re-solver of this planner's NLP (built on first use), or ``None``."""
+        """The Newton re-solver of the NLP in use (built on first use, one per NLP: the
+        least-effort and monotone routes swap theirs in), or ``None``."""
         if not self.NEWTON_RESOLVE:
             return None
-        if self._newton is None or self._newton.nlp is not self.nlp:
+        key = id(self.nlp)
+        if key not in self._newton:
             try:
-                self._newton = KKTNewton(self.nlp)
+                newton: KKTNewton | None = KKTNewton(self.nlp)
             except InputError:  # not an IPOPT NLP, or the minimum-time objective
-                return None
-        return self._newton
+                newton = None
+            self._newton[key] = (self.nlp, newton)  # the NLP held: its id stays its own
+        return self._newton[key][1]
 
     def _via_effort(self, goal: _Goal, guess: Any) -> tuple[dict[str, Any], float]:
         """Solve the least-effort problem from ``guess()``, then this objective from there."""

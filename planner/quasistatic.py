@@ -688,13 +688,15 @@ def _objective_numpy(
     f = float(sc.force_hat @ norm - sc.wext_hat @ V)
     grad_s = (sc.force_hat / norm)[:, None] * weighted  # ∇_s D_i
     g = -(JE.T @ grad_s.reshape(-1)) - sc.E.T @ sc.wext_hat
-    # ∇²_s D_i = f_i (Λ / |s|_ε − Λs (Λs)ᵀ / |s|_ε³), contact by contact, then through JE.
-    blocks = (sc.force_hat / norm)[:, None, None] * (
-        np.einsum("ij,jk->ijk", sc.lam_weights, np.eye(3))
-        - np.einsum("ij,ik->ijk", weighted, weighted) / (norm**2)[:, None, None]
-    )
-    JE3 = JE.reshape(-1, 3, JE.shape[1])
-    H = np.einsum("iak,iab,ibl->kl", JE3, blocks, JE3, optimize=True)
+    # ∇²_s D_i = f_i (Λ / |s|_ε − Λs (Λs)ᵀ / |s|_ε³), contact by contact, then through JE:
+    # H = Σ_i JE_iᵀ (∇²_s D_i) JE_i, as two products (an optimised three-operand einsum
+    # spent most of its time choosing its contraction order, on every call).
+    blocks = -weighted[:, :, None] * (weighted / (norm**2)[:, None])[:, None, :]
+    diagonal = np.arange(3)
+    blocks[:, diagonal, diagonal] += sc.lam_weights
+    blocks *= (sc.force_hat / norm)[:, None, None]
+    k = JE.shape[1]
+    H = JE.T @ (blocks @ JE.reshape(-1, 3, k)).reshape(-1, k)
     return f, g, H
 
 

@@ -363,7 +363,8 @@ def render_markdown(
         "at 50°/s), or its contacts 0.1 mm further (10 mm/s). The card planner's warm plans "
         "first try Newton's method on the NLP's KKT conditions from the previous plan, "
         "re-timed to the new duration (`planner.kkt_newton`), and IPOPT's warm start if "
-        "that does not converge.",
+        "that does not converge; down the smoothing homotopy, the stages after a converged "
+        "one are solved the same way (`CardPlanner.NEWTON_STAGES`).",
         "- **Time** (`solve_s`): wall-clock time of the `plan(..., verify=False)` call, "
         "retries, initial guess and smoothing stages included; `nlp_s` is the part spent "
         "inside the NLP solver. Verification is timed separately (`verify_s`).",

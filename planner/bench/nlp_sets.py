@@ -217,9 +217,9 @@ class Runner:
         """Plan (``warm``: from this planner's previous plan); failures become outcomes."""
         # The planner's own NLP and those of its fallback routes (built on their first use:
         # one built during this call is not counted).
-        # The card planner's Newton re-solver (planner.kkt_newton) is one of its solvers too.
-        names = ("nlp", "_effort", "_monotone", "_newton")
-        nlps = [getattr(self.planner, name, None) for name in names]
+        # The card planner's Newton re-solvers (planner.kkt_newton) are among its solvers too.
+        nlps = [getattr(self.planner, name, None) for name in ("nlp", "_effort", "_monotone")]
+        nlps += [newton for _, newton in getattr(self.planner, "_newton", {}).values()]
         counters = [_Counted(n) for n in nlps if n is not None]
         for c in counters:
             c.nlp.solve = c
