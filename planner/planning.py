@@ -133,7 +133,8 @@ class CardPlanner:
         costs no build."""
         # Intermediate stages are loose; a final stage is loose too unless the planner is tight.
         self.nlp.prepare(loose=(True, False) if self._tight else (True,))
-        self._newton_solver()
+        if self.NEWTON_RESOLVE or self.NEWTON_STAGES:
+            self._newton_solver()
 
     def _build(
         self,
@@ -196,7 +197,8 @@ class CardPlanner:
             # guess itself (a simulation) is made only if the warm start fails.
             T = self._duration(goal, duration)
             initial, multipliers = _retimed(self._last, T, self.nlp)
-            newton = self._newton_resolve(goal, T, initial, multipliers)
+            if self.NEWTON_RESOLVE:
+                newton = self._newton_resolve(goal, T, initial, multipliers)
         else:
             initial, T = guesses[0]()
             multipliers = None
@@ -377,6 +379,11 @@ class CardPlanner:
         (the guess it stands in for) if that copy finds no plan."""
         if self._coarse is None:
             self._coarse = type(self)(self.card, knots=self.COARSE_KNOTS, **self._options)
+            # IPOPT's own later stages: a coarse plan whose later stages Newton's method had
+            # solved (another point of the flat smoothed optimum, as good) started IPOPT's
+            # first stage at N = 200 and 400 into 300 iterations for −60° with the contacts
+            # moved (14 s and 33 s, against 0.9 s and 1.7 s).
+            self._coarse.NEWTON_STAGES = False
         try:
             # This planner's own duration: a coarse plan that only a longer motion reaches
             # must not lengthen this plan's first start (plan() lengthens it if need be).
@@ -559,9 +566,8 @@ class CardPlanner:
     ) -> dict[str, Any] | None:
         """Newton's method on the NLP's KKT conditions at ``smoothing`` [m/s] (default the
         final one) from a neighbouring solution (:mod:`planner.kkt_newton`), or ``None``
-        where it does not apply (:attr:`NEWTON_RESOLVE` off, another solver than IPOPT, the
-        minimum-time objective). Its raw solution succeeds only if it converged; the caller
-        then solves with IPOPT."""
+        where it does not apply (another solver than IPOPT, the minimum-time objective). Its
+        raw solution succeeds only if it converged; the caller then solves with IPOPT."""
         newton = self._newton_solver()
         if newton is None:
             return None
@@ -587,8 +593,6 @@ class CardPlanner:
     def _newton_solver(self) -> KKTNewton | None:
         """The Newton re-solver of the NLP in use (built on first use, one per NLP: the
         least-effort and monotone routes swap theirs in), or ``None``."""
-        if not self.NEWTON_RESOLVE:
-            return None
         key = id(self.nlp)
         if key not in self._newton:
             try:
