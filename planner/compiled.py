@@ -2,8 +2,9 @@
 
 The plan NLPs spend most of IPOPT's evaluation time in one interval's Jacobian and Hessian
 (:mod:`planner.interval_derivatives`). CasADi's SX virtual machine evaluates them; the same
-functions as compiled C make whole plans 1.3-1.7× quicker for the card and 2.9× for the
-hemi-ellipsoid (``benchmarks/compiled_timing.py``; the same iterations). :func:`compiled`
+functions as compiled C make whole plans 1.3-2.5× quicker for the card (the most for warm
+plans, Newton's re-solves) and 1.6-2.8× for the hemi-ellipsoid
+(``benchmarks/compiled_timing.py``; the same iterations). :func:`compiled`
 generates a function's C source with CasADi, compiles it with the machine's C compiler and
 loads it back with :func:`casadi.external`. The library is cached under the hash of its
 source, compiler and flags, so each function compiles once per machine (a card planner's in
