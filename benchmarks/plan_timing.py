@@ -4,9 +4,9 @@
 
 writes ``benchmarks/results/plan_timing.{csv,md}`` (the card) or
 ``benchmarks/results/hemi_plan_timing.{csv,md}`` (the hemi-ellipsoid). A solve's time is
-the solver's: IPOPT's (all smoothing stages), or for the card's warm re-solve Newton's
-method on the NLP's KKT conditions (:mod:`planner.kkt_newton`) where it converges; the
-re-simulation of the warm plan is timed separately.
+the solvers': IPOPT's and, for the card's warm re-solve and the later stages of its
+smoothing homotopy, Newton's method on the NLP's KKT conditions (:mod:`planner.kkt_newton`)
+where it converges; the re-simulation of the warm plan is timed separately.
 """
 
 from __future__ import annotations

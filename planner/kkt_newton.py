@@ -36,8 +36,8 @@ Those are the conditions IPOPT stops on, at tolerances no looser than the regula
 test of the card planner's final IPOPT stage (see :data:`PRIMAL_TOL`). It gives up, and says
 so in its status, when the damping needed exceeds :data:`MAX_DAMPING` (outside Newton's
 region of convergence: a goal too far from the neighbour's), when the linear algebra fails,
-or after :data:`MAX_ITERATIONS` steps. The caller
-(:meth:`planner.planning.CardPlanner.plan`) then solves with IPOPT as before.
+or after :data:`MAX_ITERATIONS` steps. The caller (:meth:`planner.planning.CardPlanner.plan`
+for a warm plan, its homotopy for a later stage) then solves with IPOPT as before.
 
 Where the contacts stick (spinning fingertips turning the card rigidly) the smoothed
 dissipation is linear only within ε of zero slip, and from a neighbour 1° away Newton's

@@ -124,7 +124,10 @@ class Plan:
             ``goal_sensitivity``: ``∂f*/∂b`` of the value to the goal's parts (``theta`` per
             rad; ``contacts`` ``(n, 2)``, ``position`` ``(2,)`` per m, ``None`` where not a
             goal), from the NLP's goal-row multipliers.
-        solver: Name, status, success, iterations, solve_time_s.
+        solver: Name, status, success, iterations, solve_time_s. ``iterations`` and
+            ``solve_time_s`` add up every solve the plan took (IPOPT's iterations and Newton
+            steps, :mod:`planner.kkt_newton`, failed attempts included); ``status`` is the
+            last one's.
     """
 
     t: NDArray[np.float64]

@@ -129,8 +129,8 @@ class CardPlanner:
 
     def prepare(self) -> None:
         """Build now the solvers this planner's plans use, which some solvers (fatrop) build
-        when first used (and the Newton re-solver of warm plans): a plan's first solve then
-        costs no build."""
+        when first used (and the Newton re-solver of warm plans and later homotopy stages): a
+        plan's first solve then costs no build."""
         # Intermediate stages are loose; a final stage is loose too unless the planner is tight.
         self.nlp.prepare(loose=(True, False) if self._tight else (True,))
         if self.NEWTON_RESOLVE or self.NEWTON_STAGES:
@@ -210,8 +210,12 @@ class CardPlanner:
             raw = newton
         else:
             raw = self._solve(goal, T, initial, multipliers, direct=direct)
-            if newton is not None:  # the failed Newton re-solve's time is the plan's too
-                raw = {**raw, "solve_time_s": raw["solve_time_s"] + newton["solve_time_s"]}
+            if newton is not None:  # the failed Newton re-solve's work is the plan's too
+                raw = {
+                    **raw,
+                    "solve_time_s": raw["solve_time_s"] + newton["solve_time_s"],
+                    "iterations": raw["iterations"] + newton["iterations"],
+                }
         if direct and not raw["success"]:
             raw = self._solve(goal, T, initial, None)
         for retry in self._retries(goal, guesses, warm=multipliers is not None):
@@ -502,11 +506,12 @@ class CardPlanner:
         retried: set[float] = set()  # each stage is retried through a halfway one once
         total, iterations = 0.0, 0
         warm = multipliers is not None
+        converged_before = False  # whether the stage before this one converged
         while pending:
             eps = pending.pop(0)
             loose = eps != self.SMOOTHING[-1] or not self._tight  # see _tight
             raw = {}
-            if solved is not None and warm and self.NEWTON_STAGES:
+            if converged_before and self.NEWTON_STAGES:
                 # A stage after a converged one starts next to its solution: Newton's method
                 # first (IPOPT if it does not converge).
                 raw = self._newton_resolve(goal, T, initial, multipliers, eps) or {}
@@ -530,6 +535,7 @@ class CardPlanner:
             # An intermediate stage only guides: go on from wherever it stopped.
             initial, multipliers = raw["arrays"], (raw["lam_x"], raw["lam_g"])
             warm = self.WARM_STAGES and raw["success"]
+            converged_before = bool(raw["success"])
         raw = dict(raw, solve_time_s=total, iterations=iterations)
         return raw
 

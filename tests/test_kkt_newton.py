@@ -1,5 +1,5 @@
 """Newton's method on the card NLP's KKT conditions (planner.kkt_newton), and its use by
-the card planner for warm plans.
+the card planner for warm plans and the later stages of its smoothing homotopy.
 
 References are independent of the code under test: IPOPT's solution of the same NLP from
 the same start, a dense solve of the whole (regularised) KKT system for the step, the NLP's
@@ -147,7 +147,7 @@ def test_the_step_is_the_whole_kkt_systems(neighbour):
         return np.abs(K @ solution - rhs).max() / (np.abs(K).max() * np.abs(solution).max())
 
     backward = backward_error(ours)
-    assert backward < 1e-12
+    assert backward < 1e-15  # measured 3e-18
     allowed = np.linalg.cond(K, np.inf) * max(backward, backward_error(dense), 1e-16)
     assert np.abs(ours - dense).max() <= allowed * np.abs(dense).max()
     # Inactive rows' multipliers are exactly zero; the step holds the active bounds.
@@ -182,7 +182,11 @@ def test_a_far_goal_is_reported_not_returned(neighbour):
     assert not raw["success"]
     assert raw["status"] in ("Newton_Diverged", "Maximum_Iterations_Exceeded", "Newton_Singular")
     planner._last = dict(last)
-    plan = planner.plan(np.radians(-20), CONTACTS)  # verified inside plan()
+    planner.NEWTON_STAGES = False  # the warm path alone (see the spinning fingertips' test)
+    try:
+        plan = planner.plan(np.radians(-20), CONTACTS)  # verified inside plan()
+    finally:
+        planner.NEWTON_STAGES = True  # the fixture is the module's
     assert not plan.solver["status"].startswith("Newton")
 
 
@@ -205,17 +209,61 @@ def test_the_planner_re_solves_a_neighbour_by_newton():
 def test_later_homotopy_stages_are_solved_by_newton():
     """A cold contact-goal plan goes down the smoothing homotopy; the stages after the first
     start next to its solution and are solved by Newton's method. The plan is the one IPOPT
-    makes down the same homotopy (the same optimum), and it holds under re-simulation."""
+    makes down the same homotopy (the same optimum), and it holds under re-simulation
+    (inside plan())."""
     theta = np.radians(-45)
     planner = CardPlanner(knots=10, contact_goal=True)
     reference = CardPlanner(knots=10, contact_goal=True)
     reference.NEWTON_STAGES = False
-    plan = planner.plan(theta, CONTACTS, warm=False)  # verified inside plan()
+    resolve, tried = planner._newton_resolve, []
+
+    def recorded(goal, T, initial, multipliers, smoothing=None):
+        raw = resolve(goal, T, initial, multipliers, smoothing)
+        tried.append((smoothing, raw["status"]))
+        return raw
+
+    planner._newton_resolve = recorded
+    plan = planner.plan(theta, CONTACTS, warm=False)
     ipopt = reference.plan(theta, CONTACTS, warm=False)
+    assert tried == [(eps, "Newton_Converged") for eps in CardPlanner.SMOOTHING[1:]]
     assert plan.solver["status"] == "Newton_Converged"
     assert not ipopt.solver["status"].startswith("Newton")
-    assert plan.verify().ok
     assert plan.objective["value"] == pytest.approx(ipopt.objective["value"], rel=1e-6)
+
+
+def test_a_failed_newton_stage_falls_back_to_ipopt_and_counts():
+    """Where Newton's method does not converge at a stage, IPOPT solves the stage from the
+    same start, and the plan's iterations and solver time add up both (here a Newton that
+    always fails, at a set cost)."""
+    planner = CardPlanner(knots=10, contact_goal=True)
+    stages, attempts = [], []
+    stage = planner._stage
+
+    def failing(goal, T, initial, multipliers, smoothing=None):
+        attempts.append(smoothing)
+        return {
+            "success": False,
+            "status": "Newton_Diverged",
+            "iterations": 3,
+            "solve_time_s": 0.25,
+        }
+
+    def counted(*args, **kwargs):
+        raw = stage(*args, **kwargs)
+        stages.append((raw["iterations"], raw["solve_time_s"]))
+        return raw
+
+    planner._newton_resolve = failing
+    planner._stage = counted
+    plan = planner.plan(np.radians(-45), CONTACTS, warm=False)  # verified inside plan()
+    # Every stage after the first was tried by Newton first, then solved by IPOPT.
+    assert attempts == list(CardPlanner.SMOOTHING[1:])
+    assert len(stages) == len(CardPlanner.SMOOTHING)
+    assert not plan.solver["status"].startswith("Newton")
+    assert plan.solver["iterations"] == sum(i for i, _ in stages) + 3 * len(attempts)
+    assert plan.solver["solve_time_s"] == pytest.approx(
+        sum(t for _, t in stages) + 0.25 * len(attempts), rel=1e-12
+    )
 
 
 def test_the_retimed_plan_is_the_same_motion():
@@ -332,6 +380,9 @@ def test_spinning_fingertips_fall_back_to_ipopt():
     assert not raw["success"]
     assert raw["status"] == "Newton_Diverged"
     planner._last = last
+    # The warm path alone: were IPOPT's warm start to fail, the cold retry's later stages
+    # would be Newton's (NEWTON_STAGES), and its status would say Newton.
+    planner.NEWTON_STAGES = False
     plan = planner.plan(np.radians(-41), CONTACTS)  # verified inside plan()
     assert not plan.solver["status"].startswith("Newton")
 
