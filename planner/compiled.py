@@ -1,8 +1,8 @@
 """Native code for CasADi functions: generated C, compiled once per machine and cached.
 
-The plan NLPs spend most of IPOPT's evaluation time in one interval's Jacobian and Hessian
-(:mod:`planner.interval_derivatives`). CasADi's SX virtual machine evaluates them; the same
-functions as compiled C make whole plans 1.3-2.5× quicker for the card (the most for warm
+The plan NLPs spend most of IPOPT's evaluation time in one interval's values, Jacobian and
+Hessian (:mod:`planner.interval_derivatives`). CasADi's SX virtual machine evaluates them; the
+same functions as compiled C make whole plans 1.3-2.5× quicker for the card (the most for warm
 plans, Newton's re-solves) and 1.6-2.8× for the hemi-ellipsoid
 (``benchmarks/compiled_timing.py``; the same iterations). :func:`compiled`
 generates a function's C source with CasADi, compiles it with the machine's C compiler and

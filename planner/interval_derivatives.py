@@ -26,7 +26,13 @@ from numpy.typing import NDArray
 from .compiled import compiled
 from .transcription import Variables
 
-__all__ = ["interval_columns", "interval_derivatives"]
+__all__ = ["COMPILED_VALUE_OPTIONS", "compiled_values", "interval_columns", "interval_derivatives"]
+
+#: ``nlpsol``'s options for an NLP whose values call compiled C (:func:`compiled_values`),
+#: which CasADi cannot differentiate: its derivatives are :func:`interval_derivatives`', and
+#: nlpsol neither builds the gradient of the whole NLP (``nlp_grad``) nor computes ``lam_p``
+#: from it (the parametric sensitivity, which nothing in the library reads).
+COMPILED_VALUE_OPTIONS: dict[str, Any] = {"no_nlp_grad": True, "calc_lam_p": False}
 
 
 def interval_columns(var: Variables, N: int, nx: int, nu: int, timed: bool) -> NDArray[np.int64]:
@@ -41,6 +47,28 @@ def interval_columns(var: Variables, N: int, nx: int, nu: int, timed: bool) -> N
     if timed:
         blocks.append(index("T").reshape(1, 1).repeat(N, axis=1))
     return np.vstack(blocks).T
+
+
+def compiled_values(
+    interval: ca.Function, args: list[Any], mapped: list[Any], expressions: list[Any]
+) -> tuple[list[Any], dict[str, Any]]:
+    """``expressions`` (the NLP's objective and constraints, built on ``mapped``, the outputs
+    of ``interval.map(N)(*args)``) with the intervals evaluated by compiled C, and the
+    ``nlpsol`` options they need (:data:`COMPILED_VALUE_OPTIONS`).
+
+    The card NLP's values and Jacobian at N = 50 take 0.32 ms with the virtual machine
+    evaluating the mapped interval, 0.16 ms with it compiled (IPOPT evaluates the values at
+    every iteration, the Newton re-solve with the Jacobian at every step). The expressions
+    come back as they are, with no options, where the interval is not compiled
+    (:func:`planner.compiled.compiled`).
+    """
+    evaluated = compiled(interval)
+    if evaluated is interval:
+        return list(expressions), {}
+    N = int(mapped[0].size2())
+    fast = evaluated.map(N)(*args)
+    substituted = ca.graph_substitute(list(expressions), list(mapped), list(fast))
+    return list(substituted), dict(COMPILED_VALUE_OPTIONS)
 
 
 def _scatter(
@@ -104,6 +132,7 @@ def interval_derivatives(
     *,
     first_row: int,
     rows: int,
+    values: tuple[Any, Any] | None = None,
 ) -> dict[str, Any]:
     """``grad_f``, ``jac_g`` and ``hess_lag`` for ``nlpsol``: the intervals' blocks, mapped
     and scattered, plus the constant Jacobian of the linear constraints (initial state,
@@ -112,7 +141,9 @@ def interval_derivatives(
     ``interval(w, h, eps)`` is one interval's ``(g, f)``; ``wt`` its variables (``w``, then
     ``h`` when the duration is a variable); ``step`` the NLP's expression of ``h`` (its
     duration over ``N``). The interval's derivative functions are compiled where a C
-    compiler is available (:func:`planner.compiled.compiled`).
+    compiler is available (:func:`planner.compiled.compiled`). ``values``: the objective and
+    constraints the functions return with their derivatives, if not ``cost`` and ``g_all``
+    (the same, evaluated by compiled C: :func:`compiled_values`).
     """
     N = cols.shape[0]
     nv, ng = int(x_all.numel()), int(g_all.numel())
@@ -176,6 +207,8 @@ def interval_derivatives(
         grad_fn = compiled(ca.Function(f"{name}_grad", [w, h, eps], [local_grad]))
         grad_nz = nonzeros(grad_fn.map(N)(W, step, eps_param))
         grad = ca.sparsity_cast(ca.mtimes(A_g, grad_nz), sp_g)
+    if values is not None:
+        cost, g_all = values
     return {
         "grad_f": ca.Function("nlp_grad_f", [x_all, P], [cost, grad]),
         "jac_g": ca.Function("nlp_jac_g", [x_all, P], [g_all, J]),

@@ -51,7 +51,7 @@ from numpy.typing import NDArray
 from . import physics
 from ._validation import finite_array, finite_scalar, positive_scalar
 from .exceptions import InputError, SolverError, UnknownNameError
-from .interval_derivatives import interval_columns, interval_derivatives
+from .interval_derivatives import compiled_values, interval_columns, interval_derivatives
 from .kinematics import nrb_characteristic_length
 from .stage_order import StageOrder, StageOrderedSolver, stage_order, stage_ordered_nlp
 from .transcription import (
@@ -564,6 +564,10 @@ def build_plan_nlp(
     if solver == "ipopt":
         # The Jacobian and Hessian from the interval's own derivatives (see above).
         cols = interval_columns(var, N, nx, nu, timed)
+        (cost_c, g_c), value_options = compiled_values(
+            interval, [W, duration / N, eps_param], [G, F], [cost, g_all]
+        )
+        nlp = {"x": x_all, "p": P, "f": cost_c, "g": g_c}
         derivatives = interval_derivatives(
             interval,
             wt,
@@ -580,12 +584,14 @@ def build_plan_nlp(
             W,
             first_row=nx,
             rows=m,
+            values=(cost_c, g_c),
         )
         # (warm start, loose): the solver's options (all share the derivative functions).
         for warm_start in (False, True):
             for loose in (False, True):
                 variants[warm_start, loose] = {
                     **derivatives,
+                    **value_options,
                     **IPOPT_CARD_OPTIONS,
                     **(IPOPT_LARGE_OPTIONS if N >= AMD_FROM_KNOTS and not warm_start else {}),
                     **(IPOPT_LOOSE_OPTIONS if loose else {}),

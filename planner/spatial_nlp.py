@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 from . import physics
 from ._validation import finite_array, finite_scalar, positive_scalar
 from .exceptions import InputError, SolverError, UnknownNameError
-from .interval_derivatives import interval_columns, interval_derivatives
+from .interval_derivatives import compiled_values, interval_columns, interval_derivatives
 from .kinematics import contact_frame
 from .nlp import IPOPT_WARM_OPTIONS, MM, OBJECTIVES
 from .spatial import _check_setup
@@ -464,6 +464,10 @@ def build_hemi_plan_nlp(
     derivatives: dict[str, Any] = {}
     if solver == "ipopt":
         cols = interval_columns(var, N, nx, nu, timed)
+        (cost_c, g_c), value_options = compiled_values(
+            interval, [W, duration / N, eps], [G, F], [cost, g_all]
+        )
+        nlp = {"x": x_all, "p": P, "f": cost_c, "g": g_c}
         derivatives = interval_derivatives(
             interval,
             wt,
@@ -480,7 +484,9 @@ def build_hemi_plan_nlp(
             W,
             first_row=nx,
             rows=int(local_g.numel()),
+            values=(cost_c, g_c),
         )
+        derivatives = {**derivatives, **value_options}  # the solvers' options
     try:
         cold_options = {**derivatives, **(solver_options or {})}
         built = ca.nlpsol("hemi_plan", solver, nlp, nlp_solver_options(solver, cold_options))

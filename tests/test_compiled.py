@@ -124,4 +124,5 @@ def test_the_card_nlp_evaluates_its_interval_derivatives_as_native_code(cache):
 
     CardPlanner(knots=3)
     names = {lib.rsplit("_", 1)[0] for lib in _libraries(cache)}
-    assert {"interval_jac", "interval_hess"} <= names
+    # The interval's values (the NLP's f and g, IPOPT's every iteration) and its derivatives.
+    assert {"interval", "interval_jac", "interval_hess"} <= names

@@ -11,7 +11,7 @@ from planner.exceptions import InputError
 from planner.plan import PlanningError, load_plan
 from planner.planning import CardPlanner
 
-from .nlp_derivatives import assert_assembled_derivatives_match, recording_nlpsol
+from .nlp_derivatives import assert_assembled_derivatives_match, build_twice
 
 
 @pytest.fixture(scope="module")
@@ -338,21 +338,30 @@ def test_the_nlps_assembled_derivatives_equal_casadis_of_the_whole_graph(monkeyp
     # derivatives of the whole NLP graph at any point.
     import planner.nlp as nlp_module
 
-    captured = recording_nlpsol(monkeypatch, nlp_module)
     planner_options = {k: v for k, v in options.items() if k in ("fn_bounds", "allow_spin")}
-    planner = CardPlanner(
-        knots=4,
-        objective=options["objective"],
-        contact_goal=options.get("contact_goal", False),
-        **planner_options,
-    )
+    built = []
+
+    def build() -> None:
+        built.append(
+            CardPlanner(
+                knots=4,
+                objective=options["objective"],
+                contact_goal=options.get("contact_goal", False),
+                **planner_options,
+            )
+        )
+
+    # The reference: CasADi's derivatives of the interpreted graph (compiled values and
+    # derivatives, the default where a compiler is found, cannot be differentiated).
+    reference, captured = build_twice(monkeypatch, nlp_module, build)
     nlp, opts = captured[0]
+    planner = built[-1]
     rng = np.random.default_rng(7)
     points = [
         (rng.uniform(-1.0, 1.0, nlp["x"].numel()), rng.uniform(0.1, 1.0, nlp["p"].numel()))
         for _ in range(3)
     ]
-    assert_assembled_derivatives_match(nlp, opts, points, rng)
+    assert_assembled_derivatives_match(nlp, opts, points, rng, reference)
     assert planner.nlp.solves == 0
 
 

@@ -18,7 +18,7 @@ from planner.spatial_plan import load_spatial_plan
 from planner.spatial_planning import HemiEllipsoidPlanner
 from planner.surfaces import Ellipsoid
 
-from .nlp_derivatives import assert_assembled_derivatives_match, recording_nlpsol
+from .nlp_derivatives import assert_assembled_derivatives_match, build_twice
 
 
 @pytest.fixture(scope="module")
@@ -181,8 +181,12 @@ def test_the_nlps_assembled_derivatives_equal_casadis_of_the_whole_graph(monkeyp
     # interval's derivatives; they must equal CasADi's derivatives of the whole NLP graph.
     import planner.spatial_nlp as nlp_module
 
-    captured = recording_nlpsol(monkeypatch, nlp_module)
-    built = HemiEllipsoidPlanner(knots=3, **options)
+    planners = []
+    # The reference: CasADi's derivatives of the interpreted graph (see the card's test).
+    reference, captured = build_twice(
+        monkeypatch, nlp_module, lambda: planners.append(HemiEllipsoidPlanner(knots=3, **options))
+    )
+    built = planners[-1]
     assert len(captured) == 3  # cold, warm, from a neighbour: the same derivatives
     nlp, opts = captured[0]
     for _, other in captured[1:]:
@@ -196,7 +200,7 @@ def test_the_nlps_assembled_derivatives_equal_casadis_of_the_whole_graph(monkeyp
         xv = rng.uniform(-1.0, 1.0, nlp["x"].numel())
         xv[heights.ravel()] = rng.uniform(10.0, 30.0, heights.size)
         points.append((xv, rng.uniform(0.1, 1.0, nlp["p"].numel())))
-    assert_assembled_derivatives_match(nlp, opts, points, rng)
+    assert_assembled_derivatives_match(nlp, opts, points, rng, reference)
 
 
 def test_plan_file_round_trip_and_validation(tmp_path, planner):
