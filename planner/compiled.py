@@ -24,6 +24,7 @@ is returned as it is (the virtual machine: the same values, slower), with a
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import hashlib
 import os
 import platform
@@ -31,7 +32,7 @@ import shutil
 import subprocess
 import tempfile
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import casadi as ca
@@ -41,7 +42,7 @@ try:
 except ImportError:  # not POSIX: no lock (concurrent compiles stay safe, only duplicated)
     fcntl = None  # type: ignore[assignment]
 
-__all__ = ["FLAGS", "CompileWarning", "cache_dir", "compiled", "compiler"]
+__all__ = ["FLAGS", "CompileWarning", "cache_dir", "compiled", "compiler", "native_library"]
 
 #: Flags of every compile. ``-O1``: as fast as ``-O2`` on these functions (measured on the
 #: hemi-ellipsoid's interval Hessian: 0.29 s per re-plan either way), compiled 3.5× quicker
@@ -53,18 +54,25 @@ TIMEOUT_S = 600.0
 
 
 class CompileWarning(UserWarning):
-    """A function could not be compiled and runs in CasADi's virtual machine instead."""
+    """A function could not be compiled and runs interpreted instead (in CasADi's virtual
+    machine, or as numpy operations)."""
 
 
 _warned: set[str] = set()
 
 
-def _warn_once(reason: str) -> None:
-    if reason not in _warned:
-        _warned.add(reason)
+#: What runs instead of a CasADi function that could not be compiled.
+_VIRTUAL_MACHINE = (
+    "CasADi's virtual machine evaluates the plan NLP's functions instead (the same values, "
+    "plans 1.3-3x slower)"
+)
+
+
+def _warn_once(reason: str, instead: str = _VIRTUAL_MACHINE) -> None:
+    if reason + instead not in _warned:
+        _warned.add(reason + instead)
         warnings.warn(
-            f"{reason}; CasADi's virtual machine evaluates the plan NLP's derivatives instead "
-            "(the same values, plans 1.3-3x slower; PLANNER_COMPILE=0 silences this)",
+            f"{reason}; {instead} (PLANNER_COMPILE=0 silences this)",
             CompileWarning,
             stacklevel=3,
         )
@@ -98,30 +106,12 @@ def compiled(function: ca.Function) -> ca.Function:
     The result has the same inputs, outputs and sparsities; its values agree with the
     interpreted function's to rounding (the C evaluates the same expression graph).
     """
-    if os.environ.get("PLANNER_COMPILE", "1").strip() == "0":
-        return function
-    cc = compiler()
-    if cc is None:
-        _warn_once("no C compiler found (cc, gcc or clang; or set CC)")
-        return function
     name = function.name()
     generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
     generator.add(function)
-    source = generator.dump()
-    key = hashlib.sha256(
-        "\0".join((source, cc, *FLAGS, ca.CasadiMeta.version(), platform.machine())).encode()
-    ).hexdigest()[:24]
-    directory = cache_dir()
-    library = directory / f"{name}_{key}.so"
-    if not library.exists():
-        try:
-            directory.mkdir(parents=True, exist_ok=True)
-            with _exclusive(directory / f".{name}_{key}.lock"):
-                if not library.exists():  # another process may have made it meanwhile
-                    _compile(cc, name, source, library)
-        except (OSError, subprocess.SubprocessError) as exc:
-            _warn_once(f"compiling {name} failed ({type(exc).__name__}: {_short(exc)})")
-            return function
+    library = _library(name, lambda: generator.dump(), ca.CasadiMeta.version())
+    if library is None:
+        return function
     try:
         loaded = ca.external(name, str(library))
     except RuntimeError as exc:
@@ -131,6 +121,50 @@ def compiled(function: ca.Function) -> ca.Function:
         _warn_once(f"the compiled {name} does not match its source function")
         return function
     return loaded
+
+
+def native_library(name: str, source: str, instead: str) -> ctypes.CDLL | None:
+    """The C ``source`` compiled into a cached shared library and loaded by :mod:`ctypes`, or
+    ``None`` (with a :class:`CompileWarning` naming ``instead``, what runs in its place)
+    where that is not possible; the same cache, compiler and switch as :func:`compiled`."""
+    library = _library(name, lambda: source, "", instead)
+    if library is None:
+        return None
+    try:
+        return ctypes.CDLL(str(library))
+    except OSError as exc:
+        _warn_once(f"loading the compiled {name} failed ({_short(exc)})", instead)
+        return None
+
+
+def _library(
+    name: str, source: Callable[[], str], salt: str, instead: str = _VIRTUAL_MACHINE
+) -> Path | None:
+    """The cached library compiled from ``source()`` (its file name keyed by the source,
+    compiler, flags, ``salt`` and machine), compiled now if need be; ``None`` (warned once
+    per reason, unless ``PLANNER_COMPILE=0``) where there is no compiler or it failed."""
+    if os.environ.get("PLANNER_COMPILE", "1").strip() == "0":
+        return None
+    cc = compiler()
+    if cc is None:
+        _warn_once("no C compiler found (cc, gcc or clang; or set CC)", instead)
+        return None
+    text = source()
+    key = hashlib.sha256(
+        "\0".join((text, cc, *FLAGS, salt, platform.machine())).encode()
+    ).hexdigest()[:24]
+    directory = cache_dir()
+    library = directory / f"{name}_{key}.so"
+    if not library.exists():
+        try:
+            directory.mkdir(parents=True, exist_ok=True)
+            with _exclusive(directory / f".{name}_{key}.lock"):
+                if not library.exists():  # another process may have made it meanwhile
+                    _compile(cc, name, text, library)
+        except (OSError, subprocess.SubprocessError) as exc:
+            _warn_once(f"compiling {name} failed ({type(exc).__name__}: {_short(exc)})", instead)
+            return None
+    return library
 
 
 @contextlib.contextmanager

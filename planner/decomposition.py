@@ -38,6 +38,7 @@ import qpsolvers
 from numpy.typing import ArrayLike, NDArray
 
 from ._validation import finite_array, finite_scalar, positive_scalar
+from .batch_kernel import solve_normal_equations
 from .exceptions import InputError
 from .qp import DEFAULT_QP_SOLVER, solve_qp_problem
 
@@ -298,7 +299,9 @@ def project_batch(
     """RB/NRB split of a stack of instances at once, optionally with bounds on ``v_h``.
 
     Without bounds it solves the normal equations ``JᵀWJ v_h = JᵀWv`` for every instance in
-    one vectorised call: the per-step cost of a whole motion's decompositions. With bounds
+    one call: the per-step cost of a whole motion's decompositions (with a diagonal ``W``
+    and up to 6 object-twist components a compiled C loop, :mod:`planner.batch_kernel`,
+    where a C compiler is found; else vectorised numpy, the same values to rounding). With bounds
     ``lb <= v_h <= ub`` each instance is the QP of :func:`build_decomposition_qp`, solved
     exactly by a primal-dual active-set iteration run on the whole stack (each iteration one
     batched solve with the active components fixed at their bounds). Every instance's answer
@@ -319,14 +322,20 @@ def project_batch(
             bounds.
         SolverError: An instance the active-set iteration left to the QP, and the QP failed.
     """
-    J, v, weights_given, P, rhs = _batch_normal_equations(jacobian, contact_twists, weights)
-    batch, _, k = J.shape
     # An LDLᵀ factorisation solves the normal equations of well-posed instances fast, and its
     # pivots judge the conditioning; if any instance is (nearly) rank-deficient, the whole
     # batch goes through the SVD-based pseudo-inverse of W^½ J, which gives the unique RB part
-    # and the minimum-norm v_h.
-    x, pivots = _spd_solve(P, rhs)
-    well_posed = _well_posed(x, pivots)
+    # and the minimum-norm v_h. Unbounded, the usual call is solved by native code where it
+    # is compiled (planner.batch_kernel), else by numpy.
+    unbounded = lb is None and ub is None
+    native = _native_solve(jacobian, contact_twists, weights) if unbounded else None
+    if native is not None:
+        J, v, weights_given, x, well_posed = native
+    else:
+        J, v, weights_given, P, rhs = _batch_normal_equations(jacobian, contact_twists, weights)
+        x, pivots = _spd_solve(P, rhs)
+        well_posed = _well_posed(x, pivots)
+    batch, _, k = J.shape
     if not well_posed:
         W = _batch_weight_matrix(weights_given)
         root = np.linalg.cholesky(W)  # W = L Lᵀ per instance
@@ -386,29 +395,16 @@ def _batch_normal_equations(
     the first bad argument (in argument order: twists, Jacobian, weights).
     """
     scaled = None
-    try:
-        v = np.asarray(contact_twists, dtype=float)
-        J = np.asarray(jacobian, dtype=float)
-        w = np.asarray(weights, dtype=float)
-    except (TypeError, ValueError):
-        pass
-    else:
-        if (
-            v.ndim == 2
-            and v.size > 0
-            and J.ndim == 3
-            and J.shape[:2] == v.shape
-            and J.shape[2] > 0
-            and w.shape in (v.shape, v.shape[1:])
-            and w.min() > 0.0  # False for NaN too
-            and w.max() < math.inf
-        ):
-            scaled = _scaled_rows(J, v, w)
-            # With w finite and > 0, a NaN or ±inf in J or v reaches the scaled rows, and
-            # makes their sum NaN or ±inf: one reduction checks both (a sum that overflows
-            # on finite entries only sends them to the full checks, which pass them).
-            if not math.isfinite(float(scaled.sum())):
-                scaled = None
+    usual = _usual_arrays(jacobian, contact_twists, weights)
+    # A positive finite diagonal (False for NaN too): the fast path's checks.
+    if usual is not None and usual[2].min() > 0.0 and usual[2].max() < math.inf:
+        J, v, w = usual
+        scaled = _scaled_rows(J, v, w)
+        # With w finite and > 0, a NaN or ±inf in J or v reaches the scaled rows, and
+        # makes their sum NaN or ±inf: one reduction checks both (a sum that overflows
+        # on finite entries only sends them to the full checks, which pass them).
+        if not math.isfinite(float(scaled.sum())):
+            scaled = None
     if scaled is None:
         J, v, w = _batch_inputs(jacobian, contact_twists, weights)
         if w.ndim == 3:
@@ -422,6 +418,55 @@ def _batch_normal_equations(
     # A shared diagonal is kept as one per instance (a view), as Decomposition expects.
     given = w if w.ndim == 2 else np.broadcast_to(w, v.shape)
     return J, v, given, G[:, :k], G[:, k]
+
+
+def _usual_arrays(
+    jacobian: ArrayLike, contact_twists: ArrayLike, weights: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None:
+    """``(J, v, w)`` as float arrays if the call has the usual shapes (a ``(B, 3n, k)``
+    stack or a shared ``(3n, k)`` Jacobian, broadcast; twists ``(B, 3n)``; a diagonal ``w``,
+    ``(B, 3n)`` or ``(3n,)``), else ``None`` (the full checks then run). The values are not
+    checked here."""
+    try:
+        v = np.asarray(contact_twists, dtype=float)
+        J = np.asarray(jacobian, dtype=float)
+        w = np.asarray(weights, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    if J.ndim == 2 and v.ndim == 2 and J.shape[0] == v.shape[1]:
+        J = np.broadcast_to(J, (v.shape[0], *J.shape))
+    if (
+        v.ndim == 2
+        and v.size > 0
+        and J.ndim == 3
+        and J.shape[:2] == v.shape
+        and J.shape[2] > 0
+        and w.shape in (v.shape, v.shape[1:])
+    ):
+        return J, v, w
+    return None
+
+
+def _native_solve(
+    jacobian: ArrayLike, contact_twists: ArrayLike, weights: ArrayLike
+) -> (
+    tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], bool]
+    | None
+):
+    """``(J, v, W as given, x, well posed)`` of the usual unbounded call (``(B, 3n, k)``,
+    ``(B, 3n)``, a diagonal ``W``) solved by :mod:`planner.batch_kernel`, with the checks of
+    numpy's fast path and :func:`_well_posed`'s test; ``None`` where the call is not the
+    usual one, an input fails the checks (the full checks then name it), or the kernel is
+    not available."""
+    usual = _usual_arrays(jacobian, contact_twists, weights)
+    if usual is None:
+        return None
+    J, v, w = usual
+    solved = solve_normal_equations(J, v, w, _PIVOT_RATIO)
+    if solved is None or solved.bad_weights or solved.not_finite:
+        return None
+    given = w if w.ndim == 2 else np.broadcast_to(w, v.shape)
+    return J, v, given, solved.x, solved.ill_posed == 0
 
 
 def _scaled_rows(

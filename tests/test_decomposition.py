@@ -471,14 +471,22 @@ def test_batch_matches_least_squares_and_every_weight_layout(rng, make, n):
         one = project(J[i], v[i], w[i])
         np.testing.assert_allclose(d.rigid[i], one.rigid, atol=1e-13 * np.abs(v[i]).max())
     np.testing.assert_allclose(d.rigid + d.nonrigid, v, atol=1e-18)
-    # The same split from the full matrices, stacked or shared, and from a shared diagonal.
+    # The same split from the full matrices, stacked or shared, and from a shared diagonal:
+    # other sums and another LDLᵀ (the diagonal is solved in C where compiled), so they
+    # agree to the normal equations' perturbation bound, 10 cond(JᵀWJ) ε relative.
     W = w[:, :, None] * np.eye(w.shape[1])
+    cond = np.linalg.cond(np.swapaxes(J, 1, 2) @ W @ J)[:, None]
+    agree = 10.0 * cond * np.finfo(float).eps * scale
     for other in (project_batch(J, v, W), project_batch(J, v, list(W))):
         assert other.weights_given.ndim == 3
-        assert np.all(np.abs(other.object_twist - d.object_twist) <= 1e-13 * scale)
+        assert np.all(np.abs(other.object_twist - d.object_twist) <= agree)
     shared_diag = project_batch(J, v, w[0])
     shared_full = project_batch(J, v, W[0])
-    assert np.all(np.abs(shared_full.object_twist - shared_diag.object_twist) <= 1e-13 * scale)
+    cond_0 = np.linalg.cond(np.swapaxes(J, 1, 2) @ W[0] @ J)[:, None]
+    assert np.all(
+        np.abs(shared_full.object_twist - shared_diag.object_twist)
+        <= 10.0 * cond_0 * np.finfo(float).eps * scale
+    )
     # A Jacobian shared by every instance broadcasts like a stacked one.
     np.testing.assert_array_equal(
         project_batch(J[0], v, w).object_twist,

@@ -16,6 +16,7 @@ import numpy as np
 import qpsolvers
 from numpy.typing import NDArray
 
+from .. import batch_kernel
 from ..decomposition import project, project_batch
 from ..decomposition import solve_decomposition as _solve_decomposition
 from ..qp import _SPARSE_BACKENDS, TIGHT_QP_SETTINGS, _as_sparse, available_qp_solvers
@@ -156,8 +157,9 @@ def default_methods() -> list[QPMethod]:
             "planner:project_batch",
             "exact",
             _closed_form_batch,
-            note="every instance of a set at once (grouped by finger count): closed form, "
-            "with bounds a batched active-set solve, KKT-checked; time = total / instances",
+            note="every instance of a set at once (grouped by finger count): closed form "
+            f"({_batch_solver()} unbounded), with bounds a batched active-set solve, "
+            "KKT-checked; time = total / instances",
         ),
     ]
     return methods
@@ -330,6 +332,11 @@ def _closed_form(qpset: QPSet) -> Prepared:
         return project(inst[i].jacobian, inst[i].twists, inst[i].weights).object_twist
 
     return Prepared(call, lambda i, x: x)
+
+
+def _batch_solver() -> str:
+    """What solves ``project_batch``'s unbounded stacks on this machine."""
+    return "a compiled C loop" if batch_kernel._function() is not None else "numpy"
 
 
 def _closed_form_batch(qpset: QPSet) -> Prepared:
