@@ -11,13 +11,14 @@ best of ``--repeats`` blocks of calls (a block lasts at least ``--min-block-ms``
 time per instance is the sum of its calls over its instances, as the QP benchmark counts it.
 
 ``--baseline REV`` also times ``planner/decomposition.py`` as of the git revision ``REV``
-(e.g. ``802a2d1``, the last one before the fast paths), interleaved with the working tree's,
-so both see the same machine load.
+(e.g. ``802a2d1``, the last one before the fast paths, or ``0b06828``, the last before the
+native kernel), interleaved with the working tree's, so both see the same machine load.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import functools
 import importlib.util
 import os
@@ -41,8 +42,22 @@ from planner.decomposition import project_batch
 from planner.io import atomic_write_text
 
 SEED = 20261213  # planner.bench.qp.QPBenchSettings.seed
-OSQP_US = 365.0  # a qpsolvers call of OSQP per step (benchmarks/results/qp_benchmark.md)
-GOAL = 1000.0  # the issue's goal: this many times faster than that call
+GOAL = 1000.0  # the issue's goal: this many times faster than a qpsolvers call of OSQP
+
+
+def osqp_us() -> float:
+    """A qpsolvers call of OSQP per step [µs]: the median over the unbounded sets of the
+    committed QP benchmark (``benchmarks/results/qp_benchmark.csv``, tight settings)."""
+    with open(RESULTS / "qp_benchmark.csv", newline="") as handle:
+        times = [
+            float(row["time_s"])
+            for row in csv.DictReader(handle)
+            if row["method"] == "qpsolvers:osqp"
+            and row["settings"] == "tight"
+            and row["set"] in ("card", "planar", "spatial")
+        ]
+    return float(np.median(times)) * 1e6
+
 
 Stack = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
@@ -114,6 +129,7 @@ def main() -> None:
     if args.baseline:
         short, baseline = load_baseline(args.baseline)
         impls[f"baseline {short}"] = baseline
+    OSQP_US = osqp_us()
     load_start = os.getloadavg()[0]
     rows: list[list[object]] = []
     per_set: dict[tuple[str, str, bool], list[float]] = {}  # total time, instances
@@ -161,8 +177,8 @@ def main() -> None:
         f"Best of {args.repeats} blocks of calls (each >= {args.min_block_ms:g} ms) per stack; "
         f"load average {load_start:.2f} at the start and {load_end:.2f} at the end on "
         f"{os.cpu_count()} cores. The goal is {OSQP_US / GOAL:.3f} µs per instance: {GOAL:.0f}× "
-        f"faster than a qpsolvers call of OSQP ({OSQP_US:.0f} µs per step in "
-        "`benchmarks/results/qp_benchmark.md`).",
+        f"faster than a qpsolvers call of OSQP ({OSQP_US:.0f} µs per step, the median over the "
+        "unbounded sets in `benchmarks/results/qp_benchmark.csv`).",
         "",
         "## Per set (sum of its calls over its instances)",
         "",
