@@ -1,4 +1,4 @@
-"""Compiled against interpreted interval derivatives, side by side in one run.
+"""Compiled against interpreted interval functions (values and derivatives), side by side.
 
     python benchmarks/compiled_timing.py [--repeats 7]
 
@@ -31,13 +31,14 @@ from planner.bench.report import write_table_csv
 from planner.io import atomic_write_text
 
 DESCRIPTION = (
-    "For the NLP benchmark's headline units (card rotations at N = 50, rotation-plus-contact "
-    "goals at N = 100, the hemi-ellipsoid at N = 25) the default IPOPT planner is built "
-    "twice, once with the interval derivatives compiled (`planner.compiled`) and once with "
-    "`PLANNER_COMPILE=0` (CasADi's virtual machine), and each times the NLP benchmark's cold, "
-    "warm (from the neighbouring goal's plan) and hot (the same goal again) plans, the two "
-    "alternating repeat by repeat so that the machine's drift falls on both. Every plan of "
-    "the first repeat is verified by re-simulation; a plan that fails it counts as not correct."
+    "For the NLP benchmark's headline units (card rotations at N = 50, rotation-plus-"
+    "contact goals at N = 100, the hemi-ellipsoid at N = 25) the default IPOPT planner is "
+    "built twice, once with the interval's values and derivatives compiled "
+    "(`planner.compiled`) and once with `PLANNER_COMPILE=0` (CasADi's virtual machine), and"
+    " each times the NLP benchmark's cold, warm (from the neighbouring goal's plan) and hot"
+    " (the same goal again) plans, the two alternating repeat by repeat so that the "
+    "machine's drift falls on both. Every plan of the first repeat is verified by re-"
+    "simulation; a plan that fails it counts as not correct."
 )
 UNITS = (("card-rotation", 50), ("card-rotation-contacts", 100), ("hemi", 25))
 MODES = ("compiled", "interpreted")
@@ -118,7 +119,7 @@ def main() -> None:
                         )
             print(f"{set_name} N={knots}: repeat {repeat + 1}/{args.repeats}", flush=True)
     lines = [
-        "# Compiled against interpreted interval derivatives",
+        "# Compiled against interpreted interval functions (values and derivatives)",
         "",
         stamp(),
         "",

@@ -9,7 +9,8 @@ of ``P = JᵀWJ`` and ``JᵀWv``) and solves them by the same ``LDLᵀ`` without
 :func:`planner.decomposition._spd_solve`, with the same pivots ``D_j`` (which judge the
 conditioning), and counts what numpy's path checks: weights that are not positive and
 finite, instances whose normal equations are not finite (a NaN or ±inf in ``J`` or ``v``),
-and instances that are not well posed.
+and instances that are not well posed. (numpy tests the sum of every solution, the kernel
+each one: they differ only where finite solutions near 1e308 add up to infinity.)
 
 It is compiled once per machine like the NLPs' functions (:mod:`planner.compiled`, the same
 cache, compiler and ``PLANNER_COMPILE`` switch) and called through :mod:`ctypes`; where no
@@ -26,8 +27,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .compiled import native_library
+from .exceptions import InputError
 
-__all__ = ["MAX_COLUMNS", "NormalSolve", "solve_normal_equations"]
+__all__ = ["MAX_COLUMNS", "NormalSolve", "available", "solve_normal_equations"]
 
 #: The most object-twist components (columns of ``J``) the kernel takes: 6 (a spatial
 #: object twist); wider stacks are left to numpy.
@@ -122,12 +124,14 @@ _kernel: Any = None
 _loaded = False
 
 
-def _function() -> Any:
+def available() -> Any:
     """The compiled kernel (loaded once per process), or ``None``."""
     global _kernel, _loaded
     if not _loaded:
         _loaded = True
-        library = native_library("planner_batch_kernel", SOURCE, INSTEAD)
+        # Strict IEEE arithmetic: the NaN and infinity tests above must not be folded away
+        # (a CC defaulting to fast math would make a NaN input look like an answer).
+        library = native_library("planner_batch_kernel", SOURCE, INSTEAD, ("-fno-fast-math",))
         if library is not None:
             function = library.planner_batch_normal_solve
             function.restype = ctypes.c_int
@@ -161,9 +165,19 @@ def solve_normal_equations(
     """The normal equations of every instance solved in C, for ``J`` ``(B, m, k)``, ``v``
     ``(B, m)`` and a diagonal ``w`` ``(B, m)`` or ``(m,)`` (float arrays of those shapes),
     with the pivot test at ``ratio``; ``None`` where the kernel is not available or ``k``
-    exceeds :data:`MAX_COLUMNS`."""
+    exceeds :data:`MAX_COLUMNS`.
+
+    Raises:
+        InputError: Shapes that do not fit together (the C loop would read past them).
+    """
+    if J.ndim != 3:
+        raise InputError("jacobian", f"array of shape {J.shape}", "shape (B, m, k)")
     batch, m, k = J.shape
-    function = _function() if k <= MAX_COLUMNS else None
+    if v.shape != (batch, m):
+        raise InputError("contact_twists", f"array of shape {v.shape}", f"shape ({batch}, {m})")
+    if w.shape not in ((batch, m), (m,)):
+        raise InputError("weights", f"array of shape {w.shape}", f"shape ({batch}, {m}) or ({m},)")
+    function = available() if k <= MAX_COLUMNS else None
     if function is None:
         return None
     J, v, w = (np.ascontiguousarray(a, dtype=np.float64) for a in (J, v, w))

@@ -2,14 +2,15 @@
 
 The plan NLPs spend most of IPOPT's evaluation time in one interval's values, Jacobian and
 Hessian (:mod:`planner.interval_derivatives`). CasADi's SX virtual machine evaluates them; the
-same functions as compiled C make whole plans 1.3-2.5× quicker for the card (the most for warm
-plans, Newton's re-solves) and 1.6-2.8× for the hemi-ellipsoid
+same functions as compiled C make whole plans 1.4-2.8× quicker for the card (the most for warm
+plans, Newton's re-solves) and 2.8-4.1× for the hemi-ellipsoid
 (``benchmarks/compiled_timing.py``; the same iterations). :func:`compiled`
 generates a function's C source with CasADi, compiles it with the machine's C compiler and
 loads it back with :func:`casadi.external`. The library is cached under the hash of its
 source, compiler and flags, so each function compiles once per machine (a card planner's in
-about 3 s, a hemi-ellipsoid planner's in about 19 s); a later build loads them in
-milliseconds.
+about 3.5 s, a hemi-ellipsoid planner's in about 21 s); a later build loads them in
+milliseconds. :func:`native_library` does the same for a hand-written C source loaded by
+:mod:`ctypes` (:mod:`planner.batch_kernel`).
 
 Where no compiler is found, compiling fails, or ``PLANNER_COMPILE=0`` is set, the function
 is returned as it is (the virtual machine: the same values, slower), with a
@@ -58,7 +59,7 @@ class CompileWarning(UserWarning):
     machine, or as numpy operations)."""
 
 
-_warned: set[str] = set()
+_warned: set[tuple[str, str]] = set()
 
 
 #: What runs instead of a CasADi function that could not be compiled.
@@ -68,13 +69,13 @@ _VIRTUAL_MACHINE = (
 )
 
 
-def _warn_once(reason: str, instead: str = _VIRTUAL_MACHINE) -> None:
-    if reason + instead not in _warned:
-        _warned.add(reason + instead)
+def _warn_once(reason: str, instead: str = _VIRTUAL_MACHINE, stacklevel: int = 3) -> None:
+    if (reason, instead) not in _warned:
+        _warned.add((reason, instead))
         warnings.warn(
             f"{reason}; {instead} (PLANNER_COMPILE=0 silences this)",
             CompileWarning,
-            stacklevel=3,
+            stacklevel=stacklevel,
         )
 
 
@@ -107,9 +108,13 @@ def compiled(function: ca.Function) -> ca.Function:
     interpreted function's to rounding (the C evaluates the same expression graph).
     """
     name = function.name()
-    generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
-    generator.add(function)
-    library = _library(name, lambda: generator.dump(), ca.CasadiMeta.version())
+
+    def source() -> str:  # generated only if a library is to be looked up or made
+        generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+        generator.add(function)
+        return str(generator.dump())
+
+    library = _library(name, source, ca.CasadiMeta.version())
     if library is None:
         return function
     try:
@@ -123,11 +128,14 @@ def compiled(function: ca.Function) -> ca.Function:
     return loaded
 
 
-def native_library(name: str, source: str, instead: str) -> ctypes.CDLL | None:
+def native_library(
+    name: str, source: str, instead: str, flags: tuple[str, ...] = ()
+) -> ctypes.CDLL | None:
     """The C ``source`` compiled into a cached shared library and loaded by :mod:`ctypes`, or
     ``None`` (with a :class:`CompileWarning` naming ``instead``, what runs in its place)
-    where that is not possible; the same cache, compiler and switch as :func:`compiled`."""
-    library = _library(name, lambda: source, "", instead)
+    where that is not possible; the same cache, compiler and switch as :func:`compiled`,
+    with ``flags`` after :data:`FLAGS`."""
+    library = _library(name, lambda: source, "", instead, flags)
     if library is None:
         return None
     try:
@@ -138,20 +146,25 @@ def native_library(name: str, source: str, instead: str) -> ctypes.CDLL | None:
 
 
 def _library(
-    name: str, source: Callable[[], str], salt: str, instead: str = _VIRTUAL_MACHINE
+    name: str,
+    source: Callable[[], str],
+    salt: str,
+    instead: str = _VIRTUAL_MACHINE,
+    flags: tuple[str, ...] = (),
 ) -> Path | None:
     """The cached library compiled from ``source()`` (its file name keyed by the source,
     compiler, flags, ``salt`` and machine), compiled now if need be; ``None`` (warned once
-    per reason, unless ``PLANNER_COMPILE=0``) where there is no compiler or it failed."""
+    per reason, unless ``PLANNER_COMPILE=0``) where there is no compiler or it failed.
+    ``source`` is called only past the switch and the compiler's search."""
     if os.environ.get("PLANNER_COMPILE", "1").strip() == "0":
         return None
     cc = compiler()
     if cc is None:
-        _warn_once("no C compiler found (cc, gcc or clang; or set CC)", instead)
+        _warn_once("no C compiler found (cc, gcc or clang; or set CC)", instead, 4)
         return None
     text = source()
     key = hashlib.sha256(
-        "\0".join((text, cc, *FLAGS, salt, platform.machine())).encode()
+        "\0".join((text, cc, *FLAGS, *flags, salt, platform.machine())).encode()
     ).hexdigest()[:24]
     directory = cache_dir()
     library = directory / f"{name}_{key}.so"
@@ -160,9 +173,10 @@ def _library(
             directory.mkdir(parents=True, exist_ok=True)
             with _exclusive(directory / f".{name}_{key}.lock"):
                 if not library.exists():  # another process may have made it meanwhile
-                    _compile(cc, name, text, library)
+                    _compile(cc, name, text, library, flags)
         except (OSError, subprocess.SubprocessError) as exc:
-            _warn_once(f"compiling {name} failed ({type(exc).__name__}: {_short(exc)})", instead)
+            reason = f"compiling {name} failed ({type(exc).__name__}: {_short(exc)})"
+            _warn_once(reason, instead, 4)
             return None
     return library
 
@@ -182,7 +196,7 @@ def _exclusive(lock: Path) -> Iterator[None]:
             fcntl.flock(handle, fcntl.LOCK_UN)
 
 
-def _compile(cc: str, name: str, source: str, library: Path) -> None:
+def _compile(cc: str, name: str, source: str, library: Path, flags: tuple[str, ...] = ()) -> None:
     """Compile ``source`` into ``library`` atomically: a concurrent build (another process)
     either finds no library or a whole one."""
     with tempfile.TemporaryDirectory(prefix="planner-cc-") as scratch:
@@ -192,7 +206,7 @@ def _compile(cc: str, name: str, source: str, library: Path) -> None:
         os.close(fd)
         try:
             subprocess.run(
-                [cc, *FLAGS, str(c_file), "-o", partial, "-lm"],
+                [cc, *FLAGS, *flags, str(c_file), "-o", partial, "-lm"],
                 check=True,
                 capture_output=True,
                 timeout=TIMEOUT_S,

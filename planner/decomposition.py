@@ -37,8 +37,8 @@ import numpy as np
 import qpsolvers
 from numpy.typing import ArrayLike, NDArray
 
+from . import batch_kernel
 from ._validation import finite_array, finite_scalar, positive_scalar
-from .batch_kernel import solve_normal_equations
 from .exceptions import InputError
 from .qp import DEFAULT_QP_SOLVER, solve_qp_problem
 
@@ -458,11 +458,13 @@ def _native_solve(
     numpy's fast path and :func:`_well_posed`'s test; ``None`` where the call is not the
     usual one, an input fails the checks (the full checks then name it), or the kernel is
     not available."""
+    if batch_kernel.available() is None:
+        return None
     usual = _usual_arrays(jacobian, contact_twists, weights)
     if usual is None:
         return None
     J, v, w = usual
-    solved = solve_normal_equations(J, v, w, _PIVOT_RATIO)
+    solved = batch_kernel.solve_normal_equations(J, v, w, _PIVOT_RATIO)
     if solved is None or solved.bad_weights or solved.not_finite:
         return None
     given = w if w.ndim == 2 else np.broadcast_to(w, v.shape)

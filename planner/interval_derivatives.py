@@ -50,7 +50,12 @@ def interval_columns(var: Variables, N: int, nx: int, nu: int, timed: bool) -> N
 
 
 def compiled_values(
-    interval: ca.Function, args: list[Any], mapped: list[Any], expressions: list[Any]
+    interval: ca.Function,
+    args: list[Any],
+    mapped: list[Any],
+    expressions: list[Any],
+    *,
+    expand: bool = False,
 ) -> tuple[list[Any], dict[str, Any]]:
     """``expressions`` (the NLP's objective and constraints, built on ``mapped``, the outputs
     of ``interval.map(N)(*args)``) with the intervals evaluated by compiled C, and the
@@ -60,8 +65,11 @@ def compiled_values(
     evaluating the mapped interval, 0.16 ms with it compiled (IPOPT evaluates the values at
     every iteration, the Newton re-solve with the Jacobian at every step). The expressions
     come back as they are, with no options, where the interval is not compiled
-    (:func:`planner.compiled.compiled`).
+    (:func:`planner.compiled.compiled`), or with ``expand`` (the solver is to expand the
+    graph to SX, which a call of compiled C has no form in).
     """
+    if expand:
+        return list(expressions), {}
     evaluated = compiled(interval)
     if evaluated is interval:
         return list(expressions), {}

@@ -565,7 +565,11 @@ def build_plan_nlp(
         # The Jacobian and Hessian from the interval's own derivatives (see above).
         cols = interval_columns(var, N, nx, nu, timed)
         (cost_c, g_c), value_options = compiled_values(
-            interval, [W, duration / N, eps_param], [G, F], [cost, g_all]
+            interval,
+            [W, duration / N, eps_param],
+            [G, F],
+            [cost, g_all],
+            expand=bool((solver_options or {}).get("expand")),
         )
         nlp = {"x": x_all, "p": P, "f": cost_c, "g": g_c}
         derivatives = interval_derivatives(

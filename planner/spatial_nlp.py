@@ -465,7 +465,11 @@ def build_hemi_plan_nlp(
     if solver == "ipopt":
         cols = interval_columns(var, N, nx, nu, timed)
         (cost_c, g_c), value_options = compiled_values(
-            interval, [W, duration / N, eps], [G, F], [cost, g_all]
+            interval,
+            [W, duration / N, eps],
+            [G, F],
+            [cost, g_all],
+            expand=bool((solver_options or {}).get("expand")),
         )
         nlp = {"x": x_all, "p": P, "f": cost_c, "g": g_c}
         derivatives = interval_derivatives(

@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable
 from typing import Any
 
 import casadi as ca
 import numpy as np
+import pytest
+
+from planner.compiled import compiler
 
 
 def recording_nlpsol(monkeypatch: Any, module: Any) -> list[tuple[dict, dict]]:
@@ -27,13 +31,25 @@ def build_twice(monkeypatch: Any, module: Any, build: Any) -> tuple[dict, list[t
     differentiate its whole graph), and every ``(nlp, options)`` the default build hands
     ``casadi.nlpsol`` (its values and derivatives compiled where a C compiler is found)."""
     captured = recording_nlpsol(monkeypatch, module)
+    given = os.environ.get("PLANNER_COMPILE")  # the run's own setting, for the default build
     monkeypatch.setenv("PLANNER_COMPILE", "0")
     build()
     reference = captured[0][0]
-    monkeypatch.delenv("PLANNER_COMPILE")
+    if given is None:
+        monkeypatch.delenv("PLANNER_COMPILE")
+    else:
+        monkeypatch.setenv("PLANNER_COMPILE", given)
     first = len(captured)
     build()
-    return reference, captured[first:]
+    defaults = captured[first:]
+    if compiler() is not None and given != "0":
+        # The default build's values call the compiled interval: CasADi cannot
+        # differentiate them, and nlpsol is told not to try.
+        nlp, opts = defaults[0]
+        assert opts.get("no_nlp_grad") is True
+        with pytest.raises(RuntimeError, match="Derivatives cannot be calculated"):
+            ca.jacobian(nlp["g"], nlp["x"])
+    return reference, defaults
 
 
 def assert_assembled_derivatives_match(

@@ -60,7 +60,9 @@ def test_the_kernel_solves_the_normal_equations_as_numpy_does(rng, make, n, shar
     x, pivots, bound = _numpy_split(J, v, w)
     scale = np.abs(x).max(axis=1)
     assert np.all(np.abs(solved.x - x).max(axis=1) <= bound * scale)
-    np.testing.assert_allclose(solved.pivots, pivots, rtol=1e-12)
+    # A pivot D_j = P_jj − Σ… cancels: it agrees to ε cond(P) relative to P's diagonal.
+    diagonal = np.abs(np.diagonal(dec._batch_normal_equations(J, v, w)[3], axis1=1, axis2=2))
+    assert np.all(np.abs(solved.pivots - pivots) <= bound * diagonal.max(axis=1))
     assert (solved.bad_weights, solved.not_finite, solved.ill_posed) == (0, 0, 0)
     # project_batch takes the kernel's solution (unbounded, the usual call).
     kernel_split = project_batch(J, v, w)
@@ -87,6 +89,31 @@ def test_any_object_twist_width_up_to_six_and_none_beyond(rng):
         ]
     )
     np.testing.assert_allclose(project_batch(wide, v, w).object_twist, ref, rtol=1e-9, atol=1e-12)
+
+
+@needs_compiler
+@pytest.mark.parametrize("k", [1, 2, 5])
+def test_any_layout_and_width_is_solved_as_numpy_does(rng, k):
+    # One instance; integer, Fortran-ordered, reversed and strided inputs: converted first.
+    J = rng.integers(-3, 4, size=(1, 4 * k, k))
+    J[0, :k] += 5 * np.eye(k, dtype=J.dtype)  # full column rank
+    v = rng.normal(size=(1, 4 * k))
+    w = rng.uniform(0.5, 2.0, size=8 * k)[::-2]  # a shared diagonal, negative stride
+    reversed_rows = np.flip(np.ascontiguousarray(np.flip(J.astype(float), 1)), 1)
+    for Jn in (J, np.asfortranarray(J), reversed_rows):
+        solved = batch_kernel.solve_normal_equations(Jn, v, w, dec._PIVOT_RATIO)
+        x, _, bound = _numpy_split(J.astype(float), v, w)
+        assert np.all(np.abs(solved.x - x) <= bound[:, None] * np.abs(x).max())
+        np.testing.assert_array_equal(project_batch(Jn, v, w).object_twist, solved.x)
+
+
+@needs_compiler
+def test_shapes_that_do_not_fit_are_refused_before_the_c_loop(rng):
+    J = rng.normal(size=(5, 6, 3))
+    v = rng.normal(size=(5, 6))
+    for bad_v, bad_w in ((v[:, :4], np.ones(6)), (v, np.ones(4)), (v, np.ones((4, 6)))):
+        with pytest.raises(InputError):
+            batch_kernel.solve_normal_equations(J, bad_v, bad_w, dec._PIVOT_RATIO)
 
 
 @needs_compiler
@@ -126,6 +153,7 @@ def test_bad_stacks_are_named_and_deficient_ones_solved_either_way(request, rng,
     if kernel:
         if compiler() is None:
             pytest.skip("no C compiler on this machine")
+        assert batch_kernel.available() is not None
     else:
         request.getfixturevalue("numpy_only")
     J, v, w = _stack(rng, random_planar_grasp, 3, 6)
@@ -164,9 +192,22 @@ def test_without_a_compiler_numpy_solves_and_says_so(rng, monkeypatch, tmp_path)
         split = project_batch(J, v, w)
     x, _, _ = _numpy_split(J, v, w)
     np.testing.assert_array_equal(split.object_twist, x)  # numpy's own solve
-    # PLANNER_COMPILE=0: the same, silently.
+
+
+@needs_compiler
+def test_compile_off_solves_by_numpy_silently(rng, monkeypatch, tmp_path):
+    # A compiler is there (a fresh cache, nothing warned yet): the switch alone keeps the
+    # kernel out, and says nothing.
+    monkeypatch.setenv("PLANNER_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setenv("PLANNER_COMPILE", "0")
+    monkeypatch.setattr(compiled_module, "_warned", set())
+    monkeypatch.setattr(batch_kernel, "_kernel", None)
     monkeypatch.setattr(batch_kernel, "_loaded", False)
+    J, v, w = _stack(rng, random_spatial_grasp, 3, 8)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        np.testing.assert_array_equal(project_batch(J, v, w).object_twist, x)
+        split = project_batch(J, v, w)
+    assert batch_kernel.available() is None
+    np.testing.assert_array_equal(split.object_twist, _numpy_split(J, v, w)[0])
+    cache = tmp_path / "cache"
+    assert not cache.exists() or not list(cache.glob("*.so"))  # nothing compiled

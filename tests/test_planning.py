@@ -454,3 +454,17 @@ def test_a_coarse_plan_resampled_is_a_start_at_the_goal():
     np.testing.assert_allclose(arrays["X"][3:, 0] / 1e3, np.ravel(p.contacts_body), atol=1e-9)
     np.testing.assert_allclose(arrays["X"][3:, -1] / 1e3, np.ravel(goal), atol=1e-9)
     assert abs(arrays["X"][2, -1]) < 1e-8  # the card held still
+
+
+def test_an_expanded_nlp_keeps_its_values_interpreted_and_solves_alike():
+    # IPOPT may be asked to expand the NLP's graph to SX ("expand"): the values then stay
+    # CasADi's own (a call of compiled C has no SX form) and the solve is the same.
+    from planner.nlp import build_plan_nlp
+
+    planner = CardPlanner(knots=6)
+    expanded = build_plan_nlp(planner.nlp.problem, 6, solver_options={"expand": True})
+    initial, T = planner._guess(np.radians(-20), None)
+    own, other = (nlp.solve(np.radians(-20), T, initial=initial) for nlp in (planner.nlp, expanded))
+    assert own["success"]
+    assert other["success"]
+    assert other["f"] == pytest.approx(own["f"], rel=1e-6)

@@ -336,7 +336,7 @@ def _closed_form(qpset: QPSet) -> Prepared:
 
 def _batch_solver() -> str:
     """What solves ``project_batch``'s unbounded stacks on this machine."""
-    return "a compiled C loop" if batch_kernel._function() is not None else "numpy"
+    return "a compiled C loop" if batch_kernel.available() is not None else "numpy"
 
 
 def _closed_form_batch(qpset: QPSet) -> Prepared:
