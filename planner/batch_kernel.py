@@ -36,6 +36,8 @@ __all__ = ["MAX_COLUMNS", "NormalSolve", "available", "solve_normal_equations"]
 MAX_COLUMNS = 6
 
 SOURCE = r"""
+#include <math.h>
+
 /* planner.batch_kernel: per instance b of a stack, P = J^T W J and r = J^T W v (W the
    diagonal w), solved by P = L D L^T without pivoting. Row-major, contiguous: J (B, m, k),
    v (B, m), w (B, m), or (m,) when w_shared. out: x (B, k), then D (B, k), then three
@@ -51,7 +53,7 @@ static inline __attribute__((always_inline)) void solve(
     double *x = out, *D = out + B * k;
     long b, a, i, j, q;
     for (a = 0; a < (w_shared ? m : B * m); ++a)
-        if (!(w[a] > 0.0 && w[a] < 1.0 / 0.0)) bad_w += 1.0;
+        if (!(w[a] > 0.0 && w[a] < HUGE_VAL)) bad_w += 1.0;
     for (b = 0; b < B; ++b) {
         const double *Jb = J + b * m * k, *vb = v + b * m, *wb = w_shared ? w : w + b * m;
         double *xb = x + b * k, *Db = D + b * k, dmin, dmax, finite = 0.0;
