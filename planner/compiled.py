@@ -65,7 +65,7 @@ _warned: set[tuple[str, str]] = set()
 #: What runs instead of a CasADi function that could not be compiled.
 _VIRTUAL_MACHINE = (
     "CasADi's virtual machine evaluates the plan NLP's functions instead (the same values, "
-    "plans 1.3-3x slower)"
+    "plans 1.4-4x slower)"
 )
 
 
