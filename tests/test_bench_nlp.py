@@ -9,13 +9,18 @@ import dataclasses
 import numpy as np
 import pytest
 
-from planner.bench.nlp import CSV_COLUMNS, SETTINGS, NLPBenchSettings, run_nlp_benchmark
+from planner.bench.nlp import CSV_COLUMNS, SETTINGS, NLPBenchSettings, _timed, run_nlp_benchmark
 from planner.bench.nlp_report import growth_exponent
-from planner.bench.nlp_sets import NLPMethod, Runner, baseline_method, library_method
+from planner.bench.nlp_sets import NLPMethod, Outcome, Runner, baseline_method, library_method
 from planner.exceptions import InputError, UnknownNameError
 
 TINY = NLPBenchSettings(
-    "tiny", knots=(10,), goal_sets=("card-rotation",), goals_per_set=1, time_limit_s=5.0
+    "tiny",
+    knots=(10,),
+    goal_sets=("card-rotation",),
+    goals_per_set=1,
+    time_limit_s=5.0,
+    repeats=3,
 )
 
 
@@ -160,3 +165,47 @@ def test_bad_presets_raise_the_package_errors(tmp_path):
         run_nlp_benchmark(dataclasses.replace(TINY, knots=(1,)), tmp_path)
     with pytest.raises(UnknownNameError, match=r"settings\.methods"):
         run_nlp_benchmark(dataclasses.replace(SETTINGS["quick"], methods=("nope",)), tmp_path)
+
+
+class _ScriptedRunner:
+    """Plans that take the given times; records the previous plan each one started from."""
+
+    def __init__(self, times, plan="a plan"):
+        self.times, self.plan, self.last, self.started_from = list(times), plan, "neighbour", []
+
+    def previous(self):
+        return self.last
+
+    def restore(self, previous):
+        self.last = previous
+
+    def run(self, angle, target, warm):
+        self.started_from.append(self.last)
+        self.last = f"plan {len(self.started_from)}"
+        return Outcome(self.plan, self.times.pop(0), 0.0, 3, "ok")
+
+
+def test_a_fast_start_is_timed_again_from_the_same_previous_plan():
+    runner = _ScriptedRunner([0.3, 0.1, 0.2, 0.5, 0.4])
+    outcome = _timed(runner, (0.0, None), repeats=5, budget_s=10.0)
+    assert runner.started_from == ["neighbour"] * 5  # restored before every run
+    assert outcome.solve_s == pytest.approx(0.3)  # the median of the five
+    assert outcome.iterations == 3
+    # The budget stops it: 0.3 s, then 0.1 s reaches 0.35 s; the median of the two.
+    runner = _ScriptedRunner([0.3, 0.1, 0.2])
+    assert _timed(runner, (0.0, None), repeats=5, budget_s=0.35).solve_s == pytest.approx(0.2)
+    assert len(runner.started_from) == 2
+    # A failed start is not repeated.
+    runner = _ScriptedRunner([0.3, 0.1], plan=None)
+    assert _timed(runner, (0.0, None), repeats=5, budget_s=10.0).solve_s == pytest.approx(0.3)
+    assert len(runner.started_from) == 1
+
+
+def test_a_runner_restores_the_plan_its_planner_starts_from():
+    planner = type("P", (), {"_last": {"x": 1}})()
+    runner = Runner(planner, None, 0.0)
+    before = runner.previous()
+    planner._last = {"x": 2}
+    runner.restore(before)
+    assert planner._last == {"x": 1}
+    assert Runner(object(), None, 0.0).previous() is None  # a planner without warm starts

@@ -30,7 +30,7 @@ import os
 import time
 import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -105,6 +105,12 @@ class NLPBenchSettings:
         budget_s: Wall-clock budget of the run [s]: once spent, the remaining units
             (method × goal set × ``N``, run in order of increasing ``N``) are skipped and
             listed in the report; ``None``: no budget.
+        repeats: Timings of each successful warm, hot and track start: it is run again
+            from the same previous plan (restored) up to this many times in all, while its
+            runs add up to less than ``repeat_budget_s``, and its median time counts (a
+            single run of a 10 ms re-solve drifted by ±20% with the machine's load). Cold
+            starts run once.
+        repeat_budget_s: See ``repeats`` [s].
     """
 
     name: str
@@ -120,6 +126,8 @@ class NLPBenchSettings:
     set_goals: dict[str, int] = field(default_factory=dict)
     baseline_max_knots: dict[str, int] = field(default_factory=dict)
     budget_s: float | None = None
+    repeats: int = 1
+    repeat_budget_s: float = 1.0
 
 
 SETTINGS: dict[str, NLPBenchSettings] = {
@@ -130,6 +138,7 @@ SETTINGS: dict[str, NLPBenchSettings] = {
         set_goals={"hemi": 1},
         baseline_max_knots={"card-rotation-contacts": 50, "card-held-still": 50},
         budget_s=2400.0,
+        repeats=7,
     ),
     "quick": NLPBenchSettings(
         "quick",
@@ -258,9 +267,15 @@ def _row(
 
 
 def _unit(
-    method: NLPMethod, goal_set: GoalSet, goals: Sequence[Goal], knots: int
+    method: NLPMethod,
+    goal_set: GoalSet,
+    goals: Sequence[Goal],
+    knots: int,
+    repeats: int = 1,
+    repeat_budget_s: float = 1.0,
 ) -> list[tuple[Any, ...]]:
-    """Every goal of a set at one knot count with one method (built once)."""
+    """Every goal of a set at one knot count with one method (built once); warm, hot and
+    track starts timed as :class:`NLPBenchSettings` ``repeats`` says."""
     rows: list[tuple[Any, ...]] = []
     try:
         runner: Runner | None = method.make(goal_set, knots)
@@ -268,6 +283,7 @@ def _unit(
     except Exception as exc:  # a method that cannot even be built fails everywhere
         runner, build_s = None, float("nan")
         failure = Outcome(None, float("nan"), float("nan"), 0, f"build raised {exc}"[:200])
+
     for goal in goals:
         if runner is None:
             rows += [
@@ -276,36 +292,44 @@ def _unit(
             continue
         if "warm" in method.starts:
             runner.prepare(*goal.neighbour)
-            rows.append(
-                _row(
-                    goal_set,
-                    goal,
-                    knots,
-                    "warm",
-                    method,
-                    build_s,
-                    runner.run(goal.angle, goal.target, True),
-                )
-            )
+            warm = _timed(runner, (goal.angle, goal.target), repeats, repeat_budget_s)
+            rows.append(_row(goal_set, goal, knots, "warm", method, build_s, warm))
         cold = runner.run(goal.angle, goal.target, False)
         rows.append(_row(goal_set, goal, knots, "cold", method, build_s, cold))
+        no_plan = Outcome(None, float("nan"), float("nan"), 0, "no cold plan to start from")
         if "hot" in method.starts:
             # Only a goal that was planned has a plan of its own to start from.
             hot = (
-                runner.run(goal.angle, goal.target, True)
+                _timed(runner, (goal.angle, goal.target), repeats, repeat_budget_s)
                 if cold.plan is not None
-                else Outcome(None, float("nan"), float("nan"), 0, "no cold plan to start from")
+                else no_plan
             )
             rows.append(_row(goal_set, goal, knots, "hot", method, build_s, hot))
         if "track" in method.starts and goal.track is not None:
             # One cycle of a replanning loop: the goal a little further, from this goal's plan.
             track = (
-                runner.run(*goal.track, True)
+                _timed(runner, goal.track, repeats, repeat_budget_s)
                 if cold.plan is not None
-                else Outcome(None, float("nan"), float("nan"), 0, "no cold plan to start from")
+                else no_plan
             )
             rows.append(_row(goal_set, goal, knots, "track", method, build_s, track))
     return rows
+
+
+def _timed(runner: Runner, goal: tuple[float, Any], repeats: int, budget_s: float) -> Outcome:
+    """A start from the runner's previous plan to ``goal`` (``(angle, target)``), run again
+    from the same previous plan while it succeeded, up to ``repeats`` runs in all and while
+    they add up to less than ``budget_s`` [s]; the first run's outcome with the median
+    times."""
+    before = runner.previous()
+    first = runner.run(*goal, True)
+    solve, nlp = [first.solve_s], [first.nlp_s]
+    while first.plan is not None and len(solve) < repeats and sum(solve) < budget_s:
+        runner.restore(before)
+        again = runner.run(*goal, True)
+        solve.append(again.solve_s)
+        nlp.append(again.nlp_s)
+    return replace(first, solve_s=float(np.median(solve)), nlp_s=float(np.median(nlp)))
 
 
 def _goals(preset: NLPBenchSettings, goal_set: GoalSet) -> Sequence[Goal]:
@@ -317,7 +341,14 @@ def _quiet_unit(
 ) -> list[tuple[Any, ...]]:
     with warnings.catch_warnings(), _quiet_stdout():
         warnings.simplefilter("ignore")
-        return _unit(method, goal_set, _goals(preset, goal_set), knots)
+        return _unit(
+            method,
+            goal_set,
+            _goals(preset, goal_set),
+            knots,
+            preset.repeats,
+            preset.repeat_budget_s,
+        )
 
 
 def _unit_task(item: tuple[NLPBenchSettings, str, str, int]) -> list[tuple[Any, ...]]:

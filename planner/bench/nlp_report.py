@@ -367,7 +367,14 @@ def render_markdown(
         "one are solved the same way (`CardPlanner.NEWTON_STAGES`).",
         "- **Time** (`solve_s`): wall-clock time of the `plan(..., verify=False)` call, "
         "retries, initial guess and smoothing stages included; `nlp_s` is the part spent "
-        "inside the NLP solver. Verification is timed separately (`verify_s`).",
+        "inside the NLP solver. Verification is timed separately (`verify_s`). "
+        + (
+            f"A successful warm, hot or track start is run again from the same previous plan "
+            f"(restored), up to {preset.repeats} runs in all while they add up to less than "
+            f"{preset.repeat_budget_s:g} s, and its median times count; cold starts run once."
+            if preset.repeats > 1
+            else "Every start runs once."
+        ),
         "- **Success**: a plan came back (no `PlanningError`). **Correct**: it also passed "
         "`plan.verify()`: the controls re-simulated by the converged simulator reach the "
         "goal within 0.1° with the contacts within 0.2 mm of the plan (hemi-ellipsoid: its "

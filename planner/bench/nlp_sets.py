@@ -247,6 +247,16 @@ class Runner:
         """Plan a goal cold and keep it as the previous plan (before a warm start)."""
         self.run(angle, target, warm=False)
 
+    def previous(self) -> Any:
+        """The plan a warm start would start from (the planner's ``_last``; ``None``)."""
+        return getattr(self.planner, "_last", None)
+
+    def restore(self, previous: Any) -> None:
+        """Make ``previous`` (from :meth:`previous`) the plan the next warm start starts
+        from, to time one start again."""
+        if hasattr(self.planner, "_last"):
+            self.planner._last = previous
+
 
 @dataclass(frozen=True)
 class NLPMethod:
