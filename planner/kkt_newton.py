@@ -19,8 +19,11 @@ eliminated by batched dense solves (the interval's block is invertible: its equi
 Jacobian in the twists is, and the NRB objective is strictly convex in its helper; under the
 slip and effort objectives the helper is free and its block is the regularisation alone); what
 remains (states, controls, the multipliers of continuity, speed, initial and goal rows; about
-1000 unknowns at N = 50) is a band matrix of half-width about 20 in interval order, solved by
-LAPACK's banded LU with partial pivoting (``dgbsv``).
+1000 unknowns at N = 50) is a band matrix in interval order, solved by LAPACK's banded LU with
+partial pivoting (``dgbsv``). Its half-width is the least the eliminated blocks allow (each
+couples its interval's state, controls and continuity multipliers densely: 17 with two
+contacts), the speed rows' multipliers placed after them (before, inside, 19: the LU's work
+grows as the half-width squared, and the re-solves took 3% longer).
 
 **Damped where the physics is flat.** The contacts' smoothed dissipation is nearly flat
 along a slip, so the KKT matrix is nearly singular (condition numbers of 1e12 were seen at
@@ -214,7 +217,9 @@ class KKTNewton:
         kept = [nv + np.arange(first)]  # the initial state's multipliers, then interval order
         for k in range(N):
             speed = rows[k, 0] + 12 + nx + np.arange(n)
-            kept += [block("X", k, nx), block("U", k, nu), speed, local[k][nx + nu :]]
+            # The eliminated block's unknowns together, the speed multipliers (coupled to the
+            # controls only) after them: the least half-width (see the module docstring).
+            kept += [block("X", k, nx), block("U", k, nu), local[k][nx + nu :], speed]
         kept += [block("X", N, nx), nv + np.arange(first + m * N, ng)]
         kept_all = np.concatenate(kept)
         fixed = np.flatnonzero(self.lbx == self.ubx)

@@ -156,6 +156,22 @@ def test_the_step_is_the_whole_kkt_systems(neighbour):
     assert np.allclose(x_new[active_x], b_x[active_x], rtol=0.0, atol=1e-12)
 
 
+@pytest.mark.parametrize(
+    "options",
+    [{"contact_goal": True}, {"objective": "slip", "fn_bounds": (0.5, 2.0)}, {"allow_spin": True}],
+)
+def test_the_kept_system_has_the_least_half_width(options):
+    """Each eliminated block couples its interval's kept unknowns (state, controls and
+    continuity multipliers) densely, so the band is at least that many minus one wide; the
+    kept order reaches that bound (the step test checks that the band holds the whole system)."""
+    planner = CardPlanner(knots=6, **options)
+    newton = KKTNewton(planner.nlp)
+    local = newton._local
+    assert newton.kl == newton.ku == local.shape[1] - 1
+    # Every interval's kept unknowns are consecutive in the kept order.
+    assert np.all(local.max(axis=1) - local.min(axis=1) == local.shape[1] - 1)
+
+
 def test_the_same_goal_converges_at_once(neighbour):
     planner, last = neighbour
     nlp = planner.nlp
