@@ -473,6 +473,18 @@ class CardPlanner:
     #: converge. IPOPT took one iteration for such a stage, but about 35 ms at N = 100.
     NEWTON_STAGES = True
 
+    #: A start's smoothing homotopy ends at a stage with one of these statuses if no stage
+    #: of it has converged yet, and the next start is tried. Wherever a first stage ran out
+    #: of iterations, the stages after it ran out too (3 × 300 iterations wasted per start).
+    #: Wherever IPOPT found a first stage locally infeasible, no later stage of that start
+    #: converged either: 48 of 48 such starts over the contact-goal grid's −10° and −20°
+    #: goals (``benchmarks/contact_goal_grid.py``) at N = 25, 50 and 100, whose later stages
+    #: cost 0.3 to 1.9 s per start at N = 50 (some ran out of iterations).
+    ABANDONED_START_STATUSES: ClassVar[tuple[str, ...]] = (
+        "Maximum_Iterations_Exceeded",
+        "Infeasible_Problem_Detected",
+    )
+
     #: Later homotopy stages start at the previous stage's solution and multipliers with the
     #: solver's warm-start options (:attr:`~planner.nlp.PlanNLP.solve`'s ``warm_start``).
     WARM_STAGES = True
@@ -527,10 +539,10 @@ class CardPlanner:
                 raw = solved[1]
             elif raw["success"]:
                 solved = (eps, raw)
-            elif solved is None and raw["status"] == "Maximum_Iterations_Exceeded":
-                # No stage has converged and this one ran out of iterations: the start is a
-                # bad one. The stages after it ran out too wherever this was seen (3 × 300
-                # iterations wasted per start); the caller tries another start instead.
+            elif solved is None and raw["status"] in self.ABANDONED_START_STATUSES:
+                # No stage has converged and this one ran out of iterations or converged to
+                # a point of least infeasibility: the start is a bad one (see
+                # ABANDONED_START_STATUSES); the caller tries another start instead.
                 break
             # An intermediate stage only guides: go on from wherever it stopped.
             initial, multipliers = raw["arrays"], (raw["lam_x"], raw["lam_g"])

@@ -217,6 +217,36 @@ def test_a_start_that_runs_out_is_abandoned_for_the_least_effort_route():
     assert stages[-1][2]
 
 
+def test_a_locally_infeasible_start_is_abandoned():
+    # −10° with the contacts moved to (3, 15) mm in the default 2 s: IPOPT finds the widest
+    # stage locally infeasible from the first starts, and no later stage of such a start
+    # converged in the contact-goal grid. The planner must go on with another start (and a
+    # longer motion), not that ladder's next stage, and still plan the goal.
+    planner = CardPlanner(knots=25, contact_goal=True)
+    stages = []
+    solve = planner._stage
+
+    def spy(*args, **kwargs):
+        raw = solve(*args, **kwargs)
+        stages.append((planner.nlp.objective, args[2], raw["success"], raw["status"]))
+        return raw
+
+    planner._stage = spy
+    goal = [[0.003, 0.015], [-0.003, -0.015]]
+    plan = planner.plan(np.radians(-10.0), goal, warm=False)
+    assert plan.verify().ok
+    widest = CardPlanner.SMOOTHING[0]
+    infeasible = [
+        i
+        for i, (_, eps, _, status) in enumerate(stages)
+        if eps == widest and status == "Infeasible_Problem_Detected"
+    ]
+    assert infeasible, stages  # the case this test is about
+    for i in infeasible:
+        assert stages[i + 1][1] == widest, stages  # a new start, not the ladder's next stage
+    assert stages[-1][2]
+
+
 def test_the_last_start_is_the_monotone_barrier_rule():
     # Where every start fails under IPOPT's adaptive barrier rule (seen on one machine for
     # the card held still with its contacts moved), the planner tries the first guess once
