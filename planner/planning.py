@@ -43,6 +43,10 @@ class _Goal:
     position: NDArray[np.float64] | None
 
 
+#: IPOPT's status for a stage that converged to a point of least infeasibility.
+_LOCALLY_INFEASIBLE = "Infeasible_Problem_Detected"
+
+
 class CardPlanner:
     """Plans for the thesis' card (:mod:`planner.problems.card`), built once, solved many times.
 
@@ -218,10 +222,19 @@ class CardPlanner:
                 }
         if direct and not raw["success"]:
             raw = self._solve(goal, T, initial, None)
+        infeasible = raw["status"] == _LOCALLY_INFEASIBLE  # every attempt so far, see below
         for retry in self._retries(goal, guesses, warm=multipliers is not None):
             if raw["success"]:
                 break
+            longer = duration is None and self.nlp.objective != "time"  # see _plan_longer
+            if infeasible and longer and getattr(retry, "monotone", False):
+                # Every start found this duration infeasible: the monotone barrier rule is
+                # for starts that wander (MONOTONE_OPTIONS), and after starts that all
+                # ended infeasible it ran out of iterations too (8 of 8 goals of the
+                # contact-goal grid at N = 25 and 50); a longer motion is tried instead.
+                continue
             raw, T = retry()
+            infeasible = infeasible and raw["status"] == _LOCALLY_INFEASIBLE
         if not raw["success"] and duration is None and self.nlp.objective != "time":
             return self._plan_longer(theta, contacts, position, goal, raw, verify)
         if not raw["success"]:
@@ -307,6 +320,8 @@ class CardPlanner:
 
         def monotone() -> tuple[dict[str, Any], float]:
             return self._via_monotone(goal, guesses[0])
+
+        monotone.monotone = True  # type: ignore[attr-defined]  # see plan()
 
         if self.nlp.objective != "effort":
             if goal.contacts is None and goal.position is None:
@@ -482,7 +497,7 @@ class CardPlanner:
     #: cost 0.3 to 1.9 s per start at N = 50 (some ran out of iterations).
     ABANDONED_START_STATUSES: ClassVar[tuple[str, ...]] = (
         "Maximum_Iterations_Exceeded",
-        "Infeasible_Problem_Detected",
+        _LOCALLY_INFEASIBLE,
     )
 
     #: Later homotopy stages start at the previous stage's solution and multipliers with the

@@ -219,31 +219,44 @@ def test_a_start_that_runs_out_is_abandoned_for_the_least_effort_route():
 
 def test_a_locally_infeasible_start_is_abandoned():
     # −10° with the contacts moved to (3, 15) mm in the default 2 s: IPOPT finds the widest
-    # stage locally infeasible from the first starts, and no later stage of such a start
-    # converged in the contact-goal grid. The planner must go on with another start (and a
-    # longer motion), not that ladder's next stage, and still plan the goal.
+    # stage locally infeasible from every start, and no later stage of such a start
+    # converged in the contact-goal grid. The planner must go on with another start, not that
+    # ladder's next stage; once every start has ended infeasible, with a longer motion, not
+    # the monotone barrier rule's start; and still plan the goal.
     planner = CardPlanner(knots=25, contact_goal=True)
     stages = []
-    solve = planner._stage
+    solve, monotone = planner._stage, planner._via_monotone
 
     def spy(*args, **kwargs):
         raw = solve(*args, **kwargs)
-        stages.append((planner.nlp.objective, args[2], raw["success"], raw["status"]))
+        stages.append((planner.nlp.objective, args[2], raw["success"], raw["status"], args[1]))
         return raw
 
-    planner._stage = spy
+    def monotone_spy(*args, **kwargs):
+        stages.append(("monotone", None, None, None, None))
+        return monotone(*args, **kwargs)
+
+    planner._stage, planner._via_monotone = spy, monotone_spy
     goal = [[0.003, 0.015], [-0.003, -0.015]]
     plan = planner.plan(np.radians(-10.0), goal, warm=False)
     assert plan.verify().ok
     widest = CardPlanner.SMOOTHING[0]
     infeasible = [
         i
-        for i, (_, eps, _, status) in enumerate(stages)
+        for i, (_, eps, _, status, _) in enumerate(stages)
         if eps == widest and status == "Infeasible_Problem_Detected"
     ]
     assert infeasible, stages  # the case this test is about
     for i in infeasible:
         assert stages[i + 1][1] == widest, stages  # a new start, not the ladder's next stage
+    default = planner._duration(planner._goal(np.radians(-10.0), goal, None), None)
+    at_default = [st for st in stages if st[4] == default]
+    assert at_default
+    assert all(st[3] == "Infeasible_Problem_Detected" for st in at_default), stages
+    # No monotone start between the default duration's starts and the longer motion's.
+    first_longer = next(i for i, st in enumerate(stages) if st[4] is not None and st[4] > default)
+    assert all(st[0] != "monotone" for st in stages[:first_longer]), stages
+    assert plan.t[-1] > default
     assert stages[-1][2]
 
 
