@@ -470,6 +470,11 @@ class CardPlanner:
     #: From this many knots on the coarse plan is the first start (it falls back to the
     #: straight-line guess): it costs about 0.25 s, where the straight-line start cost 0.7 s
     #: at N = 200 and 1.7-25 s at N = 400 (contact goals; from the coarse plan 0.4-0.6 s).
+    #: At N = 100 it would be a trade (the contact-goal grid's 24 goals and the card held
+    #: still, cold, 2-core AMD EPYC; every goal planned to the same objective both ways): 111
+    #: s in all rather than 146, the card held still 0.44 s rather than 3.4, but most goals
+    #: 10-80% slower (0.23-0.30 s rather than 0.15-0.25) and −75° with contacts (2, 14) mm
+    #: 4.6 s rather than 0.6.
     COARSE_FIRST_KNOTS = 200
 
     #: Whether a warm plan (from this planner's previous one) first tries Newton's method on
