@@ -50,11 +50,14 @@ Newton's method follows the neighbour's local minimum as the goal moves (its KKT
 continues smoothly where the minimum is regular); it does not search, so it is used only
 from a neighbour (a neighbouring goal's plan, or the previous stage of the planner's
 smoothing homotopy: :attr:`planner.planning.CardPlanner.NEWTON_STAGES`), and its plan is
-verified like any other. Measured at N = 50 (2-core AMD
-EPYC), from the re-timed plan of a goal 5° away: 3 to 5 steps, 11 to 25 ms, where IPOPT's
-warm start took 3 to 7 iterations and 38 to 86 ms (on −58° at N = 10 the two objectives
-agree to 1e-7: ``tests/test_kkt_newton.py``); for a goal 0.5° further, 2 to 3 steps, about
-10 ms; the same goal again: 1 to 2 ms.
+verified like any other. Measured at N = 50 (2-core AMD EPYC, the NLP benchmark's card
+goals), from the re-timed plan of a goal 5° away: 3 to 4 steps, 7 to 10 ms a plan (8 to 16
+ms in a run at a busier time), where IPOPT's warm start took 3 to 7 iterations and 38 to 86
+ms (on −58° at N = 10 the two objectives agree to 1e-7: ``tests/test_kkt_newton.py``); for
+a goal 0.5° further, 2 to 3 steps, 5 to 7 ms; the same goal again: about 1 ms. A step takes
+about 2 ms: the eliminated blocks' dense solves about 0.5 ms, the banded LU about 0.35 ms,
+the derivatives' evaluation about 0.35 ms, and numpy's assembly of the blocks and the band
+about 0.6 ms.
 """
 
 from __future__ import annotations
