@@ -223,10 +223,10 @@ class CardPlanner:
         if direct and not raw["success"]:
             raw = self._solve(goal, T, initial, None)
         infeasible = raw["status"] == _LOCALLY_INFEASIBLE  # every attempt so far, see below
+        longer = duration is None and self.nlp.objective != "time"  # then _plan_longer
         for retry in self._retries(goal, guesses, warm=multipliers is not None):
             if raw["success"]:
                 break
-            longer = duration is None and self.nlp.objective != "time"  # see _plan_longer
             if infeasible and longer and getattr(retry, "monotone", False):
                 # Every start found this duration infeasible: the monotone barrier rule is
                 # for starts that wander (MONOTONE_OPTIONS), and after starts that all
@@ -235,7 +235,7 @@ class CardPlanner:
                 continue
             raw, T = retry()
             infeasible = infeasible and raw["status"] == _LOCALLY_INFEASIBLE
-        if not raw["success"] and duration is None and self.nlp.objective != "time":
+        if not raw["success"] and longer:
             return self._plan_longer(theta, contacts, position, goal, raw, verify)
         if not raw["success"]:
             raise PlanningError("the planner found no motion to the goal", **_diagnosis(raw))
