@@ -56,7 +56,7 @@ def finite_array(
         raise InputError(name, f"array of shape {arr.shape}", f"an array with {ndim} dimension(s)")
     if last_dim is not None and (arr.ndim == 0 or arr.shape[-1] != last_dim):
         raise InputError(name, f"array of shape {arr.shape}", f"shape (..., {last_dim})")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise InputError(name, "array with NaN or inf entries", "finite entries only")
     return arr
 

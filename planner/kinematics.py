@@ -40,7 +40,9 @@ def rotation_2d(angle: ArrayLike) -> NDArray[np.float64]:
     """Rotation matrices for counter-clockwise angles [rad]; shape ``(..., 2, 2)``."""
     a = finite_array("angle", angle)
     c, s = np.cos(a), np.sin(a)
-    return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+    out = np.empty((*a.shape, 2, 2))  # filled in place: stacking cost more than the trig
+    out[..., 0, 0], out[..., 0, 1], out[..., 1, 0], out[..., 1, 1] = c, -s, s, c
+    return out
 
 
 def planar_grasp_jacobian(

@@ -209,6 +209,7 @@ class Plan:
         r_char = nrb_characteristic_length(self.contacts_body[0], self.lam)
         unit = {"nrb": MM**2, "effort": MM**2, "slip": MM, "time": 1.0}.get(objective_name)
         objective = 0.0 if unit is not None else float("nan")
+        guess = None
         for k in range(self.knots):
             h = float(self.t[k + 1] - self.t[k])
             tr = simulate_planar_motion(
@@ -221,8 +222,10 @@ class Plan:
                 pose=tuple(pose),
                 fingertip_spin=self.spin[k],
                 rtol=rtol,
+                twist_guess=guess,
             )
-            pose, contacts = tr.pose[-1], tr.contacts_body[-1]
+            # The interval's end starts the next one's solves: near it unless the controls jump.
+            pose, contacts, guess = tr.pose[-1], tr.contacts_body[-1], tr.object_twist[-1]
             worst_r = max(worst_r, tr.max_residual())
             if unit is not None:
                 objective += unit * tr.objective_integral(objective_name, r_char)

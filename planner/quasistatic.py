@@ -23,7 +23,9 @@ forces by the largest ``μ f_n``) so that the solvers see numbers of order one.
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -101,6 +103,10 @@ class MotionInstant:
         object.__setattr__(self, "prescribed", prescribed)
         object.__setattr__(self, "_force", force)
         object.__setattr__(self, "_lam", lam)
+        free = np.ones(k, dtype=bool)
+        free[list(prescribed)] = False
+        free.flags.writeable = False  # computed once: every solver step reads it
+        object.__setattr__(self, "_free", free)
 
     @property
     def n_contacts(self) -> int:
@@ -119,10 +125,8 @@ class MotionInstant:
 
     @property
     def free(self) -> NDArray[np.bool_]:
-        """Mask of the object-twist components the physics decides."""
-        mask = np.ones(self.jacobian.shape[1], dtype=bool)
-        mask[list(self.prescribed)] = False
-        return mask
+        """Mask of the object-twist components the physics decides (read-only)."""
+        return self._free  # type: ignore[attr-defined]
 
 
 @dataclass(frozen=True)
@@ -218,7 +222,9 @@ def solve_instant(
     else:
         solution = _complementarity(scaled, tol)
     # A solution checks itself: a status is not proof.
-    worst = solution.residuals()
+    worst = _residuals(
+        scaled, solution.object_twist, solution.slips, solution.wrenches, solution.kappa
+    )
     if max(worst.values()) > 1e-6:
         name = max(worst, key=lambda key: worst[key])
         raise SolverError(
@@ -242,17 +248,32 @@ def instant_residuals(
     free component of ``Jᵀw + w_ext`` over the force (or moment) scale; ``compatibility``:
     largest ``|u − J V − s|`` over the speed scale.
     """
-    sc = _Scaled.of(instant)
-    V = np.asarray(twist, dtype=float)
-    s = np.asarray(slips, dtype=float).reshape(-1, 3)
-    w = np.asarray(wrenches, dtype=float).reshape(-1, 3)
-    k = np.asarray(kappa, dtype=float)
+    return _residuals(
+        _Scaled.of(instant),
+        np.asarray(twist, dtype=float),
+        np.asarray(slips, dtype=float),
+        np.asarray(wrenches, dtype=float),
+        np.asarray(kappa, dtype=float),
+    )
+
+
+def _residuals(
+    sc: _Scaled,
+    V: NDArray[np.float64],
+    slips: NDArray[np.float64],
+    wrenches: NDArray[np.float64],
+    k: NDArray[np.float64],
+) -> dict[str, float]:
+    """:func:`instant_residuals` with the instant's scales already made (a solver's check)."""
+    instant = sc.instant
+    s = slips.reshape(-1, 3)
+    w = wrenches.reshape(-1, 3)
     s_hat = s / sc.contact_scale.reshape(-1, 3)
     w_hat = w / sc.wrench_scale.reshape(-1, 3)
     k_hat = k * sc.force0 / sc.speed
     gauge = instant.surfaces.gauge(w) if w.size else np.zeros(0)
     gauge = np.broadcast_to(gauge, (instant.n_contacts,))
-    flow = np.array(_residual_fn(instant.n_contacts)(s_hat.T, w_hat.T, k_hat, sc.lam_hat))
+    flow = _flow_residual(s_hat, w_hat, k_hat, sc.lam_hat)
     sliding = k > 0
     eq = instant.jacobian.T @ w.reshape(-1) + instant.external_wrench
     eq_hat = (eq / sc.object_wrench_scale)[instant.free]
@@ -267,7 +288,40 @@ def instant_residuals(
     }
 
 
+def _flow_residual(
+    s: NDArray[np.float64], w: NDArray[np.float64], kappa: NDArray[np.float64], lam: NDArray
+) -> NDArray[np.float64]:
+    """``(n, 3)`` :func:`planner.physics.flow_residual` of each contact in numpy (tests check
+    they agree), its spin row divided back to a slip by ``λ²`` (zero on a hard finger, whose
+    spin the flow rule leaves free)."""
+    r = s - kappa[:, None] * w
+    lam2 = lam**2
+    r[:, 2] = np.where(lam > 0, (lam2 * s[:, 2] - kappa * w[:, 2]) / (lam2 + 1e-300), 0.0)
+    return r
+
+
 # --- normalisation -----------------------------------------------------------------------------
+
+
+class _once:  # noqa: N801 (used as a decorator, like functools.cached_property)
+    """A property computed on first use and kept in the instance's ``__dict__``.
+
+    ``functools.cached_property`` without its lock (Python < 3.12 takes one on every first
+    use): a solve makes a fresh :class:`_Scaled` per instant and reads eight of these, and
+    the locks cost as much as the arithmetic.
+    """
+
+    def __init__(self, compute: Callable[[Any], Any]) -> None:
+        self.compute = compute
+        self.name = compute.__name__
+        self.__doc__ = compute.__doc__
+
+    def __get__(self, obj: Any, owner: type | None = None) -> Any:
+        if obj is None:
+            return self
+        value = self.compute(obj)
+        obj.__dict__[self.name] = value  # later reads find it there, not here
+        return value
 
 
 @dataclass(frozen=True)
@@ -343,22 +397,60 @@ class _Scaled:
     def twist(self, z: NDArray[np.float64]) -> NDArray[np.float64]:
         return np.asarray(self.v0_hat + self.E @ z)
 
+    def slips(self, z: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``(n, 3)`` the slips ``s = u − J (v0 + E z)`` at the free twist ``z`` (normalised),
+        as ``(u − J v0) − (J E) z``: one product per evaluation."""
+        return np.asarray(self.slip_base - self.JE_hat @ z).reshape(-1, 3)
+
     def slip_norms(self, z: NDArray[np.float64]) -> NDArray[np.float64]:
         """``(n,)`` each contact's slip size ``√(s_l² + s_m² + λ² s_ω²)`` at the free twist
         ``z`` (normalised)."""
-        s = (self.u_hat - self.J_hat @ self.twist(z)).reshape(-1, 3)
-        return np.sqrt(s[:, 0] ** 2 + s[:, 1] ** 2 + (self.lam_hat * s[:, 2]) ** 2)
+        s = self.slips(z)
+        return np.sqrt((s * s * self.lam_weights).sum(axis=1))
 
-    @functools.cached_property
+    @_once
     def JE_hat(self) -> NDArray[np.float64]:  # noqa: N802 (J_hat E, as in the formulas)
         """``(3n, kf)`` the contacts' slip rates per free twist component (``J_hat E``)."""
         return np.asarray(self.J_hat @ self.E)
 
-    @functools.cached_property
+    @_once
+    def slip_base(self) -> NDArray[np.float64]:
+        """``(3n,)`` the slips with the free twist zero, ``u − J v0`` (normalised)."""
+        return np.asarray(self.u_hat - self.J_hat @ self.v0_hat)
+
+    @_once
     def lam_weights(self) -> NDArray[np.float64]:
         """``(n, 3)`` the diagonal of each contact's ``Λ = diag(1, 1, λ²)`` (normalised)."""
         n = self.lam_hat.size
         return np.column_stack([np.ones(n), np.ones(n), self.lam_hat**2])
+
+    @_once
+    def contact_rates(self) -> NDArray[np.float64]:
+        """``(n, 3, kf)`` :attr:`JE_hat` contact by contact."""
+        return self.JE_hat.reshape(-1, 3, self.JE_hat.shape[1])
+
+    @_once
+    def contact_metrics(self) -> NDArray[np.float64]:
+        """``(n, kf·kf)`` each contact's ``(J E)_iᵀ Λ_i (J E)_i``, flattened: the part of its
+        dissipation's Hessian that does not depend on the slip."""
+        JE = self.contact_rates
+        M = np.transpose(JE, (0, 2, 1)) @ (JE * self.lam_weights[:, :, None])
+        return np.asarray(M.reshape(M.shape[0], -1))
+
+    @_once
+    def load_free(self) -> NDArray[np.float64]:
+        """``(kf,)`` the external load's free components ``Eᵀ w_ext`` (normalised)."""
+        return np.asarray(self.E.T @ self.wext_hat)
+
+    @_once
+    def load_power0(self) -> float:
+        """The external load's power on the prescribed twist, ``w_extᵀ v0`` (normalised)."""
+        return float(self.wext_hat @ self.v0_hat)
+
+    @_once
+    def gradient_floor(self) -> float:
+        """The gradient size Newton counts as converged, 1e-12 of the loads."""
+        return 1e-12 * (1.0 + float(np.abs(self.wext_hat).max(initial=0.0)))
 
     def solution_from_twist(
         self, z: NDArray[np.float64], method: str, eps: float
@@ -370,20 +462,14 @@ class _Scaled:
         balances the object exactly and lies strictly inside the limit surface.
         """
         V_hat = self.twist(z)
-        s_hat = (self.u_hat - self.J_hat @ V_hat).reshape(-1, 3)
-        norm = np.sqrt(s_hat[:, 0] ** 2 + s_hat[:, 1] ** 2 + (self.lam_hat * s_hat[:, 2]) ** 2)
+        s_hat = self.slips(z)
+        weighted = s_hat * self.lam_weights  # Λ s
+        norm = np.sqrt((s_hat * weighted).sum(axis=1))
         sliding = norm > _STICK_TOL
-        w_hat = np.zeros_like(s_hat)
-        lam2 = self.lam_hat**2
-        for i in range(s_hat.shape[0]):
-            smooth = np.sqrt(norm[i] ** 2 + (0.0 if sliding[i] else eps**2))
-            if smooth > 0:
-                w_hat[i] = (
-                    self.force_hat[i]
-                    * np.array([s_hat[i, 0], s_hat[i, 1], lam2[i] * s_hat[i, 2]])
-                    / smooth
-                )
-        if (~sliding).any() and eps == 0.0:
+        smooth = np.sqrt(norm**2 + np.where(sliding, 0.0, eps**2))
+        scale = np.divide(self.force_hat, smooth, out=np.zeros_like(smooth), where=smooth > 0)
+        w_hat = scale[:, None] * weighted
+        if not sliding.all() and eps == 0.0:
             w_hat = self._wrenches(V_hat, s_hat, sliding)
         # A sticking contact has no tangential slip; a hard finger's spin slips all the same.
         stuck = ~sliding
@@ -492,7 +578,7 @@ def _min_dissipation(
             t = 1.0
             while t > 1e-12:
                 trial = z + t * step
-                if _objective_value(sc, trial, eps) <= f0 + 1e-4 * t * float(g @ step):
+                if _value_and_norms(sc, trial, eps)[0] <= f0 + 1e-4 * t * float(g @ step):
                     break
                 t *= 0.5
             z = z + t * step
@@ -512,9 +598,8 @@ def _newton_converged(sc: _Scaled, g: NDArray[np.float64], previous: float) -> b
     fingers slipping slowly) rounding leaves steps of 1e-12 that never shrink, and the solve
     fell through to the continuation on a converged answer.
     """
-    scale = 1.0 + float(np.abs(sc.wext_hat).max(initial=0.0))
     largest = float(np.abs(g).max(initial=0.0))
-    return largest <= 1e-12 * scale and largest > 0.5 * previous
+    return largest <= sc.gradient_floor and largest > 0.5 * previous
 
 
 #: Slip [speed scale] below which a neighbouring answer's contact is taken to stick, for
@@ -680,56 +765,52 @@ def _objective_numpy(
     (tests check they agree); evaluated here without CasADi's call overhead, which dominates
     on problems this small.
     """
-    JE = sc.JE_hat  # (3n, kf)
-    V = sc.twist(z)
-    s = (sc.u_hat - sc.J_hat @ V).reshape(-1, 3)
+    s = sc.slips(z)
     weighted = s * sc.lam_weights  # Λ s
-    norm = np.sqrt(np.einsum("ij,ij->i", s, weighted) + eps**2)
-    f = float(sc.force_hat @ norm - sc.wext_hat @ V)
-    grad_s = (sc.force_hat / norm)[:, None] * weighted  # ∇_s D_i
-    g = -(JE.T @ grad_s.reshape(-1)) - sc.E.T @ sc.wext_hat
-    # ∇²_s D_i = f_i (Λ / |s|_ε − Λs (Λs)ᵀ / |s|_ε³), contact by contact, then through JE:
-    # H = Σ_i JE_iᵀ (∇²_s D_i) JE_i, as two products (an optimised three-operand einsum
-    # spent most of its time choosing its contraction order, on every call).
-    blocks = -weighted[:, :, None] * (weighted / (norm**2)[:, None])[:, None, :]
-    diagonal = np.arange(3)
-    blocks[:, diagonal, diagonal] += sc.lam_weights
-    blocks *= (sc.force_hat / norm)[:, None, None]
-    k = JE.shape[1]
-    H = JE.T @ (blocks @ JE.reshape(-1, 3, k)).reshape(-1, k)
+    squared = (s * weighted).sum(axis=1) + eps**2
+    norm = np.sqrt(squared)
+    f = float(sc.force_hat @ norm) - sc.load_power0 - float(sc.load_free @ z)
+    a = sc.force_hat / norm
+    # ∇_z D_i = −(JE)_iᵀ f_i Λs / |s|_ε, and ∇²_s D_i = f_i (Λ / |s|_ε − Λs (Λs)ᵀ / |s|_ε³):
+    # through JE, H = Σ_i a_i M_i − Σ_i (a_i / |s|²_ε) p_i p_iᵀ with p_i = (JE)_iᵀ Λs and
+    # M_i = (JE)_iᵀ Λ (JE)_i fixed per instant.
+    p = (weighted[:, None, :] @ sc.contact_rates)[:, 0, :]
+    g = -(a @ p) - sc.load_free
+    H = (a @ sc.contact_metrics).reshape(g.size, g.size) - (p.T * (a / squared)) @ p
     return f, g, H
 
 
-def _objective_value(sc: _Scaled, z: NDArray[np.float64], eps: float = 0.0) -> float:
-    """The value of :func:`_objective_numpy` alone (line searches need no more)."""
-    V = sc.twist(z)
-    s = (sc.u_hat - sc.J_hat @ V).reshape(-1, 3)
-    norm = np.sqrt(np.einsum("ij,ij->i", s, s * sc.lam_weights) + eps**2)
-    return float(sc.force_hat @ norm - sc.wext_hat @ V)
+def _value_and_norms(
+    sc: _Scaled, z: NDArray[np.float64], eps: float = 0.0
+) -> tuple[float, NDArray[np.float64]]:
+    """The value of :func:`_objective_numpy` (line searches need no more) and the contacts'
+    slip sizes (unsmoothed), from one evaluation of the slips."""
+    s = sc.slips(z)
+    squared = (s * s * sc.lam_weights).sum(axis=1)
+    value = float(sc.force_hat @ np.sqrt(squared + eps**2)) - sc.load_power0
+    return value - float(sc.load_free @ z), np.sqrt(squared)
 
 
 def _exact_newton(sc: _Scaled, z: NDArray[np.float64]) -> NDArray[np.float64] | None:
     """Newton on the exact objective from a neighbouring answer ``z`` while every contact
     slides (the objective is smooth there: a few steps); None if one sticks."""
-
-    def sliding(z: NDArray[np.float64]) -> bool:
-        return bool(np.all(sc.slip_norms(z) > _WARM_STICK))
-
-    if not sliding(z):
+    if not (sc.slip_norms(z) > _WARM_STICK).all():
         return None
     previous = np.inf  # the last iterate's largest gradient component
     for _ in range(30):
         f0, g, H = _objective_numpy(sc, z)
-        if not (np.all(np.isfinite(g)) and np.all(np.isfinite(H))):
+        if not (np.isfinite(g).all() and np.isfinite(H).all()):
             return None
-        step = _newton_step(H, g)
         if _newton_converged(sc, g, previous):
             return z
+        step = _newton_step(H, g)
         previous = float(np.abs(g).max(initial=0.0))
+        slope = 1e-4 * float(g @ step)
         t = 1.0
         while t > 1e-6:
             trial = z + t * step
-            if sliding(trial) and _objective_value(sc, trial) <= f0 + 1e-4 * t * float(g @ step):
+            value, norms = _value_and_norms(sc, trial)
+            if (norms > _WARM_STICK).all() and value <= f0 + t * slope:
                 break
             t *= 0.5
         else:
@@ -743,8 +824,13 @@ def _exact_newton(sc: _Scaled, z: NDArray[np.float64]) -> NDArray[np.float64] | 
 def _newton_step(H: NDArray[np.float64], g: NDArray[np.float64]) -> NDArray[np.float64]:
     # Levenberg damping where the Hessian is (nearly) singular: a flat direction of the
     # dissipation (hard fingers, unloaded contacts) must not produce an infinite step.
+    try:
+        np.linalg.cholesky(H)  # positive definite: the plain Newton step (the common case)
+        return np.asarray(-np.linalg.solve(H, g))
+    except np.linalg.LinAlgError:
+        pass
     scale = max(float(np.abs(np.diag(H)).max(initial=0.0)), 1e-300)
-    for damping in (0.0, 1e-12, 1e-8, 1e-4, 1.0):
+    for damping in (1e-12, 1e-8, 1e-4, 1.0):
         try:
             L = np.linalg.cholesky(H + damping * scale * np.eye(H.shape[0]))
         except np.linalg.LinAlgError:
@@ -758,6 +844,8 @@ def _newton_step(H: NDArray[np.float64], g: NDArray[np.float64]) -> NDArray[np.f
 
 @functools.lru_cache(maxsize=64)
 def _residual_fn(n: int) -> ca.Function:
+    """The flow residual built from :func:`planner.physics.flow_residual`, mapped over ``n``
+    contacts: the definition :func:`_flow_residual` is tested against."""
     s = ca.SX.sym("s", 3)
     w = ca.SX.sym("w", 3)
     kappa = ca.SX.sym("kappa")

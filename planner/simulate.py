@@ -340,6 +340,7 @@ def simulate_planar_motion(
     dt: float = 0.01,
     rtol: float = 1e-10,
     problem: dict[str, Any] | None = None,
+    twist_guess: NDArray[np.float64] | None = None,
 ) -> PlanarTrajectory:
     """Simulate a planar object under motion control: fingertip velocities are given.
 
@@ -371,6 +372,9 @@ def simulate_planar_motion(
         dt: Euler step [s] (thesis mode only).
         rtol: Relative tolerance of the adaptive integrator, in (0, 1).
         problem: Name and parameters recorded in the trajectory.
+        twist_guess: ``(3,)`` a guess of the object's twist at the start, object frame
+            [m/s, m/s, rad/s] (the end of a motion this one continues): the first instant's
+            solve starts from it instead of from scratch. The motion does not depend on it.
 
     Returns:
         The trajectory; its ``external_wrench`` is the load in the object frame at each sample.
@@ -458,7 +462,15 @@ def simulate_planar_motion(
         return u
 
     velocity(0.0)
-    last: list[NDArray[np.float64] | None] = [None]
+    if twist_guess is not None:
+        twist_guess = finite_array("twist_guess", twist_guess)
+        if twist_guess.shape != (3,):
+            raise InputError(
+                "twist_guess", f"array of shape {twist_guess.shape}", "shape (3,): (v_x, v_y, ω)"
+            )
+    # Each instant's solve starts from the last one's answer (a few Newton steps).
+    last: list[NDArray[np.float64] | None] = [twist_guess]
+    first: list[NDArray[np.float64] | None] = [None]  # the answer at the start
 
     def load_body(theta: float) -> NDArray[np.float64]:
         """The external load in the object frame at orientation ``theta``."""
@@ -483,6 +495,8 @@ def simulate_planar_motion(
         except LoadNotHeldError as exc:
             raise exc.at(t) from exc
         last[0] = sol.object_twist
+        if first[0] is None:
+            first[0] = sol.object_twist
         return sol
 
     def rhs(t: float, y: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -499,7 +513,7 @@ def simulate_planar_motion(
         ts, ys, why = _integrate_euler(rhs, y0, duration, dt, events)
         if why == "time limit":
             why = "end of the motion"
-    last[0] = None
+    last[0] = first[0]  # the samples solved again in order, from the start's answer
     sols = [instant(float(t), y) for t, y in zip(ts, ys, strict=True)]
     return PlanarTrajectory(
         t=np.asarray(ts, dtype=float),

@@ -203,8 +203,16 @@ def test_numpy_objective_is_the_casadi_one(rng):
     # the one built from planner.physics (value, gradient, Hessian).
     from planner.quasistatic import _objective_fn, _objective_numpy, _Scaled
 
-    for n in (2, 3):
-        inst = random_instant(rng, n)
+    loaded = random_instant(rng, 3)
+    # A prescribed component and a load: the objective's constant and linear terms.
+    loaded = MotionInstant(
+        loaded.jacobian,
+        loaded.fingertip_twists,
+        loaded.surfaces,
+        external_wrench=np.array([0.05, -0.02, 1e-3]),
+        prescribed={1: 2e-3},
+    )
+    for n, inst in ((2, random_instant(rng, 2)), (3, random_instant(rng, 3)), (3, loaded)):
         sc = _Scaled.of(inst)
         fn = _objective_fn(n, 3, sc.E.shape[1])
         for _ in range(3):
@@ -228,6 +236,22 @@ def test_numpy_objective_is_the_casadi_one(rng):
             assert f == pytest.approx(float(fc.reshape(-1)[0]), rel=1e-12)
             np.testing.assert_allclose(g, gc.reshape(-1), rtol=1e-10, atol=1e-12)
             np.testing.assert_allclose(H, Hc, rtol=1e-9, atol=1e-10)
+
+
+def test_numpy_flow_residual_is_the_casadi_one(rng):
+    # The solver's check of the flow rule must be planner.physics.flow_residual, its spin
+    # row divided back to a slip (and zero on a hard finger, λ = 0).
+    from planner.quasistatic import _flow_residual, _residual_fn
+
+    n = 5
+    s, w = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+    kappa = rng.uniform(0.0, 2.0, n)
+    lam = np.r_[rng.uniform(0.1, 1.0, n - 2), 0.0, 0.0]
+    expected = np.asarray(_residual_fn(n)(s.T, w.T, kappa, lam), dtype=float).T
+    got = _flow_residual(s, w, kappa, lam)
+    np.testing.assert_allclose(got, expected, rtol=1e-13, atol=1e-15)
+    assert np.all(got[-2:, 2] == 0.0)
+    assert np.all(np.abs(got[:, :2]) > 0)  # not trivially zero: random slips violate it
 
 
 def test_hard_and_soft_fingers_agree_across_methods():

@@ -238,7 +238,20 @@ BAD_MOTION = [
     ("rtol", -1e-10),
     ("rtol", 2.0),
     ("dt", 0.0),
+    ("twist_guess", [0.0, 0.0]),
+    ("twist_guess", [0.0, np.nan, 0.0]),
 ]
+
+
+def test_a_twist_guess_changes_the_solves_not_the_motion():
+    # The guess only starts the first instant's Newton solve: the physics has one answer.
+    plain = simulate_planar_motion(**MOTION)
+    for guess in (plain.object_twist[0], [0.01, -0.02, 3.0]):
+        guessed = simulate_planar_motion(**MOTION, twist_guess=np.asarray(guess))
+        assert guessed.t.shape == plain.t.shape
+        np.testing.assert_allclose(guessed.pose, plain.pose, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(guessed.object_twist, plain.object_twist, rtol=0, atol=1e-10)
+        assert guessed.max_residual() < 1e-9
 
 
 @pytest.mark.parametrize(("name", "value"), BAD_MOTION)
