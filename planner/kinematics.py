@@ -89,11 +89,14 @@ def planar_grasp_jacobian(
     lead = _leading_shape(c, p)
     n = c.shape[-2]
     r = c - p[..., None, :]
-    rt = np.broadcast_to(np.swapaxes(rotation_2d(phi), -1, -2), (*lead, n, 2, 2))  # world->contact
-    lever = np.stack([-r[..., 1], r[..., 0]], -1)  # ẑ × r
+    cos, sin = np.cos(phi), np.sin(phi)
+    # Row block i: [R(φ)ᵀ, R(φ)ᵀ (ẑ × r)] over [0 0 1], with ẑ × r = (−r_y, r_x), written
+    # entry by entry (the products of small stacked matrices cost more than the arithmetic).
     J = np.zeros((*lead, n, 3, 3))
-    J[..., :2, :2] = rt
-    J[..., :2, 2] = np.einsum("...ij,...j->...i", rt, lever)
+    J[..., 0, 0], J[..., 0, 1] = cos, sin
+    J[..., 1, 0], J[..., 1, 1] = -sin, cos
+    J[..., 0, 2] = -cos * r[..., 1] + sin * r[..., 0]
+    J[..., 1, 2] = sin * r[..., 1] + cos * r[..., 0]
     J[..., 2, 2] = 1.0
     return J.reshape(*lead, 3 * n, 3)
 

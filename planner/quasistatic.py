@@ -36,7 +36,7 @@ from ._validation import finite_array, positive_scalar
 from .exceptions import InputError, LoadNotHeldError, SolverError, UnknownNameError
 from .friction import ContactState, EllipticLimitSurface
 
-__all__ = ["METHODS", "InstantSolution", "MotionInstant", "solve_instant"]
+__all__ = ["METHODS", "InstantSolution", "MotionInstant", "solve_instant", "solve_instant_twist"]
 
 METHODS = ("complementarity", "min-dissipation")
 _STICK_TOL = 1e-7  # slip below this fraction of the speed scale counts as sticking
@@ -233,6 +233,28 @@ def solve_instant(
     return solution
 
 
+def solve_instant_twist(
+    instant: MotionInstant, initial_twist: NDArray[np.float64] | None
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The object twist ``(k,)`` [m/s, rad/s] and the slips ``(n, 3)`` of an instant, for an
+    integrator's stages: :func:`solve_instant`'s answer without the rest of its solution.
+
+    Where every contact slides and Newton on the exact objective converges from
+    ``initial_twist`` (a neighbouring answer), its iterate is returned as it stands: its
+    convergence test is the equilibrium residual itself (the objective's gradient, below
+    1e-12 of the loads), and the flow rule, limit surface and compatibility hold by
+    construction for sliding contacts. Otherwise :func:`solve_instant` solves and checks it.
+    """
+    if initial_twist is not None and instant.free.any():
+        sc = _Scaled.of(instant)
+        z = _exact_newton(sc, (initial_twist / sc.twist_scale)[instant.free])
+        if z is not None:
+            s = sc.slips(z) * sc.contact_scale.reshape(-1, 3)
+            return sc.twist(z) * sc.twist_scale, s
+    sol = solve_instant(instant, initial_twist=initial_twist)
+    return sol.object_twist, sol.slips
+
+
 def instant_residuals(
     instant: MotionInstant,
     twist: ArrayLike,
@@ -303,6 +325,29 @@ def _flow_residual(
 # --- normalisation -----------------------------------------------------------------------------
 
 
+@functools.lru_cache(maxsize=64)
+def _rotational_parts(
+    n: int, k: int
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_], tuple[NDArray[np.intp], NDArray[np.intp]]]:
+    """The rotational components of a twist (``k``) and of ``n`` contact twists, and the
+    Jacobian's lever entries (contact translation per object rotation), made once per shape."""
+    rot_v = np.zeros(k, dtype=bool)
+    rot_v[2 if k == 3 else slice(3, 6)] = True
+    rot_c = np.tile([False, False, True], n)
+    rows, cols = np.ix_(np.flatnonzero(~rot_c), np.flatnonzero(rot_v))
+    for a in (rot_v, rot_c, rows, cols):
+        a.flags.writeable = False
+    return rot_v, rot_c, (rows, cols)
+
+
+@functools.lru_cache(maxsize=64)
+def _free_columns(k: int, free: tuple[bool, ...]) -> NDArray[np.float64]:
+    """``E``: the identity's columns of the free twist components."""
+    E = np.eye(k)[:, list(free)]
+    E.flags.writeable = False
+    return E
+
+
 class _once:  # noqa: N801 (used as a decorator, like functools.cached_property)
     """A property computed on first use and kept in the instance's ``__dict__``.
 
@@ -347,24 +392,14 @@ class _Scaled:
     @classmethod
     def of(cls, inst: MotionInstant) -> _Scaled:
         n, k = inst.n_contacts, inst.jacobian.shape[1]
-        rot_v = np.zeros(k, dtype=bool)
-        rot_v[2 if k == 3 else slice(3, 6)] = True
-        rot_c = np.tile([False, False, True], n)
+        rot_v, rot_c, levers = _rotational_parts(n, k)
         J = inst.jacobian
-        lever = np.abs(J[np.ix_(~rot_c, rot_v)])
-        length = float(max(lever.max(initial=0.0), inst.lam.max(initial=0.0)))
+        length = float(max(np.abs(J[levers]).max(initial=0.0), inst.lam.max(initial=0.0)))
         length = length if length > 0 else 1.0
         u = inst.fingertip_twists
-        pres = np.array(
-            [abs(v) * (length if rot_v[i] else 1.0) for i, v in inst.prescribed.items()]
-        )
-        speed = float(
-            max(
-                np.abs(u[~rot_c]).max(initial=0.0),
-                length * np.abs(u[rot_c]).max(initial=0.0),
-                pres.max(initial=0.0),
-            )
-        )
+        speed = float(max(np.abs(u[~rot_c]).max(initial=0.0), length * np.abs(u[rot_c]).max()))
+        for i, v in inst.prescribed.items():
+            speed = max(speed, abs(v) * (length if rot_v[i] else 1.0))
         speed = speed if speed > 0 else 1.0
         force0 = float(inst.force.max(initial=0.0))
         force0 = force0 if force0 > 0 else 1.0
@@ -372,7 +407,6 @@ class _Scaled:
         contact_scale = np.where(rot_c, speed / length, speed)
         wrench_scale = np.where(rot_c, force0 * length, force0)
         object_wrench_scale = np.where(rot_v, force0 * length, force0)
-        free = inst.free
         v0 = np.zeros(k)
         for i, v in inst.prescribed.items():
             v0[i] = v / twist_scale[i]
@@ -391,7 +425,7 @@ class _Scaled:
             wrench_scale,
             object_wrench_scale,
             v0,
-            np.eye(k)[:, free],
+            _free_columns(k, tuple(inst.free.tolist())),
         )
 
     def twist(self, z: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -825,8 +859,11 @@ def _newton_step(H: NDArray[np.float64], g: NDArray[np.float64]) -> NDArray[np.f
     # Levenberg damping where the Hessian is (nearly) singular: a flat direction of the
     # dissipation (hard fingers, unloaded contacts) must not produce an infinite step.
     try:
-        np.linalg.cholesky(H)  # positive definite: the plain Newton step (the common case)
-        return np.asarray(-np.linalg.solve(H, g))
+        step = np.linalg.solve(H, -g)
+        # The plain Newton step (the common case) where it descends: it does wherever H is
+        # positive definite; a singular or indefinite H is damped below.
+        if float(g @ step) < 0.0 and np.isfinite(step).all():
+            return np.asarray(step)
     except np.linalg.LinAlgError:
         pass
     scale = max(float(np.abs(np.diag(H)).max(initial=0.0)), 1e-300)

@@ -386,7 +386,7 @@ def simulate_planar_motion(
     """
     from .friction import EllipticLimitSurface
     from .kinematics import planar_grasp_jacobian
-    from .quasistatic import MotionInstant, solve_instant
+    from .quasistatic import MotionInstant, solve_instant, solve_instant_twist
 
     if mode not in MODES:
         raise UnknownNameError("mode", mode, MODES)
@@ -476,7 +476,7 @@ def simulate_planar_motion(
         """The external load in the object frame at orientation ``theta``."""
         return np.r_[rotation_2d(theta).T @ wext[:2], wext[2]]
 
-    def instant(t: float, y: NDArray[np.float64]) -> Any:
+    def problem_at(t: float, y: NDArray[np.float64]) -> Any:
         c = y[3:].reshape(n, 2)
         R = rotation_2d(y[2])
         u_body = velocity(t) @ R  # world → object frame: Rᵀ u
@@ -484,25 +484,33 @@ def simulate_planar_motion(
         if extra:  # the table under the origin does not move
             c = np.vstack([c, np.zeros((1, 2))])
             u = np.r_[u, 0.0, 0.0, 0.0]
-        inst = MotionInstant(
+        return MotionInstant(
             planar_grasp_jacobian(c, np.zeros(n + extra)),
             u,
             surfaces,
             external_wrench=load_body(y[2]),
         )
+
+    def instant(t: float, y: NDArray[np.float64]) -> Any:
+        """The checked solution at a sample."""
         try:
-            sol = solve_instant(inst, initial_twist=last[0])
+            sol = solve_instant(problem_at(t, y), initial_twist=last[0])
         except LoadNotHeldError as exc:
             raise exc.at(t) from exc
         last[0] = sol.object_twist
-        if first[0] is None:
-            first[0] = sol.object_twist
         return sol
 
     def rhs(t: float, y: NDArray[np.float64]) -> NDArray[np.float64]:
-        sol = instant(t, y)
-        V = sol.object_twist
-        return np.concatenate([rotation_2d(y[2]) @ V[:2], [V[2]], sol.slips[:n, :2].reshape(-1)])
+        # The integrator's stages need the rates alone; the samples are solved (and checked)
+        # in full below.
+        try:
+            V, slips = solve_instant_twist(problem_at(t, y), last[0])
+        except LoadNotHeldError as exc:
+            raise exc.at(t) from exc
+        last[0] = V
+        if first[0] is None:
+            first[0] = V
+        return np.concatenate([rotation_2d(y[2]) @ V[:2], [V[2]], slips[:n, :2].reshape(-1)])
 
     length = float(max(np.linalg.norm(c0, axis=1).max(), 1e-3))
     if mode == "converged":

@@ -238,6 +238,37 @@ def test_numpy_objective_is_the_casadi_one(rng):
             np.testing.assert_allclose(H, Hc, rtol=1e-9, atol=1e-10)
 
 
+def test_the_stage_twist_is_the_checked_solutions(rng):
+    # solve_instant_twist skips the solution's own check only where exact Newton converged;
+    # its twist and slips must be those of the full, checked solve, from near and far starts,
+    # with a load and a prescribed component, and where a contact sticks (the fallback).
+    from planner.quasistatic import solve_instant_twist
+
+    base = random_instant(rng, 3)
+    loaded = MotionInstant(
+        base.jacobian,
+        base.fingertip_twists,
+        base.surfaces,
+        external_wrench=np.array([0.02, -0.01, 2e-4]),
+        prescribed={0: 1e-3},
+    )
+    points = np.array([[0.0, R], [0.0, -R], [0.02, 0.0]])
+    J = planar_grasp_jacobian(points, [0.0, 0.0, 0.0])
+    u = J @ np.array([1e-3, 0.0, 0.1])
+    u[6:] = [-2e-3, 3e-3, 0.0]
+    sticking = MotionInstant(J, u, EllipticLimitSurface([MU] * 3, [FN, FN, 0.05 * FN], [LAM] * 3))
+    for inst in (random_instant(rng, 2), base, loaded, sticking):
+        full = solve_instant(inst)
+        for start in (
+            None,
+            full.object_twist * 1.01,
+            full.object_twist + np.array([2e-3, -1e-3, 0.3]),
+        ):
+            V, slips = solve_instant_twist(inst, start)
+            np.testing.assert_allclose(V, full.object_twist, rtol=1e-9, atol=1e-13)
+            np.testing.assert_allclose(slips, full.slips, rtol=1e-8, atol=1e-12)
+
+
 def test_numpy_flow_residual_is_the_casadi_one(rng):
     # The solver's check of the flow rule must be planner.physics.flow_residual, its spin
     # row divided back to a slip (and zero on a hard finger, λ = 0).
