@@ -29,6 +29,7 @@ from .exceptions import InputError
 __all__ = [
     "contact_frame",
     "contact_weights",
+    "cross",
     "nrb_characteristic_length",
     "planar_grasp_jacobian",
     "rotation_2d",
@@ -114,6 +115,15 @@ def _leading_shape(c: NDArray[np.float64], p: NDArray[np.float64]) -> tuple[int,
         ) from exc
 
 
+def cross(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
+    """``a × b`` of ``(..., 3)`` vectors, broadcast: ``np.cross`` without its axis handling,
+    which cost more than the products on the three-vectors of a simulation's instants."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], -1)
+
+
 def contact_frame(normal: ArrayLike, reference: ArrayLike = (0.0, 0.0, 1.0)) -> NDArray[np.float64]:
     r"""Contact frame ``[l m n]`` (as columns) from an outward surface normal.
 
@@ -138,25 +148,33 @@ def contact_frame(normal: ArrayLike, reference: ArrayLike = (0.0, 0.0, 1.0)) -> 
     """
     nv = finite_array("normal", normal, last_dim=3)
     ref = finite_array("reference", reference, last_dim=3, ndim=1)
-    length = np.linalg.norm(nv, axis=-1)
-    if np.any(length == 0.0):
-        raise InputError("normal", "a zero vector", "nonzero normals")
-    if np.linalg.norm(ref) == 0.0:
-        raise InputError("reference", reference, "a nonzero direction")
     # Scaled by the largest component first: |n|² of a huge normal would overflow to inf.
     big = np.max(np.abs(nv), axis=-1, keepdims=True)
-    nv = nv / np.where(big > 0.0, big, 1.0)
-    n = nv / np.linalg.norm(nv, axis=-1, keepdims=True)
-    ref = np.broadcast_to(ref / np.linalg.norm(ref), n.shape)
-    l = np.cross(ref, n)
-    degenerate = np.linalg.norm(l, axis=-1) < 1e-9
+    if np.any(big == 0.0):
+        raise InputError("normal", "a zero vector", "nonzero normals")
+    ref_big = float(np.max(np.abs(ref)))
+    if ref_big == 0.0:
+        raise InputError("reference", reference, "a nonzero direction")
+    n = _unit(nv / big)
+    ref = _unit(ref / ref_big)
+    l = cross(ref, n)
+    degenerate = _length(l) < 1e-9
     if np.any(degenerate):
-        l = np.where(degenerate[..., None], np.cross(np.array([1.0, 0.0, 0.0]), n), l)
-        still = np.linalg.norm(l, axis=-1) < 1e-9
-        l = np.where(still[..., None], np.cross(np.array([0.0, 1.0, 0.0]), n), l)
-    l = l / np.linalg.norm(l, axis=-1, keepdims=True)
-    m = np.cross(n, l)
+        l = np.where(degenerate[..., None], cross(np.array([1.0, 0.0, 0.0]), n), l)
+        still = _length(l) < 1e-9
+        l = np.where(still[..., None], cross(np.array([0.0, 1.0, 0.0]), n), l)
+    l = _unit(l)
+    m = cross(n, l)
     return np.stack([l, m, n], -1)
+
+
+def _length(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``|v|`` over the last axis (of moderate entries: no overflow guard)."""
+    return np.sqrt((v * v).sum(axis=-1))
+
+
+def _unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    return v / _length(v)[..., None]
 
 
 def spatial_grasp_jacobian(
@@ -212,9 +230,9 @@ def spatial_grasp_jacobian(
     J = np.zeros((*lead, n, 3, 6))
     # u = v + ω × r, so eᵀu = eᵀv + (r × e)ᵀω.
     J[..., 0, :3] = l
-    J[..., 0, 3:] = np.cross(r, l)
+    J[..., 0, 3:] = cross(r, l)
     J[..., 1, :3] = m
-    J[..., 1, 3:] = np.cross(r, m)
+    J[..., 1, 3:] = cross(r, m)
     J[..., 2, 3:] = nrm
     return J.reshape(*lead, 3 * n, 6)
 

@@ -36,7 +36,7 @@ from ._validation import finite_array, nonnegative_scalar, positive_scalar
 from .exceptions import InputError, LoadNotHeldError, SolverError, UnknownNameError
 from .friction import EllipticLimitSurface
 from .io import atomic_write_text, write_csv
-from .kinematics import contact_frame, spatial_grasp_jacobian
+from .kinematics import contact_frame, cross, spatial_grasp_jacobian
 from .quasistatic import InstantSolution, MotionInstant, instant_residuals, solve_instant
 from .surfaces import Ellipsoid
 
@@ -398,8 +398,14 @@ def simulate_hemi_ellipsoid(
     fb_last = [1.0 if setup.support_force is None else float(setup.support_force)]
 
     def solve(y: NDArray[np.float64], t: float) -> tuple[InstantSolution, float]:
+        # The contacts stay put while the support force is sought: their geometry is made once.
+        geometry = _contact_geometry(params, y[7 : 7 + n], y[7 + n :])
+
         def attempt(fb: float) -> InstantSolution:
-            inst, _ = _instant(params, y[7 : 7 + n], y[7 + n :], y[3:7], fb, *controls)
+            velocity, spin = controls
+            inst, _ = _instant(
+                params, y[7 : 7 + n], y[7 + n :], y[3:7], fb, velocity, spin, geometry
+            )
             return solve_instant(inst, initial_twist=last[0])
 
         try:
@@ -541,23 +547,12 @@ def _body(params: dict[str, Any]) -> Ellipsoid:
     return Ellipsoid(p["a"], p["b"], p["c"])
 
 
-def _instant(
-    params: dict[str, Any],
-    heights: NDArray[np.float64],
-    azimuths: NDArray[np.float64],
-    quaternion: NDArray[np.float64] | None = None,
-    support_force: float = 1.0,
-    velocity: NDArray[np.float64] | None = None,
-    spin: NDArray[np.float64] | None = None,
-) -> tuple[MotionInstant, NDArray[np.float64]]:
-    """The motion-controlled instant at given contact positions (object frame) and
-    orientation (which sets the direction of the weight in the object frame).
-
-    ``velocity`` ``(n, 2)`` [m/s] and ``spin`` ``(n,)`` [rad/s] are the fingertips' twists in
-    their contact frames (default: the thesis' motion, ``−v`` along ``l``, no spin)."""
-    p, s = params["problem"], params["setup"]
+def _contact_geometry(
+    params: dict[str, Any], heights: NDArray[np.float64], azimuths: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The contact points and normals (object frame) and the grasp Jacobian, the lifter's
+    contact under the origin last: what an instant's contacts alone decide."""
     body = _body(params)
-    n = len(heights)
     points = body.point_at(np.asarray(heights), np.asarray(azimuths))
     normals = body.normal(points)
     frames = contact_frame(normals)
@@ -566,6 +561,28 @@ def _instant(
     J = spatial_grasp_jacobian(
         np.vstack([points, base_point]), np.concatenate([frames, base_frame])
     )
+    return points, normals, J
+
+
+def _instant(
+    params: dict[str, Any],
+    heights: NDArray[np.float64],
+    azimuths: NDArray[np.float64],
+    quaternion: NDArray[np.float64] | None = None,
+    support_force: float = 1.0,
+    velocity: NDArray[np.float64] | None = None,
+    spin: NDArray[np.float64] | None = None,
+    geometry: tuple[NDArray[np.float64], ...] | None = None,
+) -> tuple[MotionInstant, NDArray[np.float64]]:
+    """The motion-controlled instant at given contact positions (object frame) and
+    orientation (which sets the direction of the weight in the object frame).
+
+    ``velocity`` ``(n, 2)`` [m/s] and ``spin`` ``(n,)`` [rad/s] are the fingertips' twists in
+    their contact frames (default: the thesis' motion, ``−v`` along ``l``, no spin).
+    ``geometry``: :func:`_contact_geometry` of these contacts, if already made."""
+    p, s = params["problem"], params["setup"]
+    n = len(heights)
+    points, normals, J = geometry or _contact_geometry(params, heights, azimuths)
     u = np.zeros(3 * (n + 1))
     # By default fingertips move along −l at v (so the contacts advance towards +x, as in
     # Table 4.1), not along m, without spinning; the lifter has no tangential motion.
@@ -585,14 +602,14 @@ def _instant(
     external = np.zeros(6)
     for i in range(n):
         f = -p["fn"] * normals[i]
-        external += np.r_[f, np.cross(points[i], f)]
+        external += np.r_[f, cross(points[i], f)]
     external[2] += support_force
     if s.get("mass", 0.0):
         q = np.array([1.0, 0.0, 0.0, 0.0]) if quaternion is None else np.asarray(quaternion)
         q_inverse = q * np.array([1.0, -1.0, -1.0, -1.0]) / float(np.dot(q, q))
         weight = _rotate(q_inverse, np.array([0.0, 0.0, -s["mass"] * s["gravity"]]))
         centroid = np.array([0.0, 0.0, 3.0 * p["c"] / 8.0])
-        external += np.r_[weight, np.cross(centroid, weight)]
+        external += np.r_[weight, cross(centroid, weight)]
     # The lift fixes the vertical motion, and the flat base on the lifter the tilt.
     inst = MotionInstant(
         J, u, surfaces, external_wrench=external, prescribed={2: p["vb"], 3: 0.0, 4: 0.0}
