@@ -115,19 +115,21 @@ def solve_force_direction(
     # near alignment (φ → 0) cos φ rounds to 1 and the force balance would lose the small
     # differences that keep the solution symmetric.
     base = np.einsum("kij,ij->k", Jt[:, :, :2], F[:, None] * e) + wext
+    # Each finger's wrench moves along a fixed direction per unit of its deficit and of its
+    # moment: the residual and its Jacobian are sums of those columns (no stacking per call).
+    along_e = -np.einsum("kij,ij->ki", Jt[:, :, :2], e)  # (3, n): a unit force deficit
+    along_m = Jt[:, :, 2]  # (3, n): a unit moment
+    FL = F * L
 
     def wrenches(phi: NDArray[np.float64]) -> NDArray[np.float64]:
         mag = F - 2.0 * F * np.sin(phi / 2) ** 2
         return np.stack([mag * e[:, 0], mag * e[:, 1], F * L * np.sin(phi)], 1)
 
     def residual(phi: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        sin = np.sin(phi)
         deficit = 2.0 * F * np.sin(phi / 2) ** 2
-        dev = np.stack([-deficit * e[:, 0], -deficit * e[:, 1], F * L * np.sin(phi)], 1)
-        r = base + np.einsum("kij,ij->k", Jt, dev)
-        dw = np.stack(
-            [-F * np.sin(phi) * e[:, 0], -F * np.sin(phi) * e[:, 1], F * L * np.cos(phi)], 1
-        )
-        d = np.einsum("kij,ij->ki", Jt, dw)
+        r = base + along_e @ deficit + along_m @ (FL * sin)
+        d = along_e * (F * sin) + along_m * (FL * np.cos(phi))
         return r * scale, d * scale[:, None]
 
     phi, res = _gauss_newton(residual, np.zeros(n) if guess0 is None else guess0)
