@@ -201,7 +201,7 @@ def test_mixed_sticking_and_sliding_contacts_agree_across_methods():
 def test_numpy_objective_is_the_casadi_one(rng):
     # The fast evaluation of the minimum-dissipation objective must be the same function as
     # the one built from planner.physics (value, gradient, Hessian).
-    from planner.quasistatic import _objective_fn, _objective_numpy, _Scaled
+    from planner.quasistatic import _objective_fn, _objective_numpy, _Scaled, _value_and_norms
 
     loaded = random_instant(rng, 3)
     # A prescribed component and a load: the objective's constant and linear terms.
@@ -234,6 +234,8 @@ def test_numpy_objective_is_the_casadi_one(rng):
                 )
             )
             assert f == pytest.approx(float(fc.reshape(-1)[0]), rel=1e-12)
+            # The line searches' value is the same function.
+            assert _value_and_norms(sc, z, eps)[0] == pytest.approx(f, rel=1e-13)
             np.testing.assert_allclose(g, gc.reshape(-1), rtol=1e-10, atol=1e-12)
             np.testing.assert_allclose(H, Hc, rtol=1e-9, atol=1e-10)
 
