@@ -93,21 +93,6 @@ IPOPT_LOOSE_OPTIONS: dict[str, Any] = {
 #: were unchanged.
 IPOPT_CARD_OPTIONS: dict[str, Any] = {"ipopt.perturb_always_cd": "yes"}
 
-#: IPOPT's adaptive barrier parameter held at most 1, for the card NLP from
-#: :data:`BARRIER_CAP_FROM_KNOTS` intervals on (IPOPT's own cap is 1000 times the starting
-#: point's average complementarity). In the NLP's units (mm, N, s) a larger barrier only
-#: pulls the iterate away from the physics: on the card held still with its contacts moved
-#: the first iterate raised it to 25, and the stage spent its 300 iterations regaining
-#: feasibility, from straight-line guesses that differed by rounding (1e-14) from guesses
-#: that had converged in 37 iterations. Over the contact-goal grid (24 goals and the card
-#: held still, cold, 2-core AMD EPYC), capped: N = 50 all goals in 15 s rather than 49 s,
-#: N = 100 in 56 s rather than 174 s (the slowest goal 18 s rather than 49 s), every goal
-#: planned and verified to the same objective or a lower one. At N = 25 it was a loss
-#: (17 s rather than 11 s: IPOPT took longer to find the default duration infeasible for
-#: the goals that need a longer motion, and two of them ended 0.2% higher), so not there.
-IPOPT_CAPPED_BARRIER_OPTIONS: dict[str, Any] = {"ipopt.mu_max": 1.0}
-BARRIER_CAP_FROM_KNOTS = 50
-
 #: IPOPT's monotone (Fiacco-McCormick) barrier rule: the planners' last start, where every
 #: start failed under the adaptive rule (:data:`planner.transcription` default). Seen only
 #: on some machines' rounding: the card held still with its contacts moved, and the
@@ -612,7 +597,6 @@ def build_plan_nlp(
                     **derivatives,
                     **value_options,
                     **IPOPT_CARD_OPTIONS,
-                    **(IPOPT_CAPPED_BARRIER_OPTIONS if N >= BARRIER_CAP_FROM_KNOTS else {}),
                     **(IPOPT_LARGE_OPTIONS if N >= AMD_FROM_KNOTS and not warm_start else {}),
                     **(IPOPT_LOOSE_OPTIONS if loose else {}),
                     **(IPOPT_WARM_OPTIONS if warm_start else {}),
