@@ -29,6 +29,17 @@ def random_instant(rng: np.random.Generator, n: int) -> MotionInstant:
     return MotionInstant(J, u, surfaces)
 
 
+def loaded_instant(inst: MotionInstant, load: list[float], prescribed: dict) -> MotionInstant:
+    """``inst`` with an external load [N, N, N·m] and prescribed twist components."""
+    return MotionInstant(
+        inst.jacobian,
+        inst.fingertip_twists,
+        inst.surfaces,
+        external_wrench=np.array(load),
+        prescribed=prescribed,
+    )
+
+
 def test_card_fingertip_motion_of_model_section_4_turns_the_card_as_predicted():
     # MODEL.md §4: with forces along ±X the fingertip moves with dX/dθ = Y + λ²/Y, dY/dθ = −X
     # (θ clockwise). Driving the fingertips that way must turn the card at dθ/dt = 1 with
@@ -203,15 +214,8 @@ def test_numpy_objective_is_the_casadi_one(rng):
     # the one built from planner.physics (value, gradient, Hessian).
     from planner.quasistatic import _objective_fn, _objective_numpy, _Scaled, _value_and_norms
 
-    loaded = random_instant(rng, 3)
     # A prescribed component and a load: the objective's constant and linear terms.
-    loaded = MotionInstant(
-        loaded.jacobian,
-        loaded.fingertip_twists,
-        loaded.surfaces,
-        external_wrench=np.array([0.05, -0.02, 1e-3]),
-        prescribed={1: 2e-3},
-    )
+    loaded = loaded_instant(random_instant(rng, 3), [0.05, -0.02, 1e-3], {1: 2e-3})
     for n, inst in ((2, random_instant(rng, 2)), (3, random_instant(rng, 3)), (3, loaded)):
         sc = _Scaled.of(inst)
         fn = _objective_fn(n, 3, sc.E.shape[1])
@@ -247,13 +251,7 @@ def test_the_stage_twist_is_the_checked_solutions(rng):
     from planner.quasistatic import solve_instant_twist
 
     base = random_instant(rng, 3)
-    loaded = MotionInstant(
-        base.jacobian,
-        base.fingertip_twists,
-        base.surfaces,
-        external_wrench=np.array([0.02, -0.01, 2e-4]),
-        prescribed={0: 1e-3},
-    )
+    loaded = loaded_instant(base, [0.02, -0.01, 2e-4], {0: 1e-3})
     points = np.array([[0.0, R], [0.0, -R], [0.02, 0.0]])
     J = planar_grasp_jacobian(points, [0.0, 0.0, 0.0])
     u = J @ np.array([1e-3, 0.0, 0.1])
