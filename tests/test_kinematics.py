@@ -181,3 +181,13 @@ def test_weights_are_thesis_a3():
 def test_bad_input_names_the_argument(call, argument):
     with pytest.raises(InputError, match=argument):
         call()
+
+
+def test_cross_is_numpys_with_broadcasting():
+    # The entry-by-entry product the contact frames and spatial Jacobians use.
+    from planner.kinematics import cross
+
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=(4, 1, 3)), rng.normal(size=(5, 3))
+    np.testing.assert_allclose(cross(a, b), np.cross(a, b), rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(cross([1.0, 0, 0], [0, 1.0, 0]), [0.0, 0.0, 1.0])
