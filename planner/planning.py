@@ -224,7 +224,10 @@ class CardPlanner:
             raw = self._solve(goal, T, initial, None)
         infeasible = raw["status"] == _LOCALLY_INFEASIBLE  # every attempt so far, see below
         longer = duration is None and self.nlp.objective != "time"  # then _plan_longer
-        for retry in self._retries(goal, guesses, warm=multipliers is not None):
+        # A cold first start that ran out of iterations wandered: the monotone barrier rule's
+        # case (MONOTONE_OPTIONS), tried next (after the least-effort route, if any).
+        wandered = multipliers is None and raw["status"] == "Maximum_Iterations_Exceeded"
+        for retry in self._retries(goal, guesses, warm=multipliers is not None, wandered=wandered):
             if raw["success"]:
                 break
             if infeasible and longer and getattr(retry, "monotone", False):
@@ -294,7 +297,9 @@ class CardPlanner:
                 continue
         raise PlanningError("the planner found no motion to the goal", **_diagnosis(failed))
 
-    def _retries(self, goal: _Goal, guesses: list[Any], *, warm: bool) -> list[Any]:
+    def _retries(
+        self, goal: _Goal, guesses: list[Any], *, warm: bool, wandered: bool = False
+    ) -> list[Any]:
         """What to try, in order, after the first solve failed: ``() -> (raw, T)`` each.
 
         Cold from every guess not yet tried cold, and the least-effort motion to the same goal
@@ -303,7 +308,12 @@ class CardPlanner:
         straight-line guess failed, the thesis' motion mostly failed too (−10° with the
         contacts moved: two failed ladders of 1000 iterations each, 27-50 s at N = 50, before
         the least-effort route planned it in 1.5 s). Last, for IPOPT, the first guess again
-        under the monotone barrier rule (:attr:`MONOTONE_OPTIONS`).
+        under the monotone barrier rule (:attr:`MONOTONE_OPTIONS`), or, where the first start
+        ran out of iterations (``wandered``), right after the least-effort route (or first):
+        the case that rule is for. The card held still with its contacts moved (effort
+        objective, so no least-effort route) ran out of 300 iterations from the straight-line
+        guess and from the thesis' motion at N = 50 (2-core AMD EPYC, 4.7 s in all before the
+        monotone start planned it in 127 iterations).
         """
 
         def cold(make: Any) -> Any:
@@ -329,7 +339,11 @@ class CardPlanner:
             else:
                 retries.insert(1 if warm else 0, effort)  # right after the first guess cold
         if self.nlp.solver_name == "ipopt":
-            retries.append(monotone)
+            if wandered:
+                first_effort = bool(retries) and retries[0] is effort
+                retries.insert(1 if first_effort else 0, monotone)
+            else:
+                retries.append(monotone)
         return retries
 
     def _goal(self, theta: float, contacts: ArrayLike | None, position: ArrayLike | None) -> _Goal:

@@ -511,3 +511,35 @@ def test_an_expanded_nlp_keeps_its_values_interpreted_and_solves_alike():
     assert own["success"]
     assert other["success"]
     assert other["f"] == pytest.approx(own["f"], rel=1e-6)
+
+
+@pytest.mark.parametrize("status", ["Maximum_Iterations_Exceeded", "Infeasible_Problem_Detected"])
+def test_a_start_that_wandered_is_followed_by_the_monotone_start(status):
+    # A cold first start that ran out of iterations is the monotone barrier rule's case: that
+    # start comes next (the card held still has no least-effort route before it). After a
+    # start that ended otherwise, the other guess comes first, as before.
+    planner = CardPlanner(knots=10, contact_goal=True, objective="effort")
+    solve, monotone = planner._solve, planner._via_monotone
+    starts: list[str] = []  # which route each start of the plan took
+    inside = [False]
+
+    def first_fails(*args, **kwargs):
+        raw = solve(*args, **kwargs)
+        starts.append("monotone" if inside[0] else "cold")
+        if len(starts) == 1:  # the first start, made to fail with the given status
+            raw = {**raw, "success": False, "status": status}
+        return raw
+
+    def spied_monotone(*args, **kwargs):
+        inside[0] = True
+        try:
+            return monotone(*args, **kwargs)
+        finally:
+            inside[0] = False
+
+    planner._solve = first_fails
+    planner._via_monotone = spied_monotone
+    plan = planner.plan(0.0, [[0.002, 0.016], [-0.002, -0.016]], duration=4.0, warm=False)
+    assert plan.verify().ok
+    expected = "monotone" if status.startswith("Maximum") else "cold"
+    assert starts[:2] == ["cold", expected]
