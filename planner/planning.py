@@ -45,6 +45,8 @@ class _Goal:
 
 #: IPOPT's status for a stage that converged to a point of least infeasibility.
 _LOCALLY_INFEASIBLE = "Infeasible_Problem_Detected"
+#: IPOPT's status for a stage that ran out of iterations (a start that wandered).
+_OUT_OF_ITERATIONS = "Maximum_Iterations_Exceeded"
 
 
 class CardPlanner:
@@ -226,7 +228,7 @@ class CardPlanner:
         longer = duration is None and self.nlp.objective != "time"  # then _plan_longer
         # A cold first start that ran out of iterations wandered: the monotone barrier rule's
         # case (MONOTONE_OPTIONS), tried next (after the least-effort route, if any).
-        wandered = multipliers is None and raw["status"] == "Maximum_Iterations_Exceeded"
+        wandered = multipliers is None and raw["status"] == _OUT_OF_ITERATIONS
         for retry in self._retries(goal, guesses, warm=multipliers is not None, wandered=wandered):
             if raw["success"]:
                 break
@@ -515,7 +517,7 @@ class CardPlanner:
     #: goals (``benchmarks/contact_goal_grid.py``) at N = 25, 50 and 100, whose later stages
     #: cost 0.3 to 1.9 s per start at N = 50 (some ran out of iterations).
     ABANDONED_START_STATUSES: ClassVar[tuple[str, ...]] = (
-        "Maximum_Iterations_Exceeded",
+        _OUT_OF_ITERATIONS,
         _LOCALLY_INFEASIBLE,
     )
 
