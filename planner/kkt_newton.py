@@ -71,6 +71,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import lapack
 
+from . import kkt_kernel
 from ._validation import positive_scalar
 from .exceptions import InputError
 from .transcription import worst_violation
@@ -313,7 +314,20 @@ class KKTNewton:
         self._A_diagonal = (
             np.arange(N)[:, None] * E2 + place[None, :] * (_ELIMINATED + 1)
         ).reshape(-1)
-        self._A_is_variable = np.tile((place < 12) | (place >= _TWISTS_ROWS), N)
+        self._block_is_variable = (place < 12) | (place >= _TWISTS_ROWS)
+        self._A_is_variable = np.tile(self._block_is_variable, N)
+        # The blocks' elimination in C where it can be compiled (planner.kkt_kernel).
+        self._eliminator = kkt_kernel.Eliminator.build(
+            N,
+            _ELIMINATED,
+            nL,
+            self._A.target,
+            self._A.source,
+            self._B.target,
+            self._B.source,
+            self._S,
+            self._local,
+        )
         self._jr, self._jc = jr, jc
         self._eq = self.lbg == self.ubg
         self._fixed_mask = np.zeros(nv, dtype=bool)
@@ -475,7 +489,7 @@ class KKTNewton:
         step's linear algebra failed. (:meth:`solve` then takes the bounds' multipliers that
         make those variables' stationarity rows hold at the new point, whose signs the
         convergence test checks.)"""
-        nv, N, nS = self.nv, self.N, self._nS
+        nv, nS, nL = self.nv, self._nS, self._local.shape[1]
         values = np.concatenate((jnz, hnz))
         g_up, g_lo = self._active(g, lam_g, self.lbg, self.ubg)
         x_up, x_lo = self._active(x, lam_x, self.lbx, self.ubx)
@@ -495,40 +509,20 @@ class KKTNewton:
         rhs[:nv][x_active] = (x_target - x)[x_active]
         identity = np.concatenate((x_active, ~row_active))  # rows: "this unknown = rhs"
         # The eliminated blocks: A_k z_k + B_k y_L = r_k per interval (the regularisation on
-        # their diagonals: δ_x on the twists and helpers, -δ on the equilibrium rows).
-        # (Only the twists and equilibrium rows are a 24 × 24 block with the helper's 3 × 3
-        # apart: 25% fewer operations, the dense solves being most of a step's time.)
-        E = _ELIMINATED
-        nL = self._local.shape[1]
-        A = np.zeros(N * E * E)
-        A[self._A.target] = values[self._A.source]
-        A[self._A_diagonal] += np.where(self._A_is_variable, damping, -CONSTRAINT_REGULARISATION)
-        B = np.zeros(N * E * nL)
-        B[self._B.target] = values[self._B.source]
-        A3, B3 = A.reshape(N, E, E), B.reshape(N, E, nL)
-        r_A = rhs[self._eliminated]
-        right = np.concatenate([B3, r_A[:, :, None]], axis=2)
-        try:
-            if self._split:
-                solved = np.empty_like(right)
-                t = _TWISTS_ROWS
-                solved[:, :t] = np.linalg.solve(A3[:, :t, :t], right[:, :t])
-                helper = _inverse_3(A3[:, t:, t:])
-                if helper is None:
-                    return None
-                np.matmul(helper, right[:, t:], out=solved[:, t:])
-            else:
-                solved = np.linalg.solve(A3, right)
-        except np.linalg.LinAlgError:
-            return None
-        # The kept system S y = r_S, S = C - Σ B_kᵀ A_k⁻¹ B_k, in band storage.
-        reduced = B3.transpose(0, 2, 1) @ solved  # (N, nL, nL + 1)
+        # their diagonals: δ_x on the twists and helpers, -δ on the equilibrium rows), and the
+        # kept system S y = r_S, S = C - Σ B_kᵀ A_k⁻¹ B_k, in band storage.
         ab = np.zeros(nS * self._ldab)
         ab[self._C.target] = values[self._C.source]
-        ab[self._S] -= reduced[:, :, :nL].reshape(-1)
         ab[self._S_diagonal] += np.where(self._S_is_variable, damping, -CONSTRAINT_REGULARISATION)
         r_S = rhs[self._kept]
-        r_S[self._local.reshape(-1)] -= reduced[:, :, nL].reshape(-1)  # disjoint per interval
+        r_A = rhs[self._eliminated]
+        if self._eliminator is not None:
+            diagonal = np.where(self._block_is_variable, damping, -CONSTRAINT_REGULARISATION)
+            solved = self._eliminator(values, diagonal, r_A, ab, r_S)
+        else:
+            solved = self._eliminated_in_numpy(values, damping, r_A, ab, r_S)
+        if solved is None:
+            return None
         pinned = np.flatnonzero(identity[self._kept])
         if pinned.size:
             row = self._band_rows[pinned].reshape(-1)
@@ -546,3 +540,43 @@ class KKTNewton:
         dx, lam_g_new = step[:nv], step[nv:]
         lam_g_new[~row_active] = 0.0  # exactly: the pinned rows' solution is 0 to rounding
         return x + dx, x_active, lam_g_new
+
+    def _eliminated_in_numpy(
+        self,
+        values: NDArray[np.float64],
+        damping: float,
+        r_A: NDArray[np.float64],
+        ab: NDArray[np.float64],
+        r_S: NDArray[np.float64],
+    ) -> NDArray[np.float64] | None:
+        """:class:`planner.kkt_kernel.Eliminator`'s work in numpy (where it is not compiled):
+        ``A_k⁻¹ [B_k | r_k]`` per interval, ``B_kᵀ`` times it subtracted from the band ``ab``
+        and the kept right-hand side ``r_S`` in place; ``None`` if a block is singular."""
+        N, E = self.N, _ELIMINATED
+        nL = self._local.shape[1]
+        A = np.zeros(N * E * E)
+        A[self._A.target] = values[self._A.source]
+        A[self._A_diagonal] += np.where(self._A_is_variable, damping, -CONSTRAINT_REGULARISATION)
+        B = np.zeros(N * E * nL)
+        B[self._B.target] = values[self._B.source]
+        A3, B3 = A.reshape(N, E, E), B.reshape(N, E, nL)
+        right = np.concatenate([B3, r_A[:, :, None]], axis=2)
+        try:
+            # Only the twists and equilibrium rows are a 24 × 24 block, the helper's 3 × 3
+            # apart: 25% fewer operations.
+            if self._split:
+                solved = np.empty_like(right)
+                t = _TWISTS_ROWS
+                solved[:, :t] = np.linalg.solve(A3[:, :t, :t], right[:, :t])
+                helper = _inverse_3(A3[:, t:, t:])
+                if helper is None:
+                    return None
+                np.matmul(helper, right[:, t:], out=solved[:, t:])
+            else:
+                solved = np.linalg.solve(A3, right)
+        except np.linalg.LinAlgError:
+            return None
+        reduced = B3.transpose(0, 2, 1) @ solved  # (N, nL, nL + 1)
+        ab[self._S] -= reduced[:, :, :nL].reshape(-1)
+        r_S[self._local.reshape(-1)] -= reduced[:, :, nL].reshape(-1)  # disjoint per interval
+        return solved

@@ -95,13 +95,19 @@ def test_a_neighbouring_goal_converges_to_ipopts_optimum(neighbour):
     assert check.ok, check
 
 
-def test_the_step_is_the_whole_kkt_systems(neighbour):
+@pytest.mark.parametrize("elimination", ["compiled", "numpy"])
+def test_the_step_is_the_whole_kkt_systems(neighbour, elimination):
     """The reduced step (eliminated blocks, banded LU) against a dense solve of the whole
     regularised KKT system with the same active set, at an iterate where fingertip speed
-    bounds are active (a small speed limit) and rows and bounds are pinned."""
+    bounds are active (a small speed limit) and rows and bounds are pinned; the blocks
+    eliminated by the compiled kernel (planner.kkt_kernel) and by numpy."""
     planner, last = neighbour
     nlp = planner.nlp
     newton = KKTNewton(nlp)
+    if elimination == "numpy":
+        newton._eliminator = None
+    elif newton._eliminator is None:
+        pytest.skip("the kernel could not be compiled here")
     _, _, initial, (lam_x, lam_g), params = _start(planner, last, np.radians(-58))
     x = nlp.pack(initial)
     lbg, ubg = newton.lbg.copy(), newton.ubg.copy()

@@ -1,0 +1,155 @@
+"""planner.kkt_kernel: the Newton step's interval blocks eliminated in C agree with numpy's
+elimination (a batched LAPACK solve), fail where numpy's fails, and are optional.
+
+The reference is the numpy path of :class:`planner.kkt_newton.KKTNewton` (itself checked
+against a dense solve of the whole KKT system in ``tests/test_kkt_newton.py``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import planner.kkt_kernel as kkt_kernel
+from planner.kkt_newton import CONSTRAINT_REGULARISATION, PRIMAL_REGULARISATION, KKTNewton
+from planner.planning import CardPlanner
+
+pytestmark = pytest.mark.skipif(
+    kkt_kernel.available() is None, reason="the kernel could not be compiled here"
+)
+
+OPTIONS = [
+    {"contact_goal": True},  # 18 kept unknowns per block
+    {"objective": "slip", "fn_bounds": (0.5, 2.0)},  # planned normal forces
+    {"allow_spin": True},  # spinning fingertips
+]
+
+
+def _iterate(options, knots=6, seed=0):
+    """A planner's Newton solver and the KKT values, right-hand side and kept system at a
+    perturbed straight-line guess (a generic iterate: no block is special)."""
+    planner = CardPlanner(knots=knots, **options)
+    newton = KKTNewton(planner.nlp)
+    nlp = planner.nlp
+    contacts = np.array([[0.004, 0.016], [-0.004, -0.016]])
+    goal = planner._goal(np.radians(-30), contacts if nlp.contact_goal else None, None)
+    initial, T = planner._simulated_guess(goal, None)
+    params = nlp.parameters(
+        goal.theta, T, contacts_goal=goal.contacts, position_goal=None, smoothing=3e-5
+    )
+    rng = np.random.default_rng(seed)
+    x = nlp.pack(initial) * (1 + 0.01 * rng.standard_normal(newton.nv))
+    lam_g = rng.standard_normal(newton.ng)
+    _, _, _, jnz = newton._first(x, params)
+    (hnz,) = newton._hessian(x, params, lam_g)
+    values = np.concatenate((jnz, hnz))
+    r_A = rng.standard_normal(newton._eliminated.shape)
+    ab = np.zeros(newton._nS * newton._ldab)
+    ab[newton._C.target] = values[newton._C.source]
+    r_S = rng.standard_normal(newton._nS)
+    return newton, values, r_A, ab, r_S
+
+
+def _diagonal(newton, damping):
+    return np.where(newton._block_is_variable, damping, -CONSTRAINT_REGULARISATION)
+
+
+@pytest.mark.parametrize("options", OPTIONS)
+@pytest.mark.parametrize("damping", [PRIMAL_REGULARISATION, 1e-3])
+def test_the_kernel_eliminates_as_numpy_does(options, damping):
+    newton, values, r_A, ab, r_S = _iterate(options)
+    assert newton._eliminator is not None
+    ab_np, r_S_np = ab.copy(), r_S.copy()
+    reference = newton._eliminated_in_numpy(values, damping, r_A, ab_np, r_S_np)
+    solved = newton._eliminator(values, _diagonal(newton, damping), r_A, ab, r_S)
+    assert reference is not None
+    assert solved is not None
+    scale = np.abs(reference).max()
+    assert np.abs(solved - reference).max() <= 1e-11 * scale
+    # The band's updated entries and the kept right-hand side (ab's other entries untouched).
+    assert np.abs(ab - ab_np).max() <= 1e-11 * np.abs(ab_np).max()
+    assert np.abs(r_S - r_S_np).max() <= 1e-11 * np.abs(r_S_np).max()
+    # The blocks' solutions themselves: A_k Z_k = [B_k | r_k] to rounding.
+    N, E = newton.N, solved.shape[1]
+    nL = solved.shape[2] - 1
+    A = np.zeros(N * E * E)
+    A[newton._A.target] = values[newton._A.source]
+    A[newton._A_diagonal] += np.tile(_diagonal(newton, damping), N)
+    B = np.zeros(N * E * nL)
+    B[newton._B.target] = values[newton._B.source]
+    right = np.concatenate([B.reshape(N, E, nL), r_A[:, :, None]], axis=2)
+    residual = A.reshape(N, E, E) @ solved - right
+    assert np.abs(residual).max() <= 1e-10 * np.abs(right).max()
+
+
+def test_a_singular_block_fails_as_numpys_does():
+    newton, values, r_A, ab, r_S = _iterate(OPTIONS[0])
+    # No regularisation and one interval's equilibrium rows zero: a zero column in A_k.
+    diagonal = np.zeros(newton._block_is_variable.size)
+    k = 2
+    rows = newton._eliminated[k, 12:24] - newton.nv
+    values = values.copy()
+    values[np.flatnonzero(np.isin(newton._jr, rows))] = 0.0
+    assert newton._eliminator(values, diagonal, r_A, ab, r_S) is None
+    # LAPACK finds the same block singular.
+    A = np.zeros(newton.N * 27 * 27)
+    A[newton._A.target] = values[newton._A.source]
+    block = A.reshape(newton.N, 27, 27)[k, :24, :24]
+    with pytest.raises(np.linalg.LinAlgError):
+        np.linalg.solve(block, np.ones(24))
+
+
+def test_a_step_with_a_nan_hessian_fails_both_ways():
+    newton, values, _, _, _ = _iterate(OPTIONS[0])
+    x = np.zeros(newton.nv)
+    x[newton._fixed_mask] = newton.lbx[newton._fixed_mask]
+    lam = np.zeros(newton.ng)
+    nJ = newton._jr.size
+    jnz, hnz = values[:nJ], values[nJ:].copy()
+    hnz[5] = np.nan
+    gf, g = np.zeros(newton.nv), np.zeros(newton.ng)
+    for eliminator in (newton._eliminator, None):
+        newton._eliminator = eliminator
+        assert newton._step(x, np.zeros(newton.nv), lam, gf, g, jnz, hnz) is None
+
+
+def test_arrays_the_kernel_cannot_read_raw_are_refused():
+    newton, values, r_A, ab, r_S = _iterate(OPTIONS[0])
+    diagonal = _diagonal(newton, PRIMAL_REGULARISATION)
+    with pytest.raises(TypeError, match="contiguous float64"):
+        newton._eliminator(values[::2], diagonal, r_A, ab, r_S)
+    with pytest.raises(TypeError, match="contiguous float64"):
+        newton._eliminator(values.astype(np.float32), diagonal, r_A, ab, r_S)
+    with pytest.raises(ValueError, match="do not fit"):
+        newton._eliminator(values, diagonal, r_A[:-1], ab, r_S)
+
+
+def test_blocks_too_large_for_the_kernel_are_left_to_numpy():
+    empty = np.zeros(0, dtype=np.int64)
+    assert (
+        kkt_kernel.Eliminator.build(
+            3, kkt_kernel.MAX_BLOCK + 1, 4, empty, empty, empty, empty, empty, empty
+        )
+        is None
+    )
+
+
+def test_newton_re_solves_the_same_with_and_without_the_kernel():
+    """A warm plan by Newton's method: the same steps and the same plan either way."""
+    planner = CardPlanner(knots=10, contact_goal=True)
+    contacts = np.array([[0.006, 0.018], [-0.006, -0.018]])
+    planner.plan(np.radians(-55), contacts, verify=False)
+    last = planner._last
+    newton = planner._newton_solver()
+    kernel = newton._eliminator
+    plans = []
+    for eliminator in (kernel, None):
+        newton._eliminator = eliminator
+        planner._last = last
+        plans.append(planner.plan(np.radians(-58), contacts, verify=False))
+    newton._eliminator = kernel
+    compiled, numpy = plans
+    assert compiled.solver["status"] == numpy.solver["status"] == "Newton_Converged"
+    assert compiled.solver["iterations"] == numpy.solver["iterations"]
+    assert compiled.objective["value"] == pytest.approx(numpy.objective["value"], rel=1e-9)
+    assert compiled.verify().ok
