@@ -147,6 +147,22 @@ int planner_kkt_eliminate(long N, long E, long nL, const double *values,
     }
     return ELIMINATE(E, nL);
 }
+
+/* After the kept system's solve: z_k = Z_k[:, nL] - Z_k[:, :nL] y[L_k], the eliminated
+   unknowns' step (z: N x E). */
+void planner_kkt_back(long N, long E, long nL, const double *solved, const double *y,
+                      const long *local, double *z) {
+    long W = nL + 1, k, i, j;
+    for (k = 0; k < N; ++k) {
+        const double *Z = solved + k * E * W;
+        const long *L = local + k * nL;
+        for (i = 0; i < E; ++i) {
+            double e = Z[i * W + nL];
+            for (j = 0; j < nL; ++j) e -= Z[i * W + j] * y[L[j]];
+            z[k * E + i] = e;
+        }
+    }
+}
 """
 
 #: What runs where the kernel cannot be compiled (the warning's words).
@@ -161,7 +177,8 @@ _loaded = False
 
 
 def available() -> Any:
-    """The compiled kernel (loaded once per process), or ``None``."""
+    """The compiled kernel's two functions (elimination, back substitution; loaded once per
+    process), or ``None``."""
     global _kernel, _loaded
     if not _loaded:
         _loaded = True
@@ -170,7 +187,10 @@ def available() -> Any:
             function = library.planner_kkt_eliminate
             function.restype = ctypes.c_int
             function.argtypes = [ctypes.c_long] * 3 + [ctypes.c_void_p] * 14
-            _kernel = function
+            back = library.planner_kkt_back
+            back.restype = None
+            back.argtypes = [ctypes.c_long] * 3 + [ctypes.c_void_p] * 4
+            _kernel = (function, back)
     return _kernel
 
 
@@ -211,6 +231,13 @@ class Eliminator:
     b_entries: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]
     band_index: NDArray[np.int64]
     local: NDArray[np.int64]
+
+    def __post_init__(self) -> None:
+        # The index arrays' addresses, taken once (they live as long as this object).
+        self._fixed = (
+            tuple(_address(a) for a in (*self.a_entries, *self.b_entries)),
+            (_address(self.band_index), _address(self.local)),
+        )
 
     @classmethod
     def build(
@@ -268,17 +295,17 @@ class Eliminator:
         if rhs.size != N * E or diagonal.size != E:
             raise ValueError("the right-hand sides do not fit the blocks")
         solved = np.empty((N, E, nL + 1))
-        status = self.function(
+        entries, (band_index, local) = self._fixed
+        status = self.function[0](
             N,
             E,
             nL,
             _address(values),
-            *(_address(a) for a in self.a_entries),
-            *(_address(b) for b in self.b_entries),
+            *entries,
             _address(diagonal),
             _address(rhs),
-            _address(self.band_index),
-            _address(self.local),
+            band_index,
+            local,
             _address(band),
             _address(kept_rhs),
             _address(solved),
@@ -286,3 +313,14 @@ class Eliminator:
         if status != 0:
             return None
         return solved
+
+    def back(self, solved: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The eliminated unknowns' step ``z_k = Z_k[:, nL] − Z_k[:, :nL] y[L_k]`` ``(N, E)``,
+        from :meth:`__call__`'s ``solved`` and the kept system's solution ``y``."""
+        N, E, nL = self.intervals, self.block, self.coupled
+        if solved.shape != (N, E, nL + 1) or not solved.flags.c_contiguous:
+            raise ValueError("the eliminated blocks do not fit the kernel")
+        y = np.ascontiguousarray(y, dtype=np.float64)
+        z = np.empty((N, E))
+        self.function[1](N, E, nL, _address(solved), _address(y), self._fixed[1][1], _address(z))
+        return z

@@ -69,6 +69,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
+from scipy import sparse
 from scipy.linalg import lapack
 
 from . import kkt_kernel
@@ -302,11 +303,14 @@ class KKTNewton:
         self._S = band(local_r, local_c)
         every = np.arange(nS)
         self._S_diagonal = band(every, every)
-        # Each kept row's places in the band (-1 outside the matrix), to replace pinned rows.
+        # Each kept row's places in the band, to replace pinned rows; places outside the
+        # matrix point past the band, to a spare slot at the end of the step's array.
         columns = every[:, None] + np.arange(-bw, bw + 1)[None, :]
         rows_of = np.broadcast_to(every[:, None], columns.shape)
         self._band_rows = np.where(
-            (columns >= 0) & (columns < nS), band(rows_of, np.clip(columns, 0, nS - 1)), -1
+            (columns >= 0) & (columns < nS),
+            band(rows_of, np.clip(columns, 0, nS - 1)),
+            nS * self._ldab,
         )
         # Where the regularisation goes: +δ_x on variables, -δ on rows.
         self._S_is_variable = kept_all < nv
@@ -329,6 +333,10 @@ class KKTNewton:
             self._local,
         )
         self._jr, self._jc = jr, jc
+        if np.any(np.diff(jc) < 0):  # CasADi's nonzeros are column-major
+            raise InputError("nlp", "a Jacobian not in column order", "CasADi's CCS order")
+        jt_rows = np.searchsorted(jc, np.arange(nv + 1))
+        self._jt = sparse.csr_matrix((np.zeros(nJ), jr, jt_rows), shape=(nv, ng))
         self._eq = self.lbg == self.ubg
         self._fixed_mask = np.zeros(nv, dtype=bool)
         self._fixed_mask[fixed] = True
@@ -419,8 +427,10 @@ class KKTNewton:
     def _jacobian_t(
         self, jnz: NDArray[np.float64], lam: NDArray[np.float64]
     ) -> NDArray[np.float64]:
-        """``Jᵀ λ`` from J's nonzeros."""
-        return np.asarray(np.bincount(self._jc, jnz * lam[self._jr], self.nv), dtype=float)
+        """``Jᵀ λ`` from J's nonzeros (CasADi's, column by column: ``Jᵀ`` row by row, a CSR
+        matrix whose values are replaced; a third of ``np.bincount``'s time)."""
+        self._jt.data[:] = jnz
+        return np.asarray(self._jt @ lam, dtype=float)
 
     def _active(
         self,
@@ -455,17 +465,19 @@ class KKTNewton:
                 float(np.max(np.maximum(self.lbg - g, g - self.ubg), initial=0.0)),
                 float(np.max(np.maximum(self.lbx - x, x - self.ubx), initial=0.0)),
             )
-            # A multiplier may be non-zero only at its bound, and only pushing outward.
+            # A multiplier may be non-zero only at its bound, and only pushing outward
+            # (checked where it is non-zero: few rows and bounds).
             sign = 0.0
             for value, lam, lo, hi in (
                 (g, lam_g, self.lbg, self.ubg),
                 (x, lam_x, self.lbx, self.ubx),
             ):
-                free = lo < hi
-                at_hi = np.abs(value - hi) <= primal_tol
-                at_lo = np.abs(value - lo) <= primal_tol
-                wrong = np.where(lam > 0, ~at_hi, np.where(lam < 0, ~at_lo, False)) & free
-                sign = max(sign, float(np.abs(lam[wrong]).max(initial=0.0)))
+                i = np.flatnonzero((lam != 0.0) & (lo < hi))
+                lam_i = lam[i]
+                at_hi = np.abs(value[i] - hi[i]) <= primal_tol
+                at_lo = np.abs(value[i] - lo[i]) <= primal_tol
+                wrong = np.where(lam_i > 0, ~at_hi, np.where(lam_i < 0, ~at_lo, False))
+                sign = max(sign, float(np.abs(lam_i[wrong]).max(initial=0.0)))
         scaled = max(dual, primal / primal_tol, sign / (dual_tol * (1.0 + float(np.abs(gf).max()))))
         # max() drops a NaN that is not its first argument: a non-finite part, or a NaN in a
         # variable no function depends on (the NRB helper of the slip objective), fails here.
@@ -511,7 +523,7 @@ class KKTNewton:
         # The eliminated blocks: A_k z_k + B_k y_L = r_k per interval (the regularisation on
         # their diagonals: δ_x on the twists and helpers, -δ on the equilibrium rows), and the
         # kept system S y = r_S, S = C - Σ B_kᵀ A_k⁻¹ B_k, in band storage.
-        ab = np.zeros(nS * self._ldab)
+        ab = np.zeros(nS * self._ldab + 1)  # the band, and a spare slot (_band_rows)
         ab[self._C.target] = values[self._C.source]
         ab[self._S_diagonal] += np.where(self._S_is_variable, damping, -CONSTRAINT_REGULARISATION)
         r_S = rhs[self._kept]
@@ -525,15 +537,17 @@ class KKTNewton:
             return None
         pinned = np.flatnonzero(identity[self._kept])
         if pinned.size:
-            row = self._band_rows[pinned].reshape(-1)
-            ab[row[row >= 0]] = 0.0
+            ab[self._band_rows[pinned]] = 0.0
             ab[self._S_diagonal[pinned]] = 1.0
             r_S[pinned] = rhs[self._kept[pinned]]
-        band = ab.reshape(nS, self._ldab).T
+        band = ab[:-1].reshape(nS, self._ldab).T
         _, _, y, info = lapack.dgbsv(self.kl, self.ku, band, r_S, overwrite_ab=True)
         if info != 0 or not np.all(np.isfinite(y)):
             return None
-        z = solved[:, :, nL] - np.einsum("kij,kj->ki", solved[:, :, :nL], y[self._local])
+        if self._eliminator is not None:
+            z = self._eliminator.back(solved, y)
+        else:
+            z = solved[:, :, nL] - np.einsum("kij,kj->ki", solved[:, :, :nL], y[self._local])
         step = np.zeros(nv + self.ng)
         step[self._kept] = y
         step[self._eliminated.reshape(-1)] = z.reshape(-1)

@@ -82,6 +82,20 @@ def test_the_kernel_eliminates_as_numpy_does(options, damping):
     assert np.abs(residual).max() <= 1e-10 * np.abs(right).max()
 
 
+@pytest.mark.parametrize("options", OPTIONS)
+def test_the_back_substitution_is_numpys(options):
+    newton, values, r_A, ab, r_S = _iterate(options)
+    solved = newton._eliminator(values, _diagonal(newton, 1e-3), r_A, ab, r_S)
+    assert solved is not None
+    y = np.random.default_rng(4).standard_normal(newton._nS)
+    nL = solved.shape[2] - 1
+    reference = solved[:, :, nL] - np.einsum("kij,kj->ki", solved[:, :, :nL], y[newton._local])
+    z = newton._eliminator.back(solved, y)
+    assert np.abs(z - reference).max() <= 1e-12 * np.abs(reference).max()
+    with pytest.raises(ValueError, match="do not fit"):
+        newton._eliminator.back(solved[:, :-1], y)
+
+
 def test_a_singular_block_fails_as_numpys_does():
     newton, values, r_A, ab, r_S = _iterate(OPTIONS[0])
     # No regularisation and one interval's equilibrium rows zero: a zero column in A_k.

@@ -456,3 +456,22 @@ def test_the_helper_blocks_inverse_by_cofactors():
     nan = M.copy()
     nan[1, 0, 0] = np.nan
     assert _inverse_3(nan) is None
+
+
+def test_the_transposed_jacobian_product_is_the_dense_ones(neighbour):
+    """``Jᵀ λ`` from the Jacobian's nonzeros (a CSR view of ``Jᵀ``) against the dense ``J``
+    of the NLP's own CasADi function."""
+    planner, last = neighbour
+    nlp = planner.nlp
+    newton = KKTNewton(nlp)
+    _, _, initial, _, params = _start(planner, last, np.radians(-58))
+    x = nlp.pack(initial)
+    _f, _gf, _g, jnz = newton._first(x, params)
+    J = np.asarray(nlp.derivatives["jac_g"](x, params)[1])
+    lam = np.random.default_rng(5).standard_normal(newton.ng)
+    np.testing.assert_allclose(
+        newton._jacobian_t(jnz, lam),
+        J.T @ lam,
+        rtol=0,
+        atol=1e-12 * np.abs(J).max() * np.abs(lam).sum(),
+    )
