@@ -50,14 +50,15 @@ Newton's method follows the neighbour's local minimum as the goal moves (its KKT
 continues smoothly where the minimum is regular); it does not search, so it is used only
 from a neighbour (a neighbouring goal's plan, or the previous stage of the planner's
 smoothing homotopy: :attr:`planner.planning.CardPlanner.NEWTON_STAGES`), and its plan is
-verified like any other. Measured at N = 50 (2-core AMD EPYC, the NLP benchmark's card
-goals), from the re-timed plan of a goal 5° away: 3 to 4 steps, 7 to 10 ms a plan (8 to 16
-ms in a run at a busier time), where IPOPT's warm start took 3 to 7 iterations and 38 to 86
-ms (on −58° at N = 10 the two objectives agree to 1e-7: ``tests/test_kkt_newton.py``); for
-a goal 0.5° further, 2 to 3 steps, 5 to 7 ms; the same goal again: about 1 ms. A step takes
-about 2 ms: the eliminated blocks' dense solves about 0.5 ms, the banded LU about 0.35 ms,
-the derivatives' evaluation about 0.35 ms, and numpy's assembly of the blocks and the band
-about 0.6 ms.
+verified like any other. Measured at N = 50 (2-core AMD EPYC, the NLP benchmark's six card
+goals, one process, quiet machine), from the re-timed plan of a goal 5° away: 3 to 6 steps,
+5.6 to 10.5 ms a plan (median 7 ms), where IPOPT's warm start took 3 to 7 iterations and 38
+to 86 ms (on −58° at N = 10 the two objectives agree to 1e-7: ``tests/test_kkt_newton.py``);
+for a goal 0.5° further, 2 to 3 steps; the same goal again: about 1 ms. An iteration takes
+about 1.5 ms: the step 1 ms (the eliminated blocks, in C where it compiles:
+:mod:`planner.kkt_kernel`, 0.45 ms, numpy's batched solves twice that; the banded LU 0.3
+ms; numpy's assembly of the right-hand side and the band 0.2 ms), the derivatives at the
+trial point 0.15 ms and the Hessian 0.2 ms, the KKT residual 0.1 ms.
 """
 
 from __future__ import annotations
