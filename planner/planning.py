@@ -226,6 +226,14 @@ class CardPlanner:
             raw = self._solve(goal, T, initial, None)
         infeasible = raw["status"] == _LOCALLY_INFEASIBLE  # every attempt so far, see below
         longer = duration is None and self.nlp.objective != "time"  # then _plan_longer
+        # A cold start that found the default duration infeasible: a longer motion first
+        # (LONGER_FIRST), this duration's other starts only if no longer one plans.
+        longer_first = longer and multipliers is None and self.LONGER_FIRST
+        if longer_first and raw["status"] == _LOCALLY_INFEASIBLE:
+            try:
+                return self._plan_longer(theta, contacts, position, goal, raw, verify)
+            except PlanningError:
+                longer = longer_first = False
         # A cold first start that ran out of iterations wandered: the monotone barrier rule's
         # case (MONOTONE_OPTIONS), tried next (after the least-effort route, if any).
         wandered = multipliers is None and raw["status"] == _OUT_OF_ITERATIONS
@@ -240,6 +248,11 @@ class CardPlanner:
                 continue
             raw, T = retry()
             infeasible = infeasible and raw["status"] == _LOCALLY_INFEASIBLE
+            if longer_first and not raw["success"] and raw["status"] == _LOCALLY_INFEASIBLE:
+                try:
+                    return self._plan_longer(theta, contacts, position, goal, raw, verify)
+                except PlanningError:
+                    longer = longer_first = False
         if not raw["success"] and longer:
             return self._plan_longer(theta, contacts, position, goal, raw, verify)
         if not raw["success"]:
@@ -468,6 +481,18 @@ class CardPlanner:
     #: Multiples of the default duration tried, in turn, when no motion of the default
     #: length reaches the goal (:meth:`_plan_longer`; not when the caller gave a duration).
     LONGER = (2.0, 4.0)
+
+    #: Whether a cold plan with a start that IPOPT found locally infeasible at the default
+    #: duration goes to the longer durations (:attr:`LONGER`) right after that start, and to
+    #: the default duration's remaining starts (least effort, the other guess, the monotone
+    #: rule) only if no longer motion plans. Over the contact-goal grid's −10° and −20° goals
+    #: at N = 25, 50 and 100 (24 goal × N pairs; 2-core AMD EPYC), no start at the default
+    #: duration planned a goal after one had ended infeasible there (at N = 25 and 50, 10
+    #: first starts ended infeasible, then the least-effort route 10 of 10 infeasible, the
+    #: other guess 10 of 10 infeasible or out of iterations, the monotone rule 2 of 2 out of
+    #: iterations), and those starts cost up to 5.8 s per goal at N = 50 and 13 s at N = 100
+    #: before the longer motion planned.
+    LONGER_FIRST = True
 
     #: Whether a rotation goal is first solved directly at the final smoothing (see :meth:`plan`).
     DIRECT = True

@@ -543,3 +543,68 @@ def test_a_start_that_wandered_is_followed_by_the_monotone_start(status):
     assert plan.verify().ok
     expected = "monotone" if status.startswith("Maximum") else "cold"
     assert starts[:2] == ["cold", expected]
+
+
+def _forced(planner, fail):
+    """Spy on ``planner``'s starts (their durations [s]); ``fail(i, T)`` says whether start
+    ``i`` (counted from 0) is made to fail: the status it ends with (``True``: locally
+    infeasible), or ``False``."""
+    solve = planner._solve
+    durations: list[float] = []
+
+    def spied(goal, T, *args, **kwargs):
+        raw = solve(goal, T, *args, **kwargs)
+        durations.append(T)
+        status = fail(len(durations) - 1, T)
+        if status:
+            status = "Infeasible_Problem_Detected" if status is True else status
+            raw = {**raw, "success": False, "status": status}
+        return raw
+
+    planner._solve = spied
+    return durations
+
+
+@pytest.mark.parametrize("longer_first", [True, False])
+def test_a_first_start_infeasible_at_the_default_duration_goes_longer_first(longer_first):
+    # IPOPT finding the default duration infeasible from the first start: with LONGER_FIRST
+    # the next start is over a longer motion (CardPlanner.LONGER); without, another start at
+    # the default duration, as before.
+    planner = CardPlanner(knots=10, contact_goal=True)
+    planner.LONGER_FIRST = longer_first
+    goal = [[0.002, 0.014], [-0.002, -0.014]]
+    default = planner._straight_duration(np.radians(-30.0), None)
+    durations = _forced(planner, lambda i, T: i == 0)
+    plan = planner.plan(np.radians(-30.0), goal, warm=False)
+    assert durations[0] == pytest.approx(default)
+    expected = CardPlanner.LONGER[0] * default if longer_first else default
+    assert durations[1] == pytest.approx(expected)
+    assert plan.t[-1] == pytest.approx(durations[-1])
+    assert plan.verify().ok
+
+
+def test_a_later_start_infeasible_at_the_default_duration_goes_longer_next():
+    # The first start wandered (out of iterations), the next one found the duration
+    # infeasible: the start after it is over a longer motion.
+    planner = CardPlanner(knots=10, contact_goal=True)
+    goal = [[0.002, 0.014], [-0.002, -0.014]]
+    default = planner._straight_duration(np.radians(-30.0), None)
+    statuses = {0: "Maximum_Iterations_Exceeded", 1: True}
+    durations = _forced(planner, lambda i, t_s: statuses.get(i, False))
+    plan = planner.plan(np.radians(-30.0), goal, warm=False)
+    assert durations[:2] == pytest.approx([default, default])
+    assert durations[2] == pytest.approx(CardPlanner.LONGER[0] * default)
+    assert plan.verify().ok
+
+
+def test_the_default_durations_other_starts_follow_when_no_longer_motion_plans():
+    # Every longer motion failing as well, the default duration's other starts are still
+    # tried (LONGER_FIRST only reorders them): the plan is over the default duration.
+    planner = CardPlanner(knots=10, contact_goal=True)
+    goal = [[0.002, 0.014], [-0.002, -0.014]]
+    default = planner._straight_duration(np.radians(-30.0), None)
+    durations = _forced(planner, lambda i, t_s: i == 0 or t_s > 1.01 * default)
+    plan = planner.plan(np.radians(-30.0), goal, warm=False)
+    assert any(t_s > 1.01 * default for t_s in durations)  # the longer motions were tried first
+    assert plan.t[-1] == pytest.approx(default)
+    assert plan.verify().ok
