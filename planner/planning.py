@@ -386,7 +386,9 @@ class CardPlanner:
         """Makers of initial guesses ``() -> (arrays, T)``, the first the one to try first."""
 
         def thesis() -> tuple[dict[str, NDArray[np.float64]], float]:
-            return self._guess(goal.theta, duration)
+            # Over the goal's own duration: a contact or position goal's is at least 2 s,
+            # longer than the thesis' motion takes to turn a few degrees (1 s for 10°).
+            return self._guess(goal.theta, self._duration(goal, duration))
 
         def straight() -> tuple[dict[str, NDArray[np.float64]], float]:
             return self._straight_guess(goal.theta, goal.contacts, duration, goal.position)

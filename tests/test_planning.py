@@ -608,3 +608,17 @@ def test_the_default_durations_other_starts_follow_when_no_longer_motion_plans()
     assert any(t_s > 1.01 * default for t_s in durations)  # the longer motions were tried first
     assert plan.t[-1] == pytest.approx(default)
     assert plan.verify().ok
+
+
+def test_every_start_of_a_contact_goal_keeps_the_documented_duration():
+    # The default duration of a contact goal is at least 2 s (plan()'s docstring), for every
+    # start: the thesis' motion starts over it too, not over its own time to turn 10° (1 s).
+    planner = CardPlanner(knots=10, contact_goal=True)
+    default = planner._straight_duration(np.radians(-10.0), None)
+    assert default == 2.0
+    assert planner._thesis_duration(np.radians(-10.0), None) < 1.5
+    durations = _forced(planner, lambda i, t_s: "Maximum_Iterations_Exceeded")
+    with pytest.raises(PlanningError):
+        planner.plan(np.radians(-10.0), [[0.002, 0.014], [-0.002, -0.014]], warm=False)
+    assert len(durations) >= 3  # the straight line, least effort, the thesis' motion, ...
+    assert min(durations) == pytest.approx(default)
