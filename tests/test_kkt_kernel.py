@@ -148,6 +148,21 @@ def test_blocks_too_large_for_the_kernel_are_left_to_numpy():
     )
 
 
+def test_without_the_kernel_newton_eliminates_in_numpy(monkeypatch):
+    # No compiled library (no compiler, or PLANNER_COMPILE=0): the Newton solver is built
+    # without the kernel and re-solves a neighbour as before.
+    monkeypatch.setattr(kkt_kernel, "_kernel", None)
+    monkeypatch.setattr(kkt_kernel, "_loaded", True)
+    planner = CardPlanner(knots=6, contact_goal=True)
+    contacts = np.array([[0.004, 0.016], [-0.004, -0.016]])
+    planner.plan(np.radians(-30), contacts, verify=False)
+    newton = planner._newton_solver()
+    assert newton is not None
+    assert newton._eliminator is None
+    plan = planner.plan(np.radians(-31), contacts, verify=False)
+    assert plan.solver["status"] == "Newton_Converged"
+
+
 def test_newton_re_solves_the_same_with_and_without_the_kernel():
     """A warm plan by Newton's method: the same steps and the same plan either way."""
     planner = CardPlanner(knots=10, contact_goal=True)
