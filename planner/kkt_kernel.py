@@ -37,6 +37,7 @@ MAX_COUPLED = 64
 
 SOURCE = r"""
 #include <math.h>
+#include <stdint.h>
 #include <string.h>
 
 #define MAX_E 32
@@ -50,12 +51,12 @@ SOURCE = r"""
    to off[k + 1]; A_k's diagonal gets diag[i] added. Row-major, contiguous. Returns 0, k + 1
    if A_k has a zero pivot (singular), -1 if the sizes exceed the buffers. */
 static inline __attribute__((always_inline)) int eliminate(
-    long N, const long E, const long nL, const double *values, const long *a_off,
-    const long *a_tgt, const long *a_src, const long *b_off, const long *b_tgt,
-    const long *b_src, const double *diag, const double *r, const long *band_index,
-    const long *local, double *band, double *r_S, double *solved) {
+    int64_t N, const int64_t E, const int64_t nL, const double *values, const int64_t *a_off,
+    const int64_t *a_tgt, const int64_t *a_src, const int64_t *b_off, const int64_t *b_tgt,
+    const int64_t *b_src, const double *diag, const double *r, const int64_t *band_index,
+    const int64_t *local, double *band, double *r_S, double *solved) {
     double A[MAX_E * MAX_E], Bk[MAX_E * MAX_L], reduced[MAX_L + 1];
-    long W = nL + 1, k, i, j, c, q;
+    int64_t W = nL + 1, k, i, j, c, q;
     if (E > MAX_E || nL > MAX_L || E < 1 || nL < 1) return -1;
     for (k = 0; k < N; ++k) {
         double *Z = solved + k * E * W;
@@ -69,7 +70,7 @@ static inline __attribute__((always_inline)) int eliminate(
             Z[i * W + nL] = r[k * E + i];
         }
         for (j = 0; j < E; ++j) {
-            long p = j;
+            int64_t p = j;
             double best = fabs(A[j * E + j]), pivot;
             for (i = j + 1; i < E; ++i)
                 if (fabs(A[i * E + j]) > best) {
@@ -108,7 +109,7 @@ static inline __attribute__((always_inline)) int eliminate(
             for (c = 0; c < W; ++c) Z[i * W + c] *= inverse;
         }
         for (i = 0; i < nL; ++i) {
-            const long *to = band_index + (k * nL + i) * nL;
+            const int64_t *to = band_index + (k * nL + i) * nL;
             for (c = i; c < W; ++c) reduced[c] = 0.0;
             for (q = 0; q < E; ++q) {
                 double b = Bk[q * nL + i];
@@ -131,11 +132,11 @@ static inline __attribute__((always_inline)) int eliminate(
 #define ELIMINATE(e, l) \
     eliminate(N, e, l, values, a_off, a_tgt, a_src, b_off, b_tgt, b_src, diag, r, band_index, \
               local, band, r_S, solved)
-int planner_kkt_eliminate(long N, long E, long nL, const double *values,
-                          const long *a_off, const long *a_tgt, const long *a_src,
-                          const long *b_off, const long *b_tgt, const long *b_src,
-                          const double *diag, const double *r, const long *band_index,
-                          const long *local, double *band, double *r_S, double *solved) {
+int planner_kkt_eliminate(int64_t N, int64_t E, int64_t nL, const double *values,
+                          const int64_t *a_off, const int64_t *a_tgt, const int64_t *a_src,
+                          const int64_t *b_off, const int64_t *b_tgt, const int64_t *b_src,
+                          const double *diag, const double *r, const int64_t *band_index,
+                          const int64_t *local, double *band, double *r_S, double *solved) {
     if (E == 27) {
         switch (nL) {
             case 18: return ELIMINATE(27, 18);
@@ -150,12 +151,12 @@ int planner_kkt_eliminate(long N, long E, long nL, const double *values,
 
 /* After the kept system's solve: z_k = Z_k[:, nL] - Z_k[:, :nL] y[L_k], the eliminated
    unknowns' step (z: N x E). */
-void planner_kkt_back(long N, long E, long nL, const double *solved, const double *y,
-                      const long *local, double *z) {
-    long W = nL + 1, k, i, j;
+void planner_kkt_back(int64_t N, int64_t E, int64_t nL, const double *solved, const double *y,
+                      const int64_t *local, double *z) {
+    int64_t W = nL + 1, k, i, j;
     for (k = 0; k < N; ++k) {
         const double *Z = solved + k * E * W;
-        const long *L = local + k * nL;
+        const int64_t *L = local + k * nL;
         for (i = 0; i < E; ++i) {
             double e = Z[i * W + nL];
             for (j = 0; j < nL; ++j) e -= Z[i * W + j] * y[L[j]];
@@ -186,10 +187,11 @@ def available() -> Any:
         if library is not None:
             function = library.planner_kkt_eliminate
             function.restype = ctypes.c_int
-            function.argtypes = [ctypes.c_long] * 3 + [ctypes.c_void_p] * 14
+            # 64-bit sizes and indices on every platform (a C long is 32 bits on Windows).
+            function.argtypes = [ctypes.c_int64] * 3 + [ctypes.c_void_p] * 14
             back = library.planner_kkt_back
             back.restype = None
-            back.argtypes = [ctypes.c_long] * 3 + [ctypes.c_void_p] * 4
+            back.argtypes = [ctypes.c_int64] * 3 + [ctypes.c_void_p] * 4
             _kernel = (function, back)
     return _kernel
 
