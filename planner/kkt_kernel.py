@@ -20,7 +20,7 @@ library can be had, :func:`available` returns ``None`` and the Newton step runs 
 from __future__ import annotations
 
 import ctypes
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -215,7 +215,7 @@ def _address(a: NDArray[Any]) -> int:
     return int(a.__array_interface__["data"][0])
 
 
-@dataclass
+@dataclass(frozen=True)
 class Eliminator:
     """The kernel bound to one NLP's layout (built by :class:`planner.kkt_newton.KKTNewton`).
 
@@ -233,13 +233,18 @@ class Eliminator:
     b_entries: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]
     band_index: NDArray[np.int64]
     local: NDArray[np.int64]
+    _fixed: tuple[tuple[int, ...], tuple[int, int]] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        # The index arrays' addresses, taken once (they live as long as this object).
-        self._fixed = (
+        # The index arrays' addresses, taken once: the arrays live as long as this (frozen)
+        # object, and are made read-only so that the C loop reads what was checked.
+        for a in (*self.a_entries, *self.b_entries, self.band_index, self.local):
+            a.flags.writeable = False
+        fixed = (
             tuple(_address(a) for a in (*self.a_entries, *self.b_entries)),
             (_address(self.band_index), _address(self.local)),
         )
+        object.__setattr__(self, "_fixed", fixed)
 
     @classmethod
     def build(
