@@ -226,14 +226,25 @@ class CardPlanner:
             raw = self._solve(goal, T, initial, None)
         infeasible = raw["status"] == _LOCALLY_INFEASIBLE  # every attempt so far, see below
         longer = duration is None and self.nlp.objective != "time"  # then _plan_longer
-        # A cold start that found the default duration infeasible: a longer motion first
-        # (LONGER_FIRST), this duration's other starts only if no longer one plans.
-        longer_first = longer and multipliers is None and self.LONGER_FIRST
-        if longer_first and raw["status"] == _LOCALLY_INFEASIBLE:
+
+        def longer_after(failed: dict[str, Any]) -> Plan | None:
+            """After a cold start that found the default duration infeasible, the plan over a
+            longer motion (LONGER_FIRST); ``None`` otherwise, or where no longer motion plans
+            (then this duration's other starts go on, and no longer one is tried again)."""
+            nonlocal longer
+            if not (longer and multipliers is None and self.LONGER_FIRST):
+                return None
+            if failed["status"] != _LOCALLY_INFEASIBLE:
+                return None
             try:
-                return self._plan_longer(theta, contacts, position, goal, raw, verify)
+                return self._plan_longer(theta, contacts, position, goal, failed, verify)
             except PlanningError:
-                longer = longer_first = False
+                longer = False
+                return None
+
+        planned = longer_after(raw)
+        if planned is not None:
+            return planned
         # A cold first start that ran out of iterations wandered: the monotone barrier rule's
         # case (MONOTONE_OPTIONS), tried next (after the least-effort route, if any).
         wandered = multipliers is None and raw["status"] == _OUT_OF_ITERATIONS
@@ -248,11 +259,9 @@ class CardPlanner:
                 continue
             raw, T = retry()
             infeasible = infeasible and raw["status"] == _LOCALLY_INFEASIBLE
-            if longer_first and not raw["success"] and raw["status"] == _LOCALLY_INFEASIBLE:
-                try:
-                    return self._plan_longer(theta, contacts, position, goal, raw, verify)
-                except PlanningError:
-                    longer = longer_first = False
+            planned = longer_after(raw)
+            if planned is not None:
+                return planned
         if not raw["success"] and longer:
             return self._plan_longer(theta, contacts, position, goal, raw, verify)
         if not raw["success"]:
