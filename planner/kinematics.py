@@ -87,10 +87,17 @@ def planar_grasp_jacobian(
             f"array of shape {phi.shape}",
             f"shape {c.shape[:-1]} (one angle per contact point)",
         )
-    lead = _leading_shape(c, p)
-    n = c.shape[-2]
-    r = c - p[..., None, :]
-    cos, sin = np.cos(phi), np.sin(phi)
+    _leading_shape(c, p)  # the leading axes must broadcast
+    return _planar_jacobian(c - p[..., None, :], np.cos(phi), np.sin(phi))
+
+
+def _planar_jacobian(
+    r: NDArray[np.float64], cos: NDArray[np.float64] | float, sin: NDArray[np.float64] | float
+) -> NDArray[np.float64]:
+    """:func:`planar_grasp_jacobian` of checked arrays: contact points ``r`` ``(..., n, 2)``
+    relative to the reference point [m], ``cos φ_i`` and ``sin φ_i`` broadcasting to
+    ``(..., n)`` (the simulator's stages: thousands of Jacobians a motion)."""
+    lead, n = np.broadcast_shapes(r.shape[:-1], np.shape(cos))[:-1], r.shape[-2]
     # Row block i: [R(φ)ᵀ, R(φ)ᵀ (ẑ × r)] over [0 0 1], with ẑ × r = (−r_y, r_x), written
     # entry by entry (the products of small stacked matrices cost more than the arithmetic).
     J = np.zeros((*lead, n, 3, 3))

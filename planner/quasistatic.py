@@ -31,7 +31,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import physics
+from . import instant_kernel, physics
 from ._validation import finite_array, positive_scalar
 from .exceptions import InputError, LoadNotHeldError, SolverError, UnknownNameError
 from .friction import ContactState, EllipticLimitSurface
@@ -107,6 +107,36 @@ class MotionInstant:
         free[list(prescribed)] = False
         free.flags.writeable = False  # computed once: every solver step reads it
         object.__setattr__(self, "_free", free)
+
+    @classmethod
+    def _unchecked(
+        cls,
+        jacobian: NDArray[np.float64],
+        fingertip_twists: NDArray[np.float64],
+        surfaces: EllipticLimitSurface,
+        external_wrench: NDArray[np.float64],
+        force: NDArray[np.float64],
+        lam: NDArray[np.float64],
+    ) -> MotionInstant:
+        """An instant with nothing prescribed from float arrays the caller has made with the
+        right shapes (the surfaces' ``force`` and ``lam`` broadcast per contact): the
+        simulator's, thousands per motion, where the checks cost as much as the solve. Only
+        finiteness is checked here (an integrator's state can run away)."""
+        if not (np.isfinite(jacobian).all() and np.isfinite(fingertip_twists).all()):
+            raise InputError("jacobian", "array with NaN or inf entries", "finite entries only")
+        self = object.__new__(cls)
+        for name, value in (
+            ("jacobian", jacobian),
+            ("fingertip_twists", fingertip_twists),
+            ("surfaces", surfaces),
+            ("external_wrench", external_wrench),
+            ("prescribed", {}),
+            ("_force", force),
+            ("_lam", lam),
+            ("_free", _all_free(jacobian.shape[1])),
+        ):
+            object.__setattr__(self, name, value)
+        return self
 
     @property
     def n_contacts(self) -> int:
@@ -338,6 +368,14 @@ def _rotational_parts(
     for a in (rot_v, rot_c, rows, cols):
         a.flags.writeable = False
     return rot_v, rot_c, (rows, cols)
+
+
+@functools.lru_cache(maxsize=8)
+def _all_free(k: int) -> NDArray[np.bool_]:
+    """The mask of a twist with nothing prescribed (read-only, shared)."""
+    free = np.ones(k, dtype=bool)
+    free.flags.writeable = False
+    return free
 
 
 @functools.lru_cache(maxsize=64)
@@ -827,7 +865,32 @@ def _value_and_norms(
 
 def _exact_newton(sc: _Scaled, z: NDArray[np.float64]) -> NDArray[np.float64] | None:
     """Newton on the exact objective from a neighbouring answer ``z`` while every contact
-    slides (the objective is smooth there: a few steps); None if one sticks."""
+    slides (the objective is smooth there: a few steps); None if one sticks.
+
+    In C where it compiles (:mod:`planner.instant_kernel`, the same iteration), else
+    :func:`_exact_newton_numpy`.
+    """
+    kernel = instant_kernel.available()
+    n, kf = sc.force_hat.size, z.size
+    if kernel is None or n > instant_kernel.MAX_CONTACTS or kf > instant_kernel.MAX_FREE:
+        return _exact_newton_numpy(sc, z)
+    status, answer, _ = instant_kernel.exact_newton(
+        kernel,
+        sc.JE_hat,
+        sc.slip_base,
+        sc.lam_weights,
+        sc.force_hat,
+        sc.load_free,
+        sc.load_power0,
+        sc.gradient_floor,
+        _WARM_STICK,
+        z,
+    )
+    return answer if status == instant_kernel.CONVERGED else None
+
+
+def _exact_newton_numpy(sc: _Scaled, z: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """:func:`_exact_newton` in numpy: the kernel's fallback and its tests' reference."""
     if not (sc.slip_norms(z) > _WARM_STICK).all():
         return None
     previous = np.inf  # the last iterate's largest gradient component
@@ -844,7 +907,7 @@ def _exact_newton(sc: _Scaled, z: NDArray[np.float64]) -> NDArray[np.float64] | 
         while t > 1e-6:
             trial = z + t * step
             value, norms = _value_and_norms(sc, trial)
-            if (norms > _WARM_STICK).all() and value <= f0 + t * slope:
+            if (norms > _WARM_STICK).all() and value <= f0 + t * slope + _rounding(f0):
                 break
             t *= 0.5
         else:
@@ -853,6 +916,14 @@ def _exact_newton(sc: _Scaled, z: NDArray[np.float64]) -> NDArray[np.float64] | 
         if np.abs(t * step).max(initial=0.0) <= 1e-15 * (1.0 + np.abs(z).max(initial=0.0)):
             return z
     return None
+
+
+def _rounding(f: float) -> float:
+    """What rounding may add to an objective value ``f`` (normalised, of order one): a line
+    search accepts a step within it. At the rounding floor a Newton step changes the value
+    by less than that, and without it the search failed on converging iterates (16 of the
+    1300 instants of a plan's re-simulation at N = 50, then solved from scratch)."""
+    return 1e-14 * (1.0 + abs(f))
 
 
 def _newton_step(H: NDArray[np.float64], g: NDArray[np.float64]) -> NDArray[np.float64]:

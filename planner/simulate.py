@@ -385,7 +385,7 @@ def simulate_planar_motion(
         LoadNotHeldError: If at some instant the contacts cannot hold the load (with the time).
     """
     from .friction import EllipticLimitSurface
-    from .kinematics import planar_grasp_jacobian
+    from .kinematics import _planar_jacobian
     from .quasistatic import MotionInstant, solve_instant, solve_instant_twist
 
     if mode not in MODES:
@@ -472,23 +472,28 @@ def simulate_planar_motion(
     last: list[NDArray[np.float64] | None] = [twist_guess]
     first: list[NDArray[np.float64] | None] = [None]  # the answer at the start
 
-    def load_body(theta: float) -> NDArray[np.float64]:
-        """The external load in the object frame at orientation ``theta``."""
-        return np.r_[rotation_2d(theta).T @ wext[:2], wext[2]]
+    no_load = np.zeros(3)
+    no_load.flags.writeable = False
+
+    def load_body(R: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The external load in the object frame at orientation ``R``."""
+        return np.r_[R.T @ wext[:2], wext[2]] if wext.any() else no_load
+
+    # Every instant's arrays are made here with the right shapes (their inputs checked
+    # above or by velocity()): MotionInstant's own checks cost as much as a solve.
+    force = np.broadcast_to(surfaces.max_force, (n + extra,)).astype(float)
+    lam_all = np.broadcast_to(surfaces.lam, (n + extra,)).astype(float)
 
     def problem_at(t: float, y: NDArray[np.float64]) -> Any:
-        c = y[3:].reshape(n, 2)
-        R = rotation_2d(y[2])
-        u_body = velocity(t) @ R  # world → object frame: Rᵀ u
-        u = np.column_stack([u_body, spin]).reshape(-1)
-        if extra:  # the table under the origin does not move
-            c = np.vstack([c, np.zeros((1, 2))])
-            u = np.r_[u, 0.0, 0.0, 0.0]
-        return MotionInstant(
-            planar_grasp_jacobian(c, np.zeros(n + extra)),
-            u,
-            surfaces,
-            external_wrench=load_body(y[2]),
+        cos, sin = np.cos(y[2]), np.sin(y[2])
+        R = np.array([[cos, -sin], [sin, cos]])
+        u = np.zeros((n + extra, 3))  # the table under the origin (if any) does not move
+        u[:n, :2] = velocity(t) @ R  # world → object frame: Rᵀ u
+        u[:n, 2] = spin
+        c = np.zeros((n + extra, 2))
+        c[:n] = y[3:].reshape(n, 2)
+        return MotionInstant._unchecked(
+            _planar_jacobian(c, 1.0, 0.0), u.reshape(-1), surfaces, load_body(R), force, lam_all
         )
 
     def instant(t: float, y: NDArray[np.float64]) -> Any:
@@ -510,7 +515,9 @@ def simulate_planar_motion(
         last[0] = V
         if first[0] is None:
             first[0] = V
-        return np.concatenate([rotation_2d(y[2]) @ V[:2], [V[2]], slips[:n, :2].reshape(-1)])
+        cos, sin = np.cos(y[2]), np.sin(y[2])
+        velocity_world = (cos * V[0] - sin * V[1], sin * V[0] + cos * V[1], V[2])
+        return np.concatenate([velocity_world, slips[:n, :2].reshape(-1)])
 
     length = float(max(np.linalg.norm(c0, axis=1).max(), 1e-3))
     if mode == "converged":

@@ -1,0 +1,348 @@
+"""Newton's method on one instant's minimum-dissipation objective, as native code.
+
+The simulator (:mod:`planner.simulate`) solves an instant at every stage of its integrator,
+and where every contact slides it does so by Newton's method on the exact objective from the
+previous stage's answer (:func:`planner.quasistatic._exact_newton`): three or four steps on
+a problem of three (planar) or six (spatial) unknowns. In numpy each step is two dozen calls
+on arrays of a handful of numbers, about 0.1 ms, and a re-simulation of a plan at N = 50
+(:meth:`planner.plan.Plan.verify`, about 1300 instants) spent most of its second there. This
+C function runs the same iteration (the same objective, step, damping, line search and
+stopping tests) on the same normalised data.
+
+Compiled once per machine like :mod:`planner.kkt_kernel` (:mod:`planner.compiled`: the same
+cache, compiler and ``PLANNER_COMPILE`` switch) and called through :mod:`ctypes`; where no
+library can be had, :func:`available` returns ``None`` and numpy runs the iteration (the same
+answers to rounding: ``tests/test_instant_kernel.py``).
+"""
+
+from __future__ import annotations
+
+import ctypes
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .compiled import native_library
+from .exceptions import InputError
+
+__all__ = ["CONVERGED", "MAX_CONTACTS", "MAX_FREE", "available", "exact_newton"]
+
+#: Most contacts and most free twist components the kernel takes (its buffers' sizes).
+MAX_CONTACTS = 16
+MAX_FREE = 6
+
+#: The kernel's status for an iterate it returns as the answer; any other status (a contact
+#: that sticks, a line search that fails, a non-finite derivative, the iteration limit) means
+#: no answer, as ``None`` from :func:`planner.quasistatic._exact_newton` does.
+CONVERGED = 0
+
+SOURCE = r"""
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+#define MAX_N 16
+#define MAX_K 6
+
+/* planner.instant_kernel: the minimum-dissipation objective in normalised units,
+   f(z) = sum_i F_i |s_i|_L - P0 - load . z, s = base - JE z, |s|_L^2 = sum_c w_ic s_ic^2,
+   with its gradient and Hessian (planner.quasistatic._objective_numpy), and Newton's method
+   on it while every contact slides (planner.quasistatic._exact_newton). */
+
+static double max_abs(int64_t m, const double *x) {
+    /* the largest |x_j|, NaN if one is NaN (as numpy's max) */
+    double r = 0.0;
+    int64_t j;
+    for (j = 0; j < m; ++j) {
+        double a = fabs(x[j]);
+        if (isnan(a)) return a;
+        if (a > r) r = a;
+    }
+    return r;
+}
+
+static void objective(int64_t n, int64_t kf, const double *JE, const double *base,
+                      const double *lw, const double *force, const double *load, double power0,
+                      const double *z, double *f, double *g, double *H) {
+    int64_t i, c, a, b;
+    double value = 0.0;
+    memset(g, 0, sizeof(double) * kf);
+    memset(H, 0, sizeof(double) * kf * kf);
+    for (i = 0; i < n; ++i) {
+        double s[3], wt[3], p[MAX_K], sq = 0.0, norm, ai, bi;
+        for (c = 0; c < 3; ++c) {
+            const double *row = JE + (3 * i + c) * kf;
+            double e = base[3 * i + c];
+            for (a = 0; a < kf; ++a) e -= row[a] * z[a];
+            s[c] = e;
+            wt[c] = e * lw[3 * i + c];
+            sq += e * wt[c];
+        }
+        norm = sqrt(sq);
+        value += force[i] * norm;
+        ai = force[i] / norm;
+        bi = ai / sq;
+        for (a = 0; a < kf; ++a) {
+            double e = 0.0;
+            for (c = 0; c < 3; ++c) e += wt[c] * JE[(3 * i + c) * kf + a];
+            p[a] = e;
+            g[a] -= ai * e;
+        }
+        /* a_i (JE_i^T W_i JE_i) - (a_i / |s_i|^2) p_i p_i^T */
+        for (a = 0; a < kf; ++a)
+            for (b = 0; b < kf; ++b) {
+                double m = 0.0;
+                for (c = 0; c < 3; ++c)
+                    m += JE[(3 * i + c) * kf + a] * lw[3 * i + c] * JE[(3 * i + c) * kf + b];
+                H[a * kf + b] += ai * m - bi * p[a] * p[b];
+            }
+    }
+    for (a = 0; a < kf; ++a) {
+        value -= load[a] * z[a];
+        g[a] -= load[a];
+    }
+    *f = value - power0;
+}
+
+/* the objective's value and whether every contact's slip size exceeds stick */
+static double value_at(int64_t n, int64_t kf, const double *JE, const double *base,
+                       const double *lw, const double *force, const double *load, double power0,
+                       const double *z, double stick, int *sliding) {
+    int64_t i, c, a;
+    double value = 0.0;
+    *sliding = 1;
+    for (i = 0; i < n; ++i) {
+        double sq = 0.0, norm;
+        for (c = 0; c < 3; ++c) {
+            const double *row = JE + (3 * i + c) * kf;
+            double e = base[3 * i + c];
+            for (a = 0; a < kf; ++a) e -= row[a] * z[a];
+            sq += e * e * lw[3 * i + c];
+        }
+        norm = sqrt(sq);
+        if (!(norm > stick)) *sliding = 0; /* NaN counts as sticking, as in numpy */
+        value += force[i] * norm;
+    }
+    value -= power0;
+    for (a = 0; a < kf; ++a) value -= load[a] * z[a];
+    return value;
+}
+
+/* x = A^-1 b by Gaussian elimination with partial pivoting (first largest pivot, as
+   LAPACK's dgesv); 1 if a pivot is exactly zero (numpy's LinAlgError) */
+static int lu_solve(int64_t m, const double *A0, const double *b, double *x) {
+    double A[MAX_K * MAX_K], y[MAX_K];
+    int64_t i, j, c;
+    memcpy(A, A0, sizeof(double) * m * m);
+    memcpy(y, b, sizeof(double) * m);
+    for (j = 0; j < m; ++j) {
+        int64_t p = j;
+        double best = fabs(A[j * m + j]);
+        for (i = j + 1; i < m; ++i)
+            if (fabs(A[i * m + j]) > best) {
+                best = fabs(A[i * m + j]);
+                p = i;
+            }
+        if (best == 0.0) return 1;
+        if (p != j) {
+            for (c = 0; c < m; ++c) {
+                double t = A[j * m + c];
+                A[j * m + c] = A[p * m + c];
+                A[p * m + c] = t;
+            }
+            double t = y[j];
+            y[j] = y[p];
+            y[p] = t;
+        }
+        for (i = j + 1; i < m; ++i) {
+            double l = A[i * m + j] / A[j * m + j];
+            for (c = j + 1; c < m; ++c) A[i * m + c] -= l * A[j * m + c];
+            y[i] -= l * y[j];
+        }
+    }
+    for (i = m - 1; i >= 0; --i) {
+        double e = y[i];
+        for (c = i + 1; c < m; ++c) e -= A[i * m + c] * x[c];
+        x[i] = e / A[i * m + i];
+    }
+    return 0;
+}
+
+/* x = (L L^T)^-1 b for A + d I = L L^T; 1 if that is not positive definite (as LAPACK's
+   dpotrf, a NaN pivot included) */
+static int cholesky_solve(int64_t m, const double *A, double d, const double *b, double *x) {
+    double L[MAX_K * MAX_K], y[MAX_K];
+    int64_t i, j, c;
+    memset(L, 0, sizeof(L));
+    for (j = 0; j < m; ++j) {
+        double e = A[j * m + j] + d;
+        for (c = 0; c < j; ++c) e -= L[j * m + c] * L[j * m + c];
+        if (!(e > 0.0)) return 1;
+        L[j * m + j] = sqrt(e);
+        for (i = j + 1; i < m; ++i) {
+            double v = A[i * m + j];
+            for (c = 0; c < j; ++c) v -= L[i * m + c] * L[j * m + c];
+            L[i * m + j] = v / L[j * m + j];
+        }
+    }
+    for (i = 0; i < m; ++i) {
+        double e = b[i];
+        for (c = 0; c < i; ++c) e -= L[i * m + c] * y[c];
+        y[i] = e / L[i * m + i];
+    }
+    for (i = m - 1; i >= 0; --i) {
+        double e = y[i];
+        for (c = i + 1; c < m; ++c) e -= L[c * m + i] * x[c];
+        x[i] = e / L[i * m + i];
+    }
+    return 0;
+}
+
+/* planner.quasistatic._newton_step: the Newton step where it descends, else Levenberg
+   damping (1e-12 to 1 of the Hessian's largest diagonal entry), else steepest descent */
+static void newton_step(int64_t m, const double *H, const double *g, double *step) {
+    static const double dampings[4] = {1e-12, 1e-8, 1e-4, 1.0};
+    double minus_g[MAX_K], scale = 0.0, slope = 0.0;
+    int64_t j, q;
+    int finite = 1;
+    for (j = 0; j < m; ++j) minus_g[j] = -g[j];
+    if (lu_solve(m, H, minus_g, step) == 0) {
+        for (j = 0; j < m; ++j) {
+            slope += g[j] * step[j];
+            if (!isfinite(step[j])) finite = 0;
+        }
+        if (slope < 0.0 && finite) return;
+    }
+    for (j = 0; j < m; ++j)
+        if (fabs(H[j * m + j]) > scale) scale = fabs(H[j * m + j]);
+    if (!(scale > 1e-300)) scale = 1e-300;
+    for (q = 0; q < 4; ++q)
+        if (cholesky_solve(m, H, dampings[q] * scale, minus_g, step) == 0) return;
+    for (j = 0; j < m; ++j) step[j] = minus_g[j] / scale;
+}
+
+/* Newton from z (in place) while every contact's slip size exceeds stick. data: JE (3n x kf,
+   row-major), base (3n), lw (3n), force (n), load (kf), z (kf), contiguous. Returns 0 with
+   the answer in z; 1 a contact sticks at the start; 2 a non-finite gradient or Hessian; 3 a
+   line search failed (a contact would stick, or no descent); 4 the iteration limit; -1 the
+   sizes exceed the buffers. *iterations: the Newton steps taken. */
+int planner_instant_exact_newton(int64_t n, int64_t kf, double power0, double floor_,
+                                 double stick, double *data, int64_t *iterations) {
+    const double *JE = data, *base = JE + 3 * n * kf, *lw = base + 3 * n;
+    const double *force = lw + 3 * n, *load = force + n;
+    double *z = (double *)load + kf;
+    double f0, g[MAX_K], H[MAX_K * MAX_K], step[MAX_K], trial[MAX_K];
+    double previous = INFINITY;
+    int64_t it, j;
+    int sliding;
+    *iterations = 0;
+    if (n < 1 || n > MAX_N || kf < 1 || kf > MAX_K) return -1;
+    value_at(n, kf, JE, base, lw, force, load, power0, z, stick, &sliding);
+    if (!sliding) return 1;
+    for (it = 0; it < 30; ++it) {
+        double largest, slope = 0.0, t = 1.0;
+        int found = 0;
+        objective(n, kf, JE, base, lw, force, load, power0, z, &f0, g, H);
+        for (j = 0; j < kf; ++j)
+            if (!isfinite(g[j])) return 2;
+        for (j = 0; j < kf * kf; ++j)
+            if (!isfinite(H[j])) return 2;
+        largest = max_abs(kf, g);
+        if (largest <= floor_ && largest > 0.5 * previous) return 0;
+        newton_step(kf, H, g, step);
+        previous = largest;
+        for (j = 0; j < kf; ++j) slope += g[j] * step[j];
+        slope *= 1e-4;
+        while (t > 1e-6) {
+            double value;
+            for (j = 0; j < kf; ++j) trial[j] = z[j] + t * step[j];
+            value = value_at(n, kf, JE, base, lw, force, load, power0, trial, stick, &sliding);
+            if (sliding && value <= f0 + t * slope + 1e-14 * (1.0 + fabs(f0))) {
+                found = 1;
+                break;
+            }
+            t *= 0.5;
+        }
+        if (!found) return 3;
+        memcpy(z, trial, sizeof(double) * kf);
+        *iterations = it + 1;
+        {
+            double moved = 0.0, size;
+            for (j = 0; j < kf; ++j) step[j] *= t;
+            moved = max_abs(kf, step);
+            size = max_abs(kf, z);
+            if (moved <= 1e-15 * (1.0 + size)) return 0;
+        }
+    }
+    return 4;
+}
+"""
+
+#: What runs where the kernel cannot be compiled (the warning's words).
+INSTEAD = "numpy runs the simulator's Newton iterations instead (the same answers, slower)"
+
+#: ``-O2``, strict IEEE arithmetic (no fast math: the NaN tests must stay).
+FLAGS = ("-O2", "-fno-fast-math")
+
+_kernel: Any = None
+_loaded = False
+
+
+def available() -> Any:
+    """The compiled kernel (loaded once per process), or ``None``."""
+    global _kernel, _loaded
+    if not _loaded:
+        _loaded = True
+        library = native_library("planner_instant_kernel", SOURCE, INSTEAD, FLAGS)
+        if library is not None:
+            function = library.planner_instant_exact_newton
+            function.restype = ctypes.c_int
+            function.argtypes = [ctypes.c_int64] * 2 + [ctypes.c_double] * 3
+            function.argtypes += [ctypes.c_void_p] * 2
+            _kernel = function
+    return _kernel
+
+
+def exact_newton(
+    kernel: Any,
+    JE: NDArray[np.float64],
+    base: NDArray[np.float64],
+    lam_weights: NDArray[np.float64],
+    force: NDArray[np.float64],
+    load: NDArray[np.float64],
+    power0: float,
+    gradient_floor: float,
+    stick: float,
+    z: NDArray[np.float64],
+) -> tuple[int, NDArray[np.float64], int]:
+    """Newton's method from ``z`` on the objective of normalised ``(3n, kf)`` slip rates
+    ``JE``, slips at zero ``base`` ``(3n,)``, weights ``lam_weights`` ``(n, 3)``, limit forces
+    ``force`` ``(n,)`` and load ``load`` ``(kf,)`` with power ``power0`` on the prescribed
+    twist, while every slip size exceeds ``stick``, to ``gradient_floor``.
+
+    Returns ``(status, z, iterations)``: :data:`CONVERGED` with the answer ``z``, or another
+    status (see the C source) with the last iterate.
+    """
+    n, kf = force.size, z.size
+    if n > MAX_CONTACTS or kf > MAX_FREE:
+        raise InputError(
+            "force",
+            f"{n} contacts, {kf} free twist components",
+            f"at most {MAX_CONTACTS} contacts and {MAX_FREE} free components (the kernel's "
+            "buffers)",
+        )
+    data = np.concatenate(
+        [JE.reshape(-1), base, lam_weights.reshape(-1), force, load, z], dtype=np.float64
+    )
+    steps = ctypes.c_int64(0)
+    status = kernel(
+        n,
+        kf,
+        power0,
+        gradient_floor,
+        stick,
+        data.__array_interface__["data"][0],
+        ctypes.addressof(steps),
+    )
+    return int(status), data[-kf:].copy(), int(steps.value)

@@ -1,0 +1,179 @@
+"""planner.instant_kernel: the simulator's Newton iterations in C reach the answers numpy's
+reach, satisfy the contact conditions, fail where numpy's fail, and are optional.
+
+References: the numpy iteration (:func:`planner.quasistatic._exact_newton_numpy`), the
+contact conditions themselves (:meth:`planner.quasistatic.InstantSolution.residuals`), and
+the smoothing continuation from scratch (``solve_instant`` without a starting twist).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import planner.instant_kernel as instant_kernel
+import planner.quasistatic as quasistatic
+from planner.exceptions import InputError
+from planner.friction import EllipticLimitSurface
+from planner.quasistatic import MotionInstant, solve_instant
+from planner.simulate import simulate_planar_motion
+
+from .grasps import random_planar_grasp, random_spatial_grasp
+
+pytestmark = pytest.mark.skipif(
+    instant_kernel.available() is None, reason="the kernel could not be compiled here"
+)
+
+
+def _sliding_instant(rng, n, spatial, load=False, prescribe=False):
+    """A random instant whose contacts all slide at the answer (drawn until they do)."""
+    while True:
+        J, _, _ = (random_spatial_grasp if spatial else random_planar_grasp)(rng, n)
+        u = np.concatenate([np.r_[rng.normal(0, 3e-3, 2), rng.normal(0, 0.1)] for _ in range(n)])
+        surfaces = EllipticLimitSurface(
+            rng.uniform(0.2, 1, n), rng.uniform(0.5, 2, n), rng.uniform(0.002, 0.01, n)
+        )
+        k = J.shape[1]
+        wext = rng.normal(0, 0.05, k) * np.where(np.arange(k) < k // 2, 1.0, 0.01)
+        inst = MotionInstant(
+            J,
+            u,
+            surfaces,
+            external_wrench=wext if load else np.zeros(k),
+            prescribed={k - 1: float(rng.normal(0, 0.05))} if prescribe else {},
+        )
+        try:
+            sol = solve_instant(inst)  # from scratch: the continuation
+        except Exception:  # a load the contacts cannot hold: draw again
+            continue
+        sc = quasistatic._Scaled.of(inst)
+        z = (sol.object_twist / sc.twist_scale)[inst.free]
+        if (sc.slip_norms(z) > 10 * quasistatic._WARM_STICK).all():
+            return inst, sc, z
+
+
+CASES = [
+    (2, False, False, False),
+    (4, False, True, False),
+    (6, False, True, True),
+    (3, True, False, False),
+    (5, True, True, True),
+]
+
+
+@pytest.mark.parametrize(("n", "spatial", "load", "prescribe"), CASES)
+def test_the_kernel_reaches_numpys_answer_and_it_obeys_the_physics(n, spatial, load, prescribe):
+    rng = np.random.default_rng(100 * n + 10 * spatial + 2 * load + prescribe)
+    for _ in range(5):
+        _, sc, answer = _sliding_instant(rng, n, spatial, load, prescribe)
+        # From a neighbouring answer (as the integrator's stages start): the twist moved.
+        start = answer * (1 + rng.normal(0, 0.02, answer.size)) + rng.normal(0, 1e-3, answer.size)
+        compiled = quasistatic._exact_newton(sc, start)
+        in_numpy = quasistatic._exact_newton_numpy(sc, start)
+        assert compiled is not None
+        assert in_numpy is not None
+        np.testing.assert_allclose(compiled, in_numpy, rtol=0, atol=1e-8 * (1 + abs(answer).max()))
+        np.testing.assert_allclose(compiled, answer, rtol=0, atol=1e-8 * (1 + abs(answer).max()))
+        # The kernel's answer is an answer: every contact condition holds.
+        solution = sc.solution_from_twist(compiled, "min-dissipation", 0.0)
+        assert solution.max_residual() < 1e-9
+        # Its gradient (the free equilibrium residual) is at numpy's rounding floor too.
+        _, g, _ = quasistatic._objective_numpy(sc, compiled)
+        assert np.abs(g).max() < 1e3 * sc.gradient_floor
+
+
+def _kernel_on(sc, z):
+    """The kernel's ``(status, z, steps)`` from ``z`` on the scaled instant ``sc``."""
+    return instant_kernel.exact_newton(
+        instant_kernel.available(),
+        sc.JE_hat,
+        sc.slip_base,
+        sc.lam_weights,
+        sc.force_hat,
+        sc.load_free,
+        sc.load_power0,
+        sc.gradient_floor,
+        quasistatic._WARM_STICK,
+        z,
+    )
+
+
+def test_from_its_own_answer_the_kernel_stops_at_once():
+    rng = np.random.default_rng(7)
+    _, sc, answer = _sliding_instant(rng, 3, False)
+    status, _, steps = _kernel_on(sc, quasistatic._exact_newton_numpy(sc, answer))
+    assert status == instant_kernel.CONVERGED
+    assert steps <= 1
+
+
+def test_a_sticking_start_is_refused_both_ways():
+    rng = np.random.default_rng(3)
+    _, sc, _ = _sliding_instant(rng, 2, False)
+    # The twist at which contact 0 does not slip at all: u_0 = J_0 V.
+    J0 = sc.JE_hat[:3]
+    stuck = np.linalg.lstsq(J0, sc.slip_base[:3], rcond=None)[0]
+    assert sc.slip_norms(stuck)[0] < quasistatic._WARM_STICK
+    assert _kernel_on(sc, stuck)[0] == 1
+    assert quasistatic._exact_newton(sc, stuck) is None
+    assert quasistatic._exact_newton_numpy(sc, stuck) is None
+
+
+def test_a_nan_start_gives_no_answer_both_ways():
+    rng = np.random.default_rng(4)
+    _, sc, answer = _sliding_instant(rng, 2, False)
+    start = answer.copy()
+    start[0] = np.nan
+    assert _kernel_on(sc, start)[0] != instant_kernel.CONVERGED
+    assert quasistatic._exact_newton(sc, start) is None
+    assert quasistatic._exact_newton_numpy(sc, start) is None
+
+
+def test_too_many_contacts_are_left_to_numpy(monkeypatch):
+    rng = np.random.default_rng(5)
+    _, sc, answer = _sliding_instant(rng, 4, False)
+    monkeypatch.setattr(instant_kernel, "MAX_CONTACTS", 3)
+    with pytest.raises(InputError, match="at most 3 contacts"):
+        _kernel_on(sc, answer)
+    # _exact_newton itself does not call the kernel then, and still converges.
+    calls = []
+    monkeypatch.setattr(instant_kernel, "exact_newton", lambda *a: calls.append(a))
+    assert quasistatic._exact_newton(sc, answer) is not None
+    assert not calls
+
+
+def _card_motion():
+    return simulate_planar_motion(
+        contacts_body=np.array([[0.0, 0.015], [0.0, -0.015]]),
+        fingertip_velocity=np.array([[0.01, -0.002], [-0.008, 0.001]]),
+        mu=np.full(2, 0.38),
+        fn=np.full(2, 1.0),
+        lam=np.full(2, 0.0065),
+        duration=0.5,
+        rtol=1e-10,
+    )
+
+
+def test_without_the_kernel_the_simulator_moves_the_card_the_same(monkeypatch):
+    compiled = _card_motion()
+    monkeypatch.setattr(instant_kernel, "available", lambda: None)
+    calls = []
+    numpy_newton = quasistatic._exact_newton_numpy
+    monkeypatch.setattr(
+        quasistatic, "_exact_newton_numpy", lambda sc, z: calls.append(1) or numpy_newton(sc, z)
+    )
+    in_numpy = _card_motion()
+    assert calls  # the numpy iteration ran
+    np.testing.assert_allclose(compiled.t[-1], in_numpy.t[-1])
+    np.testing.assert_allclose(compiled.pose[-1], in_numpy.pose[-1], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(
+        compiled.contacts_body[-1], in_numpy.contacts_body[-1], rtol=0, atol=1e-9
+    )
+    assert compiled.max_residual() < 1e-8
+
+
+def test_an_instant_made_unchecked_still_refuses_nan():
+    J = np.zeros((6, 3))
+    J[0, 0] = np.nan
+    surfaces = EllipticLimitSurface(np.full(2, 0.38), np.ones(2), np.full(2, 0.0065))
+    with pytest.raises(InputError, match="jacobian"):
+        MotionInstant._unchecked(J, np.zeros(6), surfaces, np.zeros(3), np.ones(2), np.ones(2))
