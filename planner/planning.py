@@ -129,6 +129,7 @@ class CardPlanner:
         self._tight = allow_spin
         self._effort: PlanNLP | None = None
         self._monotone: PlanNLP | None = None
+        self._probing: PlanNLP | None = None
         self._guesses: dict[int, PlanarTrajectory] = {}
         # The Newton re-solvers of this planner's NLPs (by id: the NLPs live as long).
         self._newton: dict[int, tuple[PlanNLP, KKTNewton | None]] = {}
@@ -334,7 +335,8 @@ class CardPlanner:
         the least-effort route planned it in 1.5 s). Last, for IPOPT, the first guess again
         under the monotone barrier rule (:attr:`MONOTONE_OPTIONS`), or, where the first start
         ran out of iterations (``wandered``), right after the least-effort route (or first):
-        the case that rule is for. The card held still with its contacts moved (effort
+        the case that rule is for; and then, before all of them, the first guess under the
+        probing oracle (:attr:`PROBE_AFTER_WANDERING`). The card held still with its contacts moved (effort
         objective, so no least-effort route) ran out of 300 iterations from the straight-line
         guess and from the thesis' motion at N = 50 (2-core AMD EPYC, 4.7 s in all before the
         monotone start planned it in 127 iterations).
@@ -357,6 +359,9 @@ class CardPlanner:
 
         monotone.monotone = True  # type: ignore[attr-defined]  # see plan()
 
+        def probing() -> tuple[dict[str, Any], float]:
+            return self._via_probing(goal, guesses[0])
+
         if self.nlp.objective != "effort":
             if goal.contacts is None and goal.position is None:
                 retries.append(effort)  # a rotation: the last resort but one
@@ -366,6 +371,8 @@ class CardPlanner:
             if wandered:
                 first_effort = bool(retries) and retries[0] is effort
                 retries.insert(1 if first_effort else 0, monotone)
+                if self.PROBE_AFTER_WANDERING:
+                    retries.insert(0, probing)
             else:
                 retries.append(monotone)
         return retries
@@ -488,6 +495,29 @@ class CardPlanner:
     #: start in 127 (N = 50) and 62 (N = 100) iterations (Mehrotra's probing oracle only from
     #: the thesis' motion; a barrier capped at 1, in 83 iterations at N = 50).
     MONOTONE_OPTIONS: ClassVar[dict[str, Any]] = IPOPT_MONOTONE_OPTIONS
+
+    #: IPOPT's options for the start that follows a cold first start that ran out of
+    #: iterations (:attr:`PROBE_AFTER_WANDERING`): the adaptive barrier rule with Mehrotra's
+    #: probing oracle instead of the quality function (IPOPT's ``mu_oracle``).
+    PROBING_OPTIONS: ClassVar[dict[str, Any]] = {
+        "ipopt.mu_oracle": "probing",
+        "ipopt.max_iter": 150,
+    }
+
+    #: Whether a cold first start that ran out of iterations (it wandered) is followed by the same
+    #: guess under :attr:`PROBING_OPTIONS`, before the least-effort route and the monotone rule.
+    #: Over the contact-goal grid at N = 50 and 100 (48 goal × N pairs, first starts only; 2-core
+    #: AMD EPYC) 4 first starts ran out of their 300 iterations; from the same guess the probing
+    #: oracle planned 2 (72 and 21 iterations), found 1 infeasible (138 iterations: then
+    #: :attr:`LONGER_FIRST`) and wandered on 1. It is not the first start: of the 37 first starts
+    #: the quality function planned, the probing oracle failed 1 and found a worse optimum on 1, and
+    #: took 0.06-5× as many iterations (more on most). Whole plans (verified) of the five goals it
+    #: changes: 13.3 → 6.9 s (−20°, contacts (3, 15) mm, N = 100), 20.5 → 14.8 s (−10°,
+    #: (3, 15), N = 100), 7.5 → 5.6 s (−45°, (6, 18), N = 100), 5.5 → 3.0 s (−10°, (2, 14),
+    #: N = 50), and 4.9 → 6.9 s where it wandered too (−10°, (2, 14), N = 100); the same plans.
+    #: :attr:`PROBING_OPTIONS` caps it at 150 iterations: its plans took at most 90 (with 300,
+    #: that last goal took 13.7 s against 6.3 s).
+    PROBE_AFTER_WANDERING = True
 
     #: Multiples of the default duration tried, in turn, when no motion of the default
     #: length reaches the goal (:meth:`_plan_longer`; not when the caller gave a duration).
@@ -708,6 +738,12 @@ class CardPlanner:
         if self._monotone is None:
             self._monotone = self._rebuilt(self.nlp.objective, self.MONOTONE_OPTIONS)
         return self._solve_with(self._monotone, goal, guess)
+
+    def _via_probing(self, goal: _Goal, guess: Any) -> tuple[dict[str, Any], float]:
+        """Solve this objective from ``guess()`` with IPOPT's :attr:`PROBING_OPTIONS`."""
+        if self._probing is None:
+            self._probing = self._rebuilt(self.nlp.objective, self.PROBING_OPTIONS)
+        return self._solve_with(self._probing, goal, guess)
 
     def _rebuilt(self, objective: str, solver_options: dict[str, Any] | None) -> PlanNLP:
         """This planner's NLP built again with ``objective`` and extra ``solver_options``."""

@@ -197,7 +197,8 @@ def test_a_start_that_runs_out_is_abandoned_for_the_least_effort_route():
 
     def spy(*args, **kwargs):
         raw = solve(*args, **kwargs)
-        stages.append((planner.nlp.objective, args[2], raw["success"], raw["status"]))
+        probing = planner.nlp is planner._probing
+        stages.append((planner.nlp.objective, args[2], raw["success"], raw["status"], probing))
         return raw
 
     planner._stage = spy
@@ -212,7 +213,11 @@ def test_a_start_that_runs_out_is_abandoned_for_the_least_effort_route():
         if ran_out and before[1] == widest:
             assert after[1] == widest, stages  # a new start, not the same ladder's next stage
     if stages[0][3] == "Maximum_Iterations_Exceeded":
-        assert stages[1][0] == "effort", stages
+        # The same guess under the probing oracle first (PROBE_AFTER_WANDERING); where that
+        # start runs out of iterations too, the least-effort route.
+        assert stages[1][4], stages
+        if stages[1][3] == "Maximum_Iterations_Exceeded":
+            assert stages[2][0] == "effort", stages
     assert stages[-1][0] == "nrb"
     assert stages[-1][2]
 
@@ -513,36 +518,60 @@ def test_an_expanded_nlp_keeps_its_values_interpreted_and_solves_alike():
     assert other["f"] == pytest.approx(own["f"], rel=1e-6)
 
 
-@pytest.mark.parametrize("status", ["Maximum_Iterations_Exceeded", "Infeasible_Problem_Detected"])
-def test_a_start_that_wandered_is_followed_by_the_monotone_start(status):
-    # A cold first start that ran out of iterations is the monotone barrier rule's case: that
-    # start comes next (the card held still has no least-effort route before it). After a
-    # start that ended otherwise, the other guess comes first, as before.
+@pytest.mark.parametrize(
+    ("status", "probe", "expected"),
+    [
+        ("Maximum_Iterations_Exceeded", True, ["cold", "probing", "monotone"]),
+        ("Maximum_Iterations_Exceeded", False, ["cold", "monotone"]),
+        ("Infeasible_Problem_Detected", True, ["cold", "cold"]),
+    ],
+)
+def test_a_start_that_wandered_is_followed_by_the_probing_then_the_monotone_start(
+    status, probe, expected
+):
+    # A cold first start that ran out of iterations wandered: the same guess under IPOPT's
+    # probing oracle comes next (PROBE_AFTER_WANDERING), then the monotone barrier rule (the
+    # card held still has no least-effort route before them). After a start that ended
+    # otherwise, the other guess comes first, as before. Each start but the last is made to
+    # fail here, so that the order shows.
     planner = CardPlanner(knots=10, contact_goal=True, objective="effort")
-    solve, monotone = planner._solve, planner._via_monotone
+    planner.PROBE_AFTER_WANDERING = probe
+    solve = planner._solve
+    routes = {"probing": planner._via_probing, "monotone": planner._via_monotone}
     starts: list[str] = []  # which route each start of the plan took
-    inside = [False]
+    inside: list[str] = []
 
-    def first_fails(*args, **kwargs):
+    def failing(*args, **kwargs):
         raw = solve(*args, **kwargs)
-        starts.append("monotone" if inside[0] else "cold")
-        if len(starts) == 1:  # the first start, made to fail with the given status
-            raw = {**raw, "success": False, "status": status}
+        starts.append(inside[-1] if inside else "cold")
+        if len(starts) < len(expected):  # made to fail: the first with the given status
+            raw = {**raw, "success": False, "status": status if len(starts) == 1 else "Forced"}
         return raw
 
-    def spied_monotone(*args, **kwargs):
-        inside[0] = True
-        try:
-            return monotone(*args, **kwargs)
-        finally:
-            inside[0] = False
+    def spied(name):
+        def route(*args, **kwargs):
+            inside.append(name)
+            try:
+                return routes[name](*args, **kwargs)
+            finally:
+                inside.pop()
 
-    planner._solve = first_fails
-    planner._via_monotone = spied_monotone
+        return route
+
+    rebuild = planner._rebuilt
+    rebuilt: list[dict] = []
+
+    def spied_rebuild(objective, options):
+        rebuilt.append(options)
+        return rebuild(objective, options)
+
+    planner._solve, planner._rebuilt = failing, spied_rebuild
+    planner._via_probing, planner._via_monotone = spied("probing"), spied("monotone")
     plan = planner.plan(0.0, [[0.002, 0.016], [-0.002, -0.016]], duration=4.0, warm=False)
     assert plan.verify().ok
-    expected = "monotone" if status.startswith("Maximum") else "cold"
-    assert starts[:2] == ["cold", expected]
+    assert starts == expected
+    if "probing" in expected:  # built with IPOPT's probing oracle
+        assert rebuilt[0]["ipopt.mu_oracle"] == "probing"
 
 
 def _forced(planner, fail):
