@@ -2,7 +2,8 @@
 
     python benchmarks/contact_goal_grid.py [--knots 50]
 
-writes ``benchmarks/results/contact_goal_grid.{csv,md}``. Every goal pairs a final rotation
+writes ``benchmarks/results/contact_goal_grid.{csv,md}`` (``contact_goal_grid_n{N}`` at other
+knots than 50). Every goal pairs a final rotation
 (−10° to −75°) with final contact points moved from the start (0, ±15) mm in the card frame,
 and is planned cold (``warm=False``) with the planner's defaults, then judged by
 ``plan.verify()`` (re-simulation by the converged simulator). The NLP benchmark's goal sets
@@ -107,7 +108,8 @@ def main(argv: list[str] | None = None) -> int:
         "`CardPlanner.LONGER` times it.",
         "",
     ]
-    csv_path, md_path = write("contact_goal_grid", header, rows, "\n".join(lines))
+    name = "contact_goal_grid" if args.knots == 50 else f"contact_goal_grid_n{args.knots}"
+    csv_path, md_path = write(name, header, rows, "\n".join(lines))
     print(f"wrote {csv_path} {md_path}")
     return 0 if correct == len(rows) else 1
 

@@ -336,10 +336,10 @@ class CardPlanner:
         under the monotone barrier rule (:attr:`MONOTONE_OPTIONS`), or, where the first start
         ran out of iterations (``wandered``), right after the least-effort route (or first):
         the case that rule is for; and then, before all of them, the first guess under the
-        probing oracle (:attr:`PROBE_AFTER_WANDERING`). The card held still with its contacts moved (effort
-        objective, so no least-effort route) ran out of 300 iterations from the straight-line
-        guess and from the thesis' motion at N = 50 (2-core AMD EPYC, 4.7 s in all before the
-        monotone start planned it in 127 iterations).
+        probing oracle (:attr:`PROBE_AFTER_WANDERING`). The card held still with its contacts
+        moved (effort objective, so no least-effort route) ran out of 300 iterations from the
+        straight-line guess and from the thesis' motion at N = 50 (2-core AMD EPYC, 4.7 s in
+        all before the monotone start planned it in 127 iterations).
         """
 
         def cold(make: Any) -> Any:
@@ -371,7 +371,7 @@ class CardPlanner:
             if wandered:
                 first_effort = bool(retries) and retries[0] is effort
                 retries.insert(1 if first_effort else 0, monotone)
-                if self.PROBE_AFTER_WANDERING:
+                if self.PROBE_AFTER_WANDERING and self.nlp.objective != "effort":
                     retries.insert(0, probing)
             else:
                 retries.append(monotone)
@@ -516,7 +516,11 @@ class CardPlanner:
     #: (3, 15), N = 100), 7.5 → 5.6 s (−45°, (6, 18), N = 100), 5.5 → 3.0 s (−10°, (2, 14),
     #: N = 50), and 4.9 → 6.9 s where it wandered too (−10°, (2, 14), N = 100); the same plans.
     #: :attr:`PROBING_OPTIONS` caps it at 150 iterations: its plans took at most 90 (with 300,
-    #: that last goal took 13.7 s against 6.3 s).
+    #: that last goal took 13.7 s against 6.3 s). Not for the effort objective (the card held
+    #: still, which has no least-effort route): there the monotone rule stays next. At N = 100
+    #: the probing start's plan of the held-still goal stopped at IPOPT's acceptable level
+    #: (the monotone rule's converged), and warm re-plans from it took 376 iterations (4 s)
+    #: where they had taken 5 (the NLP benchmark).
     PROBE_AFTER_WANDERING = True
 
     #: Multiples of the default duration tried, in turn, when no motion of the default

@@ -518,60 +518,86 @@ def test_an_expanded_nlp_keeps_its_values_interpreted_and_solves_alike():
     assert other["f"] == pytest.approx(own["f"], rel=1e-6)
 
 
-@pytest.mark.parametrize(
-    ("status", "probe", "expected"),
-    [
-        ("Maximum_Iterations_Exceeded", True, ["cold", "probing", "monotone"]),
-        ("Maximum_Iterations_Exceeded", False, ["cold", "monotone"]),
-        ("Infeasible_Problem_Detected", True, ["cold", "cold"]),
-    ],
-)
-def test_a_start_that_wandered_is_followed_by_the_probing_then_the_monotone_start(
-    status, probe, expected
-):
-    # A cold first start that ran out of iterations wandered: the same guess under IPOPT's
-    # probing oracle comes next (PROBE_AFTER_WANDERING), then the monotone barrier rule (the
-    # card held still has no least-effort route before them). After a start that ended
-    # otherwise, the other guess comes first, as before. Each start but the last is made to
-    # fail here, so that the order shows.
+@pytest.mark.parametrize("status", ["Maximum_Iterations_Exceeded", "Infeasible_Problem_Detected"])
+def test_a_start_that_wandered_is_followed_by_the_monotone_start(status):
+    # A cold first start that ran out of iterations is the monotone barrier rule's case: for
+    # the card held still (effort objective: no least-effort route, and no probing start,
+    # see PROBE_AFTER_WANDERING) that start comes next. After a start that ended otherwise,
+    # the other guess comes first, as before.
     planner = CardPlanner(knots=10, contact_goal=True, objective="effort")
-    planner.PROBE_AFTER_WANDERING = probe
-    solve = planner._solve
-    routes = {"probing": planner._via_probing, "monotone": planner._via_monotone}
+    solve, monotone = planner._solve, planner._via_monotone
     starts: list[str] = []  # which route each start of the plan took
-    inside: list[str] = []
+    inside = [False]
 
-    def failing(*args, **kwargs):
+    def first_fails(*args, **kwargs):
         raw = solve(*args, **kwargs)
-        starts.append(inside[-1] if inside else "cold")
-        if len(starts) < len(expected):  # made to fail: the first with the given status
-            raw = {**raw, "success": False, "status": status if len(starts) == 1 else "Forced"}
+        starts.append("monotone" if inside[0] else "cold")
+        if len(starts) == 1:  # the first start, made to fail with the given status
+            raw = {**raw, "success": False, "status": status}
         return raw
 
-    def spied(name):
-        def route(*args, **kwargs):
-            inside.append(name)
-            try:
-                return routes[name](*args, **kwargs)
-            finally:
-                inside.pop()
+    def spied_monotone(*args, **kwargs):
+        inside[0] = True
+        try:
+            return monotone(*args, **kwargs)
+        finally:
+            inside[0] = False
 
-        return route
+    planner._solve = first_fails
+    planner._via_monotone = spied_monotone
+    plan = planner.plan(0.0, [[0.002, 0.016], [-0.002, -0.016]], duration=4.0, warm=False)
+    assert plan.verify().ok
+    expected = "monotone" if status.startswith("Maximum") else "cold"
+    assert starts[:2] == ["cold", expected]
 
-    rebuild = planner._rebuilt
+
+@pytest.mark.parametrize(
+    ("objective", "wandered", "probe", "expected"),
+    [
+        ("nrb", True, True, ["probing", "effort", "monotone", "run"]),
+        ("nrb", True, False, ["effort", "monotone", "run"]),
+        ("nrb", False, True, ["effort", "run", "monotone"]),
+        ("effort", True, True, ["monotone", "run"]),
+    ],
+)
+def test_the_retries_after_a_first_start_come_in_order(objective, wandered, probe, expected):
+    # After a cold first start of a contact goal: the probing oracle first where that start
+    # wandered (PROBE_AFTER_WANDERING; not for the effort objective), the least-effort route
+    # (not for the effort objective itself), the monotone rule right after it where the
+    # first start wandered and last otherwise, and the other guess.
+    planner = CardPlanner(knots=6, contact_goal=True, objective=objective)
+    planner.PROBE_AFTER_WANDERING = probe
+    goal = planner._goal(np.radians(-30), [[0.003, 0.015], [-0.003, -0.015]], None)
+    guesses = planner._initial_guesses(goal, None)
+    retries = planner._retries(goal, guesses, warm=False, wandered=wandered)
+    assert [retry.__name__ for retry in retries] == expected
+
+
+def test_a_wandered_contact_goal_start_is_followed_by_the_probing_oracle():
+    # The first start made to run out of iterations: the next start solves the same guess
+    # with the NLP rebuilt under IPOPT's probing oracle, and its plan is verified as any.
+    planner = CardPlanner(knots=10, contact_goal=True)
+    solve, rebuild = planner._solve, planner._rebuilt
+    starts: list[bool] = []  # whether each start ran on the probing NLP
     rebuilt: list[dict] = []
+
+    def first_wanders(*args, **kwargs):
+        raw = solve(*args, **kwargs)
+        starts.append(planner._probing is not None and planner.nlp is planner._probing)
+        if len(starts) == 1:
+            raw = {**raw, "success": False, "status": "Maximum_Iterations_Exceeded"}
+        return raw
 
     def spied_rebuild(objective, options):
         rebuilt.append(options)
         return rebuild(objective, options)
 
-    planner._solve, planner._rebuilt = failing, spied_rebuild
-    planner._via_probing, planner._via_monotone = spied("probing"), spied("monotone")
-    plan = planner.plan(0.0, [[0.002, 0.016], [-0.002, -0.016]], duration=4.0, warm=False)
+    planner._solve, planner._rebuilt = first_wanders, spied_rebuild
+    plan = planner.plan(np.radians(-30), [[0.003, 0.015], [-0.003, -0.015]], warm=False)
+    assert starts[:2] == [False, True]
+    assert rebuilt[0]["ipopt.mu_oracle"] == "probing"
     assert plan.verify().ok
-    assert starts == expected
-    if "probing" in expected:  # built with IPOPT's probing oracle
-        assert rebuilt[0]["ipopt.mu_oracle"] == "probing"
+    assert planner.nlp is not planner._probing  # the planner's own NLP is back in place
 
 
 def _forced(planner, fail):
