@@ -26,7 +26,15 @@ from numpy.typing import NDArray
 from .compiled import native_library
 from .exceptions import InputError
 
-__all__ = ["CONVERGED", "MAX_CONTACTS", "MAX_FREE", "available", "exact_newton"]
+__all__ = [
+    "CONVERGED",
+    "MAX_CONTACTS",
+    "MAX_FREE",
+    "RAN_AWAY",
+    "available",
+    "exact_newton",
+    "min_dissipation",
+]
 
 #: Most contacts and most free twist components the kernel takes (its buffers' sizes).
 MAX_CONTACTS = 16
@@ -36,6 +44,8 @@ MAX_FREE = 6
 #: that sticks, a line search that fails, a non-finite derivative, the iteration limit) means
 #: no answer, as ``None`` from :func:`planner.quasistatic._exact_newton` does.
 CONVERGED = 0
+#: The continuation's status for an iterate that ran away (the load cannot be held).
+RAN_AWAY = 5
 
 SOURCE = r"""
 #include <math.h>
@@ -64,7 +74,7 @@ static double max_abs(int64_t m, const double *x) {
 
 static void objective(int64_t n, int64_t kf, const double *JE, const double *base,
                       const double *lw, const double *force, const double *load, double power0,
-                      const double *z, double *f, double *g, double *H) {
+                      double eps2, const double *z, double *f, double *g, double *H) {
     int64_t i, c, a, b;
     double value = 0.0;
     memset(g, 0, sizeof(double) * kf);
@@ -79,6 +89,7 @@ static void objective(int64_t n, int64_t kf, const double *JE, const double *bas
             wt[c] = e * lw[3 * i + c];
             sq += e * wt[c];
         }
+        sq += eps2;
         norm = sqrt(sq);
         value += force[i] * norm;
         ai = force[i] / norm;
@@ -105,10 +116,11 @@ static void objective(int64_t n, int64_t kf, const double *JE, const double *bas
     *f = value - power0;
 }
 
-/* the objective's value and whether every contact's slip size exceeds stick */
+/* the objective's value (smoothed by eps2) and whether every contact's slip size (unsmoothed)
+   exceeds stick */
 static double value_at(int64_t n, int64_t kf, const double *JE, const double *base,
                        const double *lw, const double *force, const double *load, double power0,
-                       const double *z, double stick, int *sliding) {
+                       double eps2, const double *z, double stick, int *sliding) {
     int64_t i, c, a;
     double value = 0.0;
     *sliding = 1;
@@ -122,7 +134,7 @@ static double value_at(int64_t n, int64_t kf, const double *JE, const double *ba
         }
         norm = sqrt(sq);
         if (!(norm > stick)) *sliding = 0; /* NaN counts as sticking, as in numpy */
-        value += force[i] * norm;
+        value += force[i] * (eps2 > 0.0 ? sqrt(sq + eps2) : norm);
     }
     value -= power0;
     for (a = 0; a < kf; ++a) value -= load[a] * z[a];
@@ -238,12 +250,12 @@ int planner_instant_exact_newton(int64_t n, int64_t kf, double power0, double fl
     int sliding;
     *iterations = 0;
     if (n < 1 || n > MAX_N || kf < 1 || kf > MAX_K) return -1;
-    value_at(n, kf, JE, base, lw, force, load, power0, z, stick, &sliding);
+    value_at(n, kf, JE, base, lw, force, load, power0, 0.0, z, stick, &sliding);
     if (!sliding) return 1;
     for (it = 0; it < 30; ++it) {
         double largest, slope = 0.0, t = 1.0;
         int found = 0;
-        objective(n, kf, JE, base, lw, force, load, power0, z, &f0, g, H);
+        objective(n, kf, JE, base, lw, force, load, power0, 0.0, z, &f0, g, H);
         for (j = 0; j < kf; ++j)
             if (!isfinite(g[j])) return 2;
         for (j = 0; j < kf * kf; ++j)
@@ -257,7 +269,7 @@ int planner_instant_exact_newton(int64_t n, int64_t kf, double power0, double fl
         while (t > 1e-6) {
             double value;
             for (j = 0; j < kf; ++j) trial[j] = z[j] + t * step[j];
-            value = value_at(n, kf, JE, base, lw, force, load, power0, trial, stick, &sliding);
+            value = value_at(n, kf, JE, base, lw, force, load, power0, 0.0, trial, stick, &sliding);
             if (sliding && value <= f0 + t * slope + 1e-14 * (1.0 + fabs(f0))) {
                 found = 1;
                 break;
@@ -276,6 +288,54 @@ int planner_instant_exact_newton(int64_t n, int64_t kf, double power0, double fl
         }
     }
     return 4;
+}
+
+/* planner.quasistatic._min_dissipation: damped Newton on the objective smoothed by each of
+   the n_stages smoothings eps (in turn) from z (in place), at most 100 steps each. data as
+   for planner_instant_exact_newton. Returns 0 with the answer in z; 5 the iterate ran away
+   (not finite, or beyond runaway: the load cannot be held); -1 the sizes exceed the buffers.
+   *iterations: the Newton steps taken. */
+int planner_instant_min_dissipation(int64_t n, int64_t kf, double power0, double floor_,
+                                    int64_t n_stages, const double *stages, double runaway,
+                                    double *data, int64_t *iterations) {
+    const double *JE = data, *base = JE + 3 * n * kf, *lw = base + 3 * n;
+    const double *force = lw + 3 * n, *load = force + n;
+    double *z = (double *)load + kf;
+    double f0, g[MAX_K], H[MAX_K * MAX_K], step[MAX_K], trial[MAX_K];
+    int64_t q, it, j;
+    int sliding;
+    *iterations = 0;
+    if (n < 1 || n > MAX_N || kf < 1 || kf > MAX_K) return -1;
+    for (q = 0; q < n_stages; ++q) {
+        double eps2 = stages[q] * stages[q], previous = INFINITY;
+        for (it = 0; it < 100; ++it) {
+            double largest, slope = 0.0, t = 1.0, moved, size;
+            objective(n, kf, JE, base, lw, force, load, power0, eps2, z, &f0, g, H);
+            newton_step(kf, H, g, step);
+            largest = max_abs(kf, g);
+            if (largest <= floor_ && largest > 0.5 * previous) break;
+            previous = largest;
+            for (j = 0; j < kf; ++j) slope += g[j] * step[j];
+            while (t > 1e-12) {
+                double value;
+                for (j = 0; j < kf; ++j) trial[j] = z[j] + t * step[j];
+                value = value_at(n, kf, JE, base, lw, force, load, power0, eps2, trial, -1.0,
+                                 &sliding);
+                if (value <= f0 + 1e-4 * t * slope) break;
+                t *= 0.5;
+            }
+            for (j = 0; j < kf; ++j) {
+                step[j] *= t;
+                z[j] += step[j];
+            }
+            *iterations += 1;
+            size = max_abs(kf, z);
+            if (!(size <= runaway)) return 5; /* NaN, infinity or beyond runaway */
+            moved = max_abs(kf, step);
+            if (moved <= 1e-14 * (1.0 + size)) break;
+        }
+    }
+    return 0;
 }
 """
 
@@ -300,7 +360,12 @@ def available() -> Any:
             function.restype = ctypes.c_int
             function.argtypes = [ctypes.c_int64] * 2 + [ctypes.c_double] * 3
             function.argtypes += [ctypes.c_void_p] * 2
-            _kernel = function
+            continuation = library.planner_instant_min_dissipation
+            continuation.restype = ctypes.c_int
+            continuation.argtypes = [ctypes.c_int64] * 2 + [ctypes.c_double] * 2
+            continuation.argtypes += [ctypes.c_int64, ctypes.c_void_p, ctypes.c_double]
+            continuation.argtypes += [ctypes.c_void_p] * 2
+            _kernel = (function, continuation)
     return _kernel
 
 
@@ -324,19 +389,12 @@ def exact_newton(
     Returns ``(status, z, iterations)``: :data:`CONVERGED` with the answer ``z``, or another
     status (see the C source) with the last iterate.
     """
-    n, kf = force.size, z.size
-    if n > MAX_CONTACTS or kf > MAX_FREE:
-        raise InputError(
-            "force",
-            f"{n} contacts, {kf} free twist components",
-            f"at most {MAX_CONTACTS} contacts and {MAX_FREE} free components (the kernel's "
-            "buffers)",
-        )
+    n, kf = _sizes(force, z)
     data = np.concatenate(
         [JE.reshape(-1), base, lam_weights.reshape(-1), force, load, z], dtype=np.float64
     )
     steps = ctypes.c_int64(0)
-    status = kernel(
+    status = kernel[0](
         n,
         kf,
         power0,
@@ -346,3 +404,55 @@ def exact_newton(
         ctypes.addressof(steps),
     )
     return int(status), data[-kf:].copy(), int(steps.value)
+
+
+def min_dissipation(
+    kernel: Any,
+    JE: NDArray[np.float64],
+    base: NDArray[np.float64],
+    lam_weights: NDArray[np.float64],
+    force: NDArray[np.float64],
+    load: NDArray[np.float64],
+    power0: float,
+    gradient_floor: float,
+    smoothings: NDArray[np.float64],
+    runaway: float,
+    z: NDArray[np.float64],
+) -> tuple[int, NDArray[np.float64], int]:
+    """The smoothing continuation from ``z`` (arguments as :func:`exact_newton`'s) through
+    ``smoothings`` in turn, refusing iterates beyond ``runaway``.
+
+    Returns ``(status, z, iterations)``: :data:`CONVERGED` with the last stage's answer, or
+    :data:`RAN_AWAY` with the iterate that did.
+    """
+    n, kf = _sizes(force, z)
+    data = np.concatenate(
+        [JE.reshape(-1), base, lam_weights.reshape(-1), force, load, z], dtype=np.float64
+    )
+    stages = np.ascontiguousarray(smoothings, dtype=np.float64)
+    steps = ctypes.c_int64(0)
+    status = kernel[1](
+        n,
+        kf,
+        power0,
+        gradient_floor,
+        stages.size,
+        stages.__array_interface__["data"][0],
+        runaway,
+        data.__array_interface__["data"][0],
+        ctypes.addressof(steps),
+    )
+    return int(status), data[-kf:].copy(), int(steps.value)
+
+
+def _sizes(force: NDArray[np.float64], z: NDArray[np.float64]) -> tuple[int, int]:
+    """The contacts and free components, refused beyond the kernel's buffers."""
+    n, kf = force.size, z.size
+    if n > MAX_CONTACTS or kf > MAX_FREE:
+        raise InputError(
+            "force",
+            f"{n} contacts, {kf} free twist components",
+            f"at most {MAX_CONTACTS} contacts and {MAX_FREE} free components (the kernel's "
+            "buffers)",
+        )
+    return n, kf

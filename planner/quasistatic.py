@@ -637,6 +637,35 @@ def _min_dissipation(
     stages = (
         np.geomspace(1e-1, eps_final, 12) if start is None else np.geomspace(1e-4, eps_final, 6)
     )
+    kernel = instant_kernel.available()
+    n, kf = sc.force_hat.size, z.size
+    if kernel is not None and n <= instant_kernel.MAX_CONTACTS and kf <= instant_kernel.MAX_FREE:
+        # The same iteration in C (planner.instant_kernel): from scratch it took 3.4 ms in
+        # numpy, the first instant of every simulation.
+        status, z, _ = instant_kernel.min_dissipation(
+            kernel,
+            sc.JE_hat,
+            sc.slip_base,
+            sc.lam_weights,
+            sc.force_hat,
+            sc.load_free,
+            sc.load_power0,
+            sc.gradient_floor,
+            stages,
+            _RUNAWAY,
+            z,
+        )
+        if status != instant_kernel.CONVERGED:
+            raise _runaway(sc, z)
+        return z, float(stages[-1])
+    return _min_dissipation_numpy(sc, z, stages)
+
+
+def _min_dissipation_numpy(
+    sc: _Scaled, z: NDArray[np.float64], stages: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], float]:
+    """:func:`_min_dissipation`'s continuation through ``stages`` in numpy (the kernel's
+    fallback and its tests' reference)."""
     for eps in stages:
         previous = np.inf  # the last iterate's largest gradient component
         for _ in range(100):

@@ -177,3 +177,49 @@ def test_an_instant_made_unchecked_still_refuses_nan():
     surfaces = EllipticLimitSurface(np.full(2, 0.38), np.ones(2), np.full(2, 0.0065))
     with pytest.raises(InputError, match="jacobian"):
         MotionInstant._unchecked(J, np.zeros(6), surfaces, np.zeros(3), np.ones(2), np.ones(2))
+
+
+def _random_instant(rng, n, spatial):
+    """A random instant, its contacts sliding or sticking at the answer."""
+    J, _, _ = (random_spatial_grasp if spatial else random_planar_grasp)(rng, n)
+    u = np.concatenate([np.r_[rng.normal(0, 3e-3, 2), rng.normal(0, 0.1)] for _ in range(n)])
+    # Some fingertips still: a still fingertip on a moving object can stick.
+    u[3 * np.flatnonzero(rng.random(n) < 0.5)[:, None] + np.arange(3)] = 0.0
+    surfaces = EllipticLimitSurface(
+        rng.uniform(0.2, 1, n), rng.uniform(0.5, 2, n), rng.uniform(0.002, 0.01, n)
+    )
+    return MotionInstant(J, u, surfaces)
+
+
+@pytest.mark.parametrize(("n", "spatial"), [(2, False), (4, False), (3, True), (5, True)])
+def test_the_continuation_in_c_ends_where_numpys_does(n, spatial):
+    # From scratch (every simulation's first instant) and from a neighbouring answer.
+    rng = np.random.default_rng(10 * n + spatial)
+    for _ in range(6):
+        inst = _random_instant(rng, n, spatial)
+        sc = quasistatic._Scaled.of(inst)
+        for start in (None, rng.normal(0, 0.3, int(inst.free.sum()))):
+            compiled, eps = quasistatic._min_dissipation(sc, 1e-10, start)
+            kf = int(inst.free.sum())
+            z0 = np.zeros(kf) if start is None else start
+            stages = np.geomspace(1e-1 if start is None else 1e-4, 1e-8, 12 if start is None else 6)
+            in_numpy, eps_numpy = quasistatic._min_dissipation_numpy(sc, z0, stages)
+            assert eps == eps_numpy
+            np.testing.assert_allclose(compiled, in_numpy, rtol=0, atol=1e-9)
+        # The whole solve (the continuation, then the active-set polish) obeys the physics.
+        assert solve_instant(inst).max_residual() < 1e-9
+
+
+def test_a_load_no_contact_can_hold_runs_away_both_ways(monkeypatch):
+    # Two fingers resist a push along x up to 2 μ f_n: at 3 μ f_n the card gives way.
+    from planner.exceptions import LoadNotHeldError
+    from planner.kinematics import planar_grasp_jacobian
+
+    J = planar_grasp_jacobian([[0.0, 0.015], [0.0, -0.015]], [0.0, 0.0])
+    surfaces = EllipticLimitSurface(np.full(2, 0.38), np.ones(2), np.full(2, 0.0065))
+    inst = MotionInstant(J, np.zeros(6), surfaces, external_wrench=[3 * 0.38, 0, 0])
+    with pytest.raises(LoadNotHeldError, match="cannot hold"):
+        solve_instant(inst)
+    monkeypatch.setattr(instant_kernel, "available", lambda: None)
+    with pytest.raises(LoadNotHeldError, match="cannot hold"):
+        solve_instant(inst)
