@@ -206,6 +206,10 @@ class CardPlanner:
             initial, multipliers = _retimed(self._last, T, self.nlp)
             if self.NEWTON_RESOLVE:
                 newton = self._newton_resolve(goal, T, initial, multipliers)
+                if newton is not None and not newton["success"] and self.GOAL_SUBSTEPS > 1:
+                    newton = self._newton_substeps(
+                        self._last.get("goal"), goal, T, initial, multipliers, newton
+                    )
         else:
             initial, T = guesses[0]()
             multipliers = None
@@ -287,7 +291,7 @@ class CardPlanner:
                     f"{check.position_error * 1e3:.3g} mm",
                     **_diagnosis(raw),
                 )
-        self._last = {**raw, "duration": T_used}
+        self._last = {**raw, "duration": T_used, "goal": goal}
         return plan
 
     def _plan_longer(
@@ -539,6 +543,19 @@ class CardPlanner:
     #: before the longer motion planned.
     LONGER_FIRST = True
 
+    #: Steps of the goal in which a warm plan's Newton re-solve goes from the previous plan's
+    #: goal to the new one, each from the last one's solution (:meth:`_newton_substeps`),
+    #: where the direct re-solve failed; 1: none (IPOPT's warm start follows at once). The
+    #: card held still at N = 100, re-planned warm for contacts 2 mm from the last plan's (the
+    #: NLP benchmark's warm start), in 6 runs whose first guesses were perturbed by 1e-9
+    #: (relative; which local solution a cold plan ends in, and so whether Newton converges
+    #: from it, turned on such rounding): the direct re-solve failed in 4, and in 4 substeps
+    #: 3 of those converged (14 to 16 steps, 43-64 ms) to the cold plan's optimum, where
+    #: IPOPT's warm start and the cold plan after it had taken 4-7 s (2 substeps: none; 8:
+    #: the same 3). At N = 25 no number of substeps converged (6 runs). A substep that fails
+    #: ends the attempt: at most about 10 more Newton steps before IPOPT.
+    GOAL_SUBSTEPS = 4
+
     #: Whether a rotation goal is first solved directly at the final smoothing (see :meth:`plan`).
     DIRECT = True
 
@@ -713,6 +730,36 @@ class CardPlanner:
             primal_tol=PRIMAL_TOL if primal_tol is None else primal_tol,
             dual_tol=DUAL_TOL if dual_tol is None else dual_tol,
         )
+
+    def _newton_substeps(
+        self,
+        start: _Goal | None,
+        goal: _Goal,
+        T: float,
+        initial: dict[str, NDArray[np.float64]],
+        multipliers: tuple[NDArray[np.float64], NDArray[np.float64]],
+        failed: dict[str, Any],
+    ) -> dict[str, Any]:
+        """Newton's method from the previous plan (for goal ``start``) to ``goal`` in
+        :attr:`GOAL_SUBSTEPS` steps of the goal, each from the last one's solution, after the
+        direct re-solve ``failed``; the last re-solve's raw solution (successful only if
+        every substep converged), with the time and iterations of all, ``failed``'s too."""
+        raw, total_s, total_its = failed, failed["solve_time_s"], failed["iterations"]
+        k = self.GOAL_SUBSTEPS
+        for j in range(1, k + 1):
+            sub = goal if j == k else _between(start, goal, j / k)
+            if sub is None:  # no previous goal to start from
+                break
+            result = self._newton_resolve(sub, T, initial, multipliers)
+            if result is None:
+                break
+            raw = result
+            total_s += raw["solve_time_s"]
+            total_its += raw["iterations"]
+            if not raw["success"]:
+                break
+            initial, multipliers = dict(raw["arrays"]), (raw["lam_x"], raw["lam_g"])
+        return {**raw, "solve_time_s": total_s, "iterations": total_its}
 
     def _newton_solver(self) -> KKTNewton | None:
         """The Newton re-solver of the NLP in use (built on first use, one per NLP: the
@@ -957,6 +1004,24 @@ class CardPlanner:
 #: ``1/r``): as ``r**a`` (the step times rates squared: ``a = 1``; the step times a slip
 #: distance rate, one-homogeneous: ``a = 0``).
 _OBJECTIVE_POWER = {"nrb": 1, "effort": 1, "slip": 0}
+
+
+def _between(start: _Goal | None, goal: _Goal, fraction: float) -> _Goal | None:
+    """The goal ``fraction`` of the way from ``start`` to ``goal`` (rotation, contacts and
+    position each on the straight line), or ``None`` without a comparable ``start``."""
+    if start is None or (start.contacts is None) != (goal.contacts is None):
+        return None
+    if (start.position is None) != (goal.position is None):
+        return None
+
+    def on_line(a: Any, b: Any) -> Any:
+        return None if b is None else a + fraction * (b - a)
+
+    return _Goal(
+        start.theta + fraction * (goal.theta - start.theta),
+        on_line(start.contacts, goal.contacts),
+        on_line(start.position, goal.position),
+    )
 
 
 def _retimed(

@@ -677,3 +677,56 @@ def test_every_start_of_a_contact_goal_keeps_the_documented_duration():
         planner.plan(np.radians(-10.0), [[0.002, 0.014], [-0.002, -0.014]], warm=False)
     assert len(durations) >= 3  # the straight line, least effort, the thesis' motion, ...
     assert min(durations) == pytest.approx(default)
+
+
+def test_a_failed_warm_re_solve_goes_to_the_goal_in_substeps():
+    # The direct Newton re-solve made to fail: the planner goes from the last plan's goal to
+    # the new one in GOAL_SUBSTEPS steps of the goal (each from the last solution), and the
+    # plan is the one the direct re-solve finds where it converges (the same KKT point).
+    planner = CardPlanner(knots=16, contact_goal=True)
+    start = [[0.003, 0.015], [-0.003, -0.015]]
+    goal = np.array([[0.003, 0.016], [-0.003, -0.016]])
+    planner.plan(np.radians(-30), start, warm=False)
+    last = planner._last
+    direct = planner.plan(np.radians(-32), goal, warm=True)
+    assert planner._last["status"] == "Newton_Converged"
+    planner._last = last
+    resolve = planner._newton_resolve
+    goals = []
+
+    def first_fails(g, *args, **kwargs):
+        raw = resolve(g, *args, **kwargs)
+        goals.append(g)
+        return {**raw, "success": False, "status": "Forced"} if len(goals) == 1 else raw
+
+    planner._newton_resolve = first_fails
+    stepped = planner.plan(np.radians(-32), goal, warm=True)
+    k = CardPlanner.GOAL_SUBSTEPS
+    assert len(goals) == 1 + k
+    thetas = [g.theta for g in goals[1:]]
+    np.testing.assert_allclose(thetas, np.radians(-30) + np.radians(-2) * np.arange(1, k + 1) / k)
+    assert goals[-1] is goals[0]  # the last substep is the goal itself
+    assert planner._last["status"] == "Newton_Converged"
+    assert planner._last["iterations"] >= k
+    assert stepped.objective["value"] == pytest.approx(direct.objective["value"], rel=1e-6)
+    np.testing.assert_allclose(stepped.contacts_body[-1], goal, atol=1e-9)
+    assert stepped.verify().ok
+
+
+def test_a_failed_substep_leaves_the_warm_plan_to_ipopt():
+    # Every Newton re-solve made to fail: one direct attempt, one substep, then IPOPT's warm
+    # start plans the goal as before.
+    planner = CardPlanner(knots=10, contact_goal=True)
+    planner.plan(np.radians(-30), [[0.003, 0.015], [-0.003, -0.015]], warm=False)
+    resolve = planner._newton_resolve
+    calls = []
+
+    def fails(*args, **kwargs):
+        calls.append(1)
+        return {**resolve(*args, **kwargs), "success": False, "status": "Forced"}
+
+    planner._newton_resolve = fails
+    plan = planner.plan(np.radians(-32), [[0.003, 0.016], [-0.003, -0.016]], warm=True)
+    assert len(calls) == 2
+    assert not planner._last["status"].startswith("Newton")
+    assert plan.verify().ok
