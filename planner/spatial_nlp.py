@@ -54,6 +54,13 @@ __all__ = [
     "objective_weights",
 ]
 
+#: IPOPT's options for a homotopy stage started from the previous stage's solution (the warm
+#: solver): at most 100 iterations. Such stages took at most 43 (the NLP benchmark's two
+#: hemi-ellipsoid goals and a third, cold at N = 25, 50 and 100, 2-core AMD EPYC); one that
+#: wandered ran to IPOPT's 1000 (60 s at N = 100, a warm plan's second start), and the
+#: planner then used the previous stage's plan, as it does after any stage that fails.
+IPOPT_STAGE_OPTIONS: dict[str, Any] = {"ipopt.max_iter": 100}
+
 
 @dataclass(frozen=True)
 class HemiPlanProblem:
@@ -497,6 +504,8 @@ def build_hemi_plan_nlp(
         # A homotopy stage starts next to the previous stage's solution: an interior point
         # restarted at its default barrier would first push every active bound away.
         warm_options = {**derivatives, **WARM_START_OPTIONS.get(solver, {})}
+        if solver == "ipopt":
+            warm_options.update(IPOPT_STAGE_OPTIONS)
         warm_options.update(solver_options or {})
         warm = ca.nlpsol("hemi_plan_warm", solver, nlp, nlp_solver_options(solver, warm_options))
         # A start from another goal's plan may head into a long restoration phase (16 s

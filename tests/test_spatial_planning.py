@@ -246,3 +246,24 @@ def test_bad_goals_and_options_are_refused(planner):
         objective_weights({"time": 1.0, "effort": 1.0})
     with pytest.raises(InputError):
         objective_weights({"effort": -1.0})
+
+
+def test_a_homotopy_stage_from_the_last_stage_stops_at_its_own_iteration_limit(monkeypatch):
+    # A stage started from the previous stage's solution (the warm solver) runs under
+    # IPOPT_STAGE_OPTIONS' limit, not IPOPT's 1000: made 2 here, the second stage stops there
+    # and the planner keeps the first stage's plan.
+    import planner.spatial_nlp as spatial_nlp
+
+    monkeypatch.setattr(spatial_nlp, "IPOPT_STAGE_OPTIONS", {"ipopt.max_iter": 2})
+    planner = HemiEllipsoidPlanner(knots=6)
+    stages = planner._homotopy(
+        planner.nlp, np.radians(-20.0), np.full(3, 0.025), *_guess_and_time(planner)
+    )
+    assert planner._failed["status"] == "Maximum_Iterations_Exceeded"
+    assert planner._failed["smoothing"] == planner.SMOOTHING[1]
+    assert [raw["smoothing"] for raw in stages] == [planner.SMOOTHING[0]]
+
+
+def _guess_and_time(planner):
+    guess, T = planner._guess(np.radians(-20.0), None)
+    return T, guess, None
