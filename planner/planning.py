@@ -521,10 +521,10 @@ class CardPlanner:
     #: N = 50), and 4.9 → 6.9 s where it wandered too (−10°, (2, 14), N = 100); the same plans.
     #: :attr:`PROBING_OPTIONS` caps it at 150 iterations: its plans took at most 90 (with 300,
     #: that last goal took 13.7 s against 6.3 s). Not for the effort objective (the card held
-    #: still, which has no least-effort route): there the monotone rule stays next. At N = 100
-    #: the probing start's plan of the held-still goal stopped at IPOPT's acceptable level
-    #: (the monotone rule's converged), and warm re-plans from it took 376 iterations (4 s)
-    #: where they had taken 5 (the NLP benchmark).
+    #: still, which has no least-effort route): there the monotone rule stays next, as the
+    #: evidence above is for the NRB objective, and on the NLP benchmark's held-still goal at
+    #: N = 100 the probing start's plan stopped at IPOPT's acceptable level where the
+    #: monotone rule's converged.
     PROBE_AFTER_WANDERING = True
 
     #: Multiples of the default duration tried, in turn, when no motion of the default
