@@ -518,7 +518,8 @@ class CardPlanner:
     #: took 0.06-5× as many iterations (more on most). Whole plans (verified) of the five goals it
     #: changes: 13.3 → 6.9 s (−20°, contacts (3, 15) mm, N = 100), 20.5 → 14.8 s (−10°,
     #: (3, 15), N = 100), 7.5 → 5.6 s (−45°, (6, 18), N = 100), 5.5 → 3.0 s (−10°, (2, 14),
-    #: N = 50), and 4.9 → 6.9 s where it wandered too (−10°, (2, 14), N = 100); the same plans.
+    #: N = 50); 4.9 → 6.9 s where it wandered too (−10°, (2, 14), N = 100), and 8.2 → 9.9 s
+    #: where it did so over the longer motion (−10°, (4, 12), N = 50); the same plans.
     #: :attr:`PROBING_OPTIONS` caps it at 150 iterations: its plans took at most 90 (with 300,
     #: that last goal took 13.7 s against 6.3 s). Not for the effort objective (the card held
     #: still, which has no least-effort route): there the monotone rule stays next, as the
