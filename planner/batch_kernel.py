@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .compiled import native_library
+from .compiled import native_functions
 from .exceptions import InputError
 
 __all__ = ["MAX_COLUMNS", "NormalSolve", "available", "solve_normal_equations"]
@@ -133,13 +133,16 @@ def available() -> Any:
         _loaded = True
         # Strict IEEE arithmetic: the NaN and infinity tests above must not be folded away
         # (a CC defaulting to fast math would make a NaN input look like an answer).
-        library = native_library("planner_batch_kernel", SOURCE, INSTEAD, ("-fno-fast-math",))
-        if library is not None:
-            function = library.planner_batch_normal_solve
-            function.restype = ctypes.c_int
-            long, pointer = ctypes.c_long, ctypes.c_void_p
-            function.argtypes = [long] * 3 + [pointer] * 3 + [long, ctypes.c_double, pointer]
-            _kernel = function
+        long, pointer = ctypes.c_long, ctypes.c_void_p
+        signature = [long] * 3 + [pointer] * 3 + [long, ctypes.c_double, pointer]
+        functions = native_functions(
+            "planner_batch_kernel",
+            SOURCE,
+            INSTEAD,
+            ("-fno-fast-math",),
+            {"planner_batch_normal_solve": (ctypes.c_int, signature)},
+        )
+        _kernel = None if functions is None else functions[0]
     return _kernel
 
 

@@ -35,6 +35,7 @@ import tempfile
 import warnings
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 
@@ -43,7 +44,15 @@ try:
 except ImportError:  # not POSIX: no lock (concurrent compiles stay safe, only duplicated)
     fcntl = None  # type: ignore[assignment]
 
-__all__ = ["FLAGS", "CompileWarning", "cache_dir", "compiled", "compiler", "native_library"]
+__all__ = [
+    "FLAGS",
+    "CompileWarning",
+    "cache_dir",
+    "compiled",
+    "compiler",
+    "native_functions",
+    "native_library",
+]
 
 #: Flags of every compile. ``-O1``: as fast as ``-O2`` on these functions (measured on the
 #: hemi-ellipsoid's interval Hessian: 0.29 s per re-plan either way), compiled 3.5× quicker
@@ -143,6 +152,27 @@ def native_library(
     except OSError as exc:
         _warn_once(f"loading the compiled {name} failed ({_short(exc)})", instead)
         return None
+
+
+def native_functions(
+    name: str,
+    source: str,
+    instead: str,
+    flags: tuple[str, ...],
+    signatures: dict[str, tuple[Any, list[Any]]],
+) -> tuple[Any, ...] | None:
+    """The C functions of ``signatures`` (``{name: (restype, argtypes)}``, in order) from
+    ``source`` compiled and loaded by :func:`native_library`, or ``None`` where it cannot be."""
+    library = native_library(name, source, instead, flags)
+    if library is None:
+        return None
+    functions = []
+    for function_name, (restype, argtypes) in signatures.items():
+        function = getattr(library, function_name)
+        function.restype = restype
+        function.argtypes = list(argtypes)
+        functions.append(function)
+    return tuple(functions)
 
 
 def _library(

@@ -18,12 +18,13 @@ answers to rounding: ``tests/test_instant_kernel.py``).
 from __future__ import annotations
 
 import ctypes
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .compiled import native_library
+from .compiled import native_functions
 from .exceptions import InputError
 
 __all__ = [
@@ -31,6 +32,7 @@ __all__ = [
     "MAX_CONTACTS",
     "MAX_FREE",
     "RAN_AWAY",
+    "Objective",
     "available",
     "exact_newton",
     "min_dissipation",
@@ -350,55 +352,84 @@ _loaded = False
 
 
 def available() -> Any:
-    """The compiled kernel (loaded once per process), or ``None``."""
+    """The compiled kernel's two functions (exact Newton, continuation; loaded once per
+    process), or ``None``."""
     global _kernel, _loaded
     if not _loaded:
         _loaded = True
-        library = native_library("planner_instant_kernel", SOURCE, INSTEAD, FLAGS)
-        if library is not None:
-            function = library.planner_instant_exact_newton
-            function.restype = ctypes.c_int
-            function.argtypes = [ctypes.c_int64] * 2 + [ctypes.c_double] * 3
-            function.argtypes += [ctypes.c_void_p] * 2
-            continuation = library.planner_instant_min_dissipation
-            continuation.restype = ctypes.c_int
-            continuation.argtypes = [ctypes.c_int64] * 2 + [ctypes.c_double] * 2
-            continuation.argtypes += [ctypes.c_int64, ctypes.c_void_p, ctypes.c_double]
-            continuation.argtypes += [ctypes.c_void_p] * 2
-            _kernel = (function, continuation)
+        size, real, pointer = ctypes.c_int64, ctypes.c_double, ctypes.c_void_p
+        _kernel = native_functions(
+            "planner_instant_kernel",
+            SOURCE,
+            INSTEAD,
+            FLAGS,
+            {
+                "planner_instant_exact_newton": (
+                    ctypes.c_int,
+                    [size] * 2 + [real] * 3 + [pointer] * 2,
+                ),
+                "planner_instant_min_dissipation": (
+                    ctypes.c_int,
+                    [size] * 2 + [real] * 2 + [size, pointer, real] + [pointer] * 2,
+                ),
+            },
+        )
     return _kernel
 
 
+@dataclass(frozen=True)
+class Objective:
+    """An instant's minimum-dissipation objective in normalised units (see the C source).
+
+    Attributes:
+        JE: ``(3n, kf)`` the contacts' slip rates per free twist component.
+        base: ``(3n,)`` the slips with the free twist zero.
+        lam_weights: ``(n, 3)`` the diagonal of each contact's ``diag(1, 1, λ²)``.
+        force: ``(n,)`` the contacts' limit forces ``μ f_n``.
+        load: ``(kf,)`` the external load's free components.
+        power0: The load's power on the prescribed twist.
+        gradient_floor: The gradient size counted as converged.
+    """
+
+    JE: NDArray[np.float64]
+    base: NDArray[np.float64]
+    lam_weights: NDArray[np.float64]
+    force: NDArray[np.float64]
+    load: NDArray[np.float64]
+    power0: float
+    gradient_floor: float
+
+    def data(self, z: NDArray[np.float64]) -> tuple[int, int, NDArray[np.float64]]:
+        """``(n, kf, buffer)``: the kernel's contiguous input with the start ``z`` last
+        (where it leaves its answer), the sizes refused beyond its buffers."""
+        n, kf = self.force.size, z.size
+        if n > MAX_CONTACTS or kf > MAX_FREE:
+            raise InputError(
+                "force",
+                f"{n} contacts, {kf} free twist components",
+                f"at most {MAX_CONTACTS} contacts and {MAX_FREE} free components (the "
+                "kernel's buffers)",
+            )
+        parts = [self.JE.reshape(-1), self.base, self.lam_weights.reshape(-1), self.force]
+        return n, kf, np.concatenate([*parts, self.load, z], dtype=np.float64)
+
+
 def exact_newton(
-    kernel: Any,
-    JE: NDArray[np.float64],
-    base: NDArray[np.float64],
-    lam_weights: NDArray[np.float64],
-    force: NDArray[np.float64],
-    load: NDArray[np.float64],
-    power0: float,
-    gradient_floor: float,
-    stick: float,
-    z: NDArray[np.float64],
+    kernel: Any, objective: Objective, stick: float, z: NDArray[np.float64]
 ) -> tuple[int, NDArray[np.float64], int]:
-    """Newton's method from ``z`` on the objective of normalised ``(3n, kf)`` slip rates
-    ``JE``, slips at zero ``base`` ``(3n,)``, weights ``lam_weights`` ``(n, 3)``, limit forces
-    ``force`` ``(n,)`` and load ``load`` ``(kf,)`` with power ``power0`` on the prescribed
-    twist, while every slip size exceeds ``stick``, to ``gradient_floor``.
+    """Newton's method on ``objective`` from ``z`` while every contact's slip size exceeds
+    ``stick`` (normalised).
 
     Returns ``(status, z, iterations)``: :data:`CONVERGED` with the answer ``z``, or another
     status (see the C source) with the last iterate.
     """
-    n, kf = _sizes(force, z)
-    data = np.concatenate(
-        [JE.reshape(-1), base, lam_weights.reshape(-1), force, load, z], dtype=np.float64
-    )
+    n, kf, data = objective.data(z)
     steps = ctypes.c_int64(0)
     status = kernel[0](
         n,
         kf,
-        power0,
-        gradient_floor,
+        objective.power0,
+        objective.gradient_floor,
         stick,
         data.__array_interface__["data"][0],
         ctypes.addressof(steps),
@@ -408,34 +439,25 @@ def exact_newton(
 
 def min_dissipation(
     kernel: Any,
-    JE: NDArray[np.float64],
-    base: NDArray[np.float64],
-    lam_weights: NDArray[np.float64],
-    force: NDArray[np.float64],
-    load: NDArray[np.float64],
-    power0: float,
-    gradient_floor: float,
+    objective: Objective,
     smoothings: NDArray[np.float64],
     runaway: float,
     z: NDArray[np.float64],
 ) -> tuple[int, NDArray[np.float64], int]:
-    """The smoothing continuation from ``z`` (arguments as :func:`exact_newton`'s) through
-    ``smoothings`` in turn, refusing iterates beyond ``runaway``.
+    """The smoothing continuation on ``objective`` from ``z`` through ``smoothings`` in turn,
+    refusing iterates beyond ``runaway``.
 
     Returns ``(status, z, iterations)``: :data:`CONVERGED` with the last stage's answer, or
     :data:`RAN_AWAY` with the iterate that did.
     """
-    n, kf = _sizes(force, z)
-    data = np.concatenate(
-        [JE.reshape(-1), base, lam_weights.reshape(-1), force, load, z], dtype=np.float64
-    )
+    n, kf, data = objective.data(z)
     stages = np.ascontiguousarray(smoothings, dtype=np.float64)
     steps = ctypes.c_int64(0)
     status = kernel[1](
         n,
         kf,
-        power0,
-        gradient_floor,
+        objective.power0,
+        objective.gradient_floor,
         stages.size,
         stages.__array_interface__["data"][0],
         runaway,
@@ -443,16 +465,3 @@ def min_dissipation(
         ctypes.addressof(steps),
     )
     return int(status), data[-kf:].copy(), int(steps.value)
-
-
-def _sizes(force: NDArray[np.float64], z: NDArray[np.float64]) -> tuple[int, int]:
-    """The contacts and free components, refused beyond the kernel's buffers."""
-    n, kf = force.size, z.size
-    if n > MAX_CONTACTS or kf > MAX_FREE:
-        raise InputError(
-            "force",
-            f"{n} contacts, {kf} free twist components",
-            f"at most {MAX_CONTACTS} contacts and {MAX_FREE} free components (the kernel's "
-            "buffers)",
-        )
-    return n, kf

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .compiled import native_library
+from .compiled import native_functions
 
 __all__ = ["MAX_BLOCK", "MAX_COUPLED", "Eliminator", "available"]
 
@@ -183,16 +183,18 @@ def available() -> Any:
     global _kernel, _loaded
     if not _loaded:
         _loaded = True
-        library = native_library("planner_kkt_kernel", SOURCE, INSTEAD, FLAGS)
-        if library is not None:
-            function = library.planner_kkt_eliminate
-            function.restype = ctypes.c_int
-            # 64-bit sizes and indices on every platform (a C long is 32 bits on Windows).
-            function.argtypes = [ctypes.c_int64] * 3 + [ctypes.c_void_p] * 14
-            back = library.planner_kkt_back
-            back.restype = None
-            back.argtypes = [ctypes.c_int64] * 3 + [ctypes.c_void_p] * 4
-            _kernel = (function, back)
+        # 64-bit sizes and indices on every platform (a C long is 32 bits on Windows).
+        size, pointer = ctypes.c_int64, ctypes.c_void_p
+        _kernel = native_functions(
+            "planner_kkt_kernel",
+            SOURCE,
+            INSTEAD,
+            FLAGS,
+            {
+                "planner_kkt_eliminate": (ctypes.c_int, [size] * 3 + [pointer] * 14),
+                "planner_kkt_back": (None, [size] * 3 + [pointer] * 4),
+            },
+        )
     return _kernel
 
 

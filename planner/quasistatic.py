@@ -520,6 +520,19 @@ class _Scaled:
         return float(self.wext_hat @ self.v0_hat)
 
     @_once
+    def kernel_objective(self) -> instant_kernel.Objective:
+        """The objective's data as :mod:`planner.instant_kernel` takes it."""
+        return instant_kernel.Objective(
+            self.JE_hat,
+            self.slip_base,
+            self.lam_weights,
+            self.force_hat,
+            self.load_free,
+            self.load_power0,
+            self.gradient_floor,
+        )
+
+    @_once
     def gradient_floor(self) -> float:
         """The gradient size Newton counts as converged, 1e-12 of the loads."""
         return 1e-12 * (1.0 + float(np.abs(self.wext_hat).max(initial=0.0)))
@@ -643,17 +656,7 @@ def _min_dissipation(
         # The same iteration in C (planner.instant_kernel): from scratch it took 3.4 ms in
         # numpy, the first instant of every simulation.
         status, z, _ = instant_kernel.min_dissipation(
-            kernel,
-            sc.JE_hat,
-            sc.slip_base,
-            sc.lam_weights,
-            sc.force_hat,
-            sc.load_free,
-            sc.load_power0,
-            sc.gradient_floor,
-            stages,
-            _RUNAWAY,
-            z,
+            kernel, sc.kernel_objective, stages, _RUNAWAY, z
         )
         if status != instant_kernel.CONVERGED:
             raise _runaway(sc, z)
@@ -903,18 +906,7 @@ def _exact_newton(sc: _Scaled, z: NDArray[np.float64]) -> NDArray[np.float64] | 
     n, kf = sc.force_hat.size, z.size
     if kernel is None or n > instant_kernel.MAX_CONTACTS or kf > instant_kernel.MAX_FREE:
         return _exact_newton_numpy(sc, z)
-    status, answer, _ = instant_kernel.exact_newton(
-        kernel,
-        sc.JE_hat,
-        sc.slip_base,
-        sc.lam_weights,
-        sc.force_hat,
-        sc.load_free,
-        sc.load_power0,
-        sc.gradient_floor,
-        _WARM_STICK,
-        z,
-    )
+    status, answer, _ = instant_kernel.exact_newton(kernel, sc.kernel_objective, _WARM_STICK, z)
     return answer if status == instant_kernel.CONVERGED else None
 
 

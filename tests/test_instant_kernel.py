@@ -85,16 +85,7 @@ def test_the_kernel_reaches_numpys_answer_and_it_obeys_the_physics(n, spatial, l
 def _kernel_on(sc, z):
     """The kernel's ``(status, z, steps)`` from ``z`` on the scaled instant ``sc``."""
     return instant_kernel.exact_newton(
-        instant_kernel.available(),
-        sc.JE_hat,
-        sc.slip_base,
-        sc.lam_weights,
-        sc.force_hat,
-        sc.load_free,
-        sc.load_power0,
-        sc.gradient_floor,
-        quasistatic._WARM_STICK,
-        z,
+        instant_kernel.available(), sc.kernel_objective, quasistatic._WARM_STICK, z
     )
 
 
