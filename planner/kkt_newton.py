@@ -54,11 +54,16 @@ verified like any other. Measured at N = 50 (2-core AMD EPYC, the NLP benchmark'
 goals, one process, quiet machine), from the re-timed plan of a goal 5° away: 3 to 6 steps,
 5.6 to 10.5 ms a plan (median 7 ms), where IPOPT's warm start took 3 to 7 iterations and 38
 to 86 ms (on −58° at N = 10 the two objectives agree to 1e-7: ``tests/test_kkt_newton.py``);
-for a goal 0.5° further, 2 to 3 steps; the same goal again: about 1 ms. An iteration takes
-about 1.5 ms: the step 1 ms (the eliminated blocks, in C where it compiles:
-:mod:`planner.kkt_kernel`, 0.45 ms, numpy's batched solves twice that; the banded LU 0.3
-ms; numpy's assembly of the right-hand side and the band 0.2 ms), the derivatives at the
-trial point 0.15 ms and the Hessian 0.2 ms, the KKT residual 0.1 ms.
+for a goal 0.5° further, 2 to 3 steps; the same goal again: about 1 ms. Where it compiles,
+the step and the residual run in C (:mod:`planner.kkt_kernel`), the banded LU in LAPACK:
+an iteration takes about 1.15 ms at N = 50, the step 0.76 ms (its active sets, right-hand
+side and band built and its blocks eliminated 0.45 ms, the elimination 0.4 ms of it; the
+banded LU 0.28 ms; the new iterate 0.03 ms), the Hessian 0.21 ms, the derivatives at the
+trial point 0.14 ms, the KKT residual 0.03 ms. In numpy (no compiler) the step takes 1.27
+ms and the residual 0.11 ms. Moving the step's and the residual's numpy operations (about
+40 on arrays of a few thousand entries) into C made warm plans 11-14% quicker (N = 50: 6.6
+→ 5.8 ms and 8.0-8.3 → 7.0 ms for the NLP benchmark's two contact goals; N = 100: 8.8-9.3
+→ 8.0-8.2 ms and 20.4-22.0 → 17.9-19.2 ms).
 """
 
 from __future__ import annotations
@@ -322,7 +327,7 @@ class KKTNewton:
         self._block_is_variable = (place < 12) | (place >= _TWISTS_ROWS)
         self._A_is_variable = np.tile(self._block_is_variable, N)
         # The blocks' elimination in C where it can be compiled (planner.kkt_kernel).
-        self._eliminator = kkt_kernel.Eliminator.build(
+        eliminator = kkt_kernel.Eliminator.build(
             N,
             _ELIMINATED,
             nL,
@@ -341,6 +346,27 @@ class KKTNewton:
         self._eq = self.lbg == self.ubg
         self._fixed_mask = np.zeros(nv, dtype=bool)
         self._fixed_mask[fixed] = True
+        # The whole step and the residual in C where the kernel compiled; else numpy.
+        self._kernel = kkt_kernel.StepKernel.build(
+            eliminator,
+            nv=nv,
+            ng=ng,
+            nS=nS,
+            ldab=self._ldab,
+            width=2 * bw + 1,
+            eq=self._eq,
+            fixed=self._fixed_mask,
+            s_is_var=self._S_is_variable,
+            block_is_var=self._block_is_variable,
+            c_tgt=self._C.target,
+            c_src=self._C.source,
+            s_diag=self._S_diagonal,
+            kept=kept_all,
+            elim=eliminated.reshape(-1),
+            band_rows=self._band_rows,
+            jt_ptr=jt_rows,
+            jr=jr,
+        )
 
     def solve(
         self,
@@ -373,9 +399,7 @@ class KKTNewton:
             positive_scalar("dual_tol", dual_tol),
         )
         f, gf, g, jnz = self._first(x, parameters)
-        residual, converged = self._residual(
-            x, lam_x, lam_g, gf, g, self._jacobian_t(jnz, lam_g), tolerances
-        )
+        residual, converged, lam_x = self._measure(x, lam_x, None, lam_g, gf, g, jnz, tolerances)
         damping = PRIMAL_REGULARISATION
         hnz: NDArray[np.float64] | None = None
         while not converged:
@@ -393,10 +417,8 @@ class KKTNewton:
                 break
             x_trial, at_bound, lam_g_trial = step
             trial = self._first(x_trial, parameters)
-            jt_lam = self._jacobian_t(trial[3], lam_g_trial)
-            lam_x_trial = np.where(at_bound, -(trial[1] + jt_lam), 0.0)
-            trial_residual, trial_converged = self._residual(
-                x_trial, lam_x_trial, lam_g_trial, trial[1], trial[2], jt_lam, tolerances
+            trial_residual, trial_converged, lam_x_trial = self._measure(
+                x_trial, None, at_bound, lam_g_trial, trial[1], trial[2], trial[3], tolerances
             )
             if not trial_residual <= RESIDUAL_GROWTH * residual:
                 # A step along a nearly flat direction of the smoothed physics: damp and
@@ -424,6 +446,31 @@ class KKTNewton:
             "worst_violation": worst,
             "worst_constraint": where,
         }
+
+    def _measure(
+        self,
+        x: NDArray[np.float64],
+        lam_x: NDArray[np.float64] | None,
+        at_bound: NDArray[np.bool_] | None,
+        lam_g: NDArray[np.float64],
+        gf: NDArray[np.float64],
+        g: NDArray[np.float64],
+        jnz: NDArray[np.float64],
+        tolerances: tuple[float, float],
+    ) -> tuple[float, bool, NDArray[np.float64]]:
+        """:meth:`_residual` at an iterate: ``(residual, converged, λ_x)``, with ``λ_x`` as
+        given, or (a new iterate, ``at_bound`` given) the bounds' multipliers that make the
+        variables held at a bound stationary, 0 elsewhere. In C where it compiled."""
+        if self._kernel is not None:
+            bounds = (self.lbx, self.ubx, self.lbg, self.ubg)
+            return self._kernel.residual(x, lam_x, at_bound, lam_g, gf, g, jnz, bounds, tolerances)
+        jt_lam = self._jacobian_t(jnz, lam_g)
+        if at_bound is not None:
+            lam_x = np.where(at_bound, -(gf + jt_lam), 0.0)
+        if lam_x is None:
+            raise ValueError("lam_x or at_bound is needed")
+        residual, converged = self._residual(x, lam_x, lam_g, gf, g, jt_lam, tolerances)
+        return residual, converged, lam_x
 
     def _jacobian_t(
         self, jnz: NDArray[np.float64], lam: NDArray[np.float64]
@@ -504,6 +551,8 @@ class KKTNewton:
         convergence test checks.)"""
         nv, nS, nL = self.nv, self._nS, self._local.shape[1]
         values = np.concatenate((jnz, hnz))
+        if self._kernel is not None:
+            return self._step_in_c(self._kernel, values, x, lam_x, lam_g, gf, g, damping)
         g_up, g_lo = self._active(g, lam_g, self.lbg, self.ubg)
         x_up, x_lo = self._active(x, lam_x, self.lbx, self.ubx)
         g_up |= self._eq
@@ -529,11 +578,7 @@ class KKTNewton:
         ab[self._S_diagonal] += np.where(self._S_is_variable, damping, -CONSTRAINT_REGULARISATION)
         r_S = rhs[self._kept]
         r_A = rhs[self._eliminated]
-        if self._eliminator is not None:
-            diagonal = np.where(self._block_is_variable, damping, -CONSTRAINT_REGULARISATION)
-            solved = self._eliminator(values, diagonal, r_A, ab, r_S)
-        else:
-            solved = self._eliminated_in_numpy(values, damping, r_A, ab, r_S)
+        solved = self._eliminated_in_numpy(values, damping, r_A, ab, r_S)
         if solved is None:
             return None
         pinned = np.flatnonzero(identity[self._kept])
@@ -545,16 +590,40 @@ class KKTNewton:
         _, _, y, info = lapack.dgbsv(self.kl, self.ku, band, r_S, overwrite_ab=True)
         if info != 0 or not np.all(np.isfinite(y)):
             return None
-        if self._eliminator is not None:
-            z = self._eliminator.back(solved, y)
-        else:
-            z = solved[:, :, nL] - np.einsum("kij,kj->ki", solved[:, :, :nL], y[self._local])
+        z = solved[:, :, nL] - np.einsum("kij,kj->ki", solved[:, :, :nL], y[self._local])
         step = np.zeros(nv + self.ng)
         step[self._kept] = y
         step[self._eliminated.reshape(-1)] = z.reshape(-1)
         dx, lam_g_new = step[:nv], step[nv:]
         lam_g_new[~row_active] = 0.0  # exactly: the pinned rows' solution is 0 to rounding
         return x + dx, x_active, lam_g_new
+
+    def _step_in_c(
+        self,
+        kernel: kkt_kernel.StepKernel,
+        values: NDArray[np.float64],
+        x: NDArray[np.float64],
+        lam_x: NDArray[np.float64],
+        lam_g: NDArray[np.float64],
+        gf: NDArray[np.float64],
+        g: NDArray[np.float64],
+        damping: float,
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.float64]] | None:
+        """:meth:`_step` by the compiled kernel (:class:`planner.kkt_kernel.StepKernel`): the
+        same system, its banded LU here."""
+        bounds = (self.lbx, self.ubx, self.lbg, self.ubg)
+        system = kernel.system(
+            values, x, lam_x, lam_g, gf, g, bounds, damping, CONSTRAINT_REGULARISATION
+        )
+        if system is None:
+            return None
+        ab, r_S, solved, x_active, row_active = system
+        band = ab[:-1].reshape(self._nS, self._ldab).T
+        _, _, y, info = lapack.dgbsv(self.kl, self.ku, band, r_S, overwrite_ab=True)
+        if info != 0 or not np.all(np.isfinite(y)):
+            return None
+        x_new, lam_g_new = kernel.update(solved, y, x, row_active)
+        return x_new, x_active.view(np.bool_), lam_g_new
 
     def _eliminated_in_numpy(
         self,

@@ -100,13 +100,14 @@ def test_the_step_is_the_whole_kkt_systems(neighbour, elimination):
     """The reduced step (eliminated blocks, banded LU) against a dense solve of the whole
     regularised KKT system with the same active set, at an iterate where fingertip speed
     bounds are active (a small speed limit) and rows and bounds are pinned; the blocks
-    eliminated by the compiled kernel (planner.kkt_kernel) and by numpy."""
+    eliminated and the system assembled by the compiled kernel (planner.kkt_kernel), and by
+    numpy."""
     planner, last = neighbour
     nlp = planner.nlp
     newton = KKTNewton(nlp)
     if elimination == "numpy":
-        newton._eliminator = None
-    elif newton._eliminator is None:
+        newton._kernel = None
+    elif newton._kernel is None:
         pytest.skip("the kernel could not be compiled here")
     _, _, initial, (lam_x, lam_g), params = _start(planner, last, np.radians(-58))
     x = nlp.pack(initial)
@@ -337,12 +338,18 @@ def test_the_retimed_multipliers_keep_stationarity(objective):
     assert wrong > 10 * dual1
 
 
-def test_the_convergence_test_refuses_what_is_not_a_kkt_point(neighbour):
+@pytest.mark.parametrize("path", ["compiled", "numpy"])
+def test_the_convergence_test_refuses_what_is_not_a_kkt_point(neighbour, path):
     """At the neighbour's own solution the test passes; a multiplier of the wrong sign, a
-    bound violated, or a NaN anywhere (even in a variable nothing depends on) fails it."""
+    bound violated, or a NaN anywhere (even in a variable nothing depends on) fails it;
+    measured by the compiled kernel (planner.kkt_kernel) and by numpy."""
     planner, last = neighbour
     nlp = planner.nlp
     newton = KKTNewton(nlp)
+    if path == "numpy":
+        newton._kernel = None
+    elif newton._kernel is None:
+        pytest.skip("the kernel could not be compiled here")
     params = nlp.parameters(
         np.radians(-55), last["duration"], contacts_goal=CONTACTS, smoothing=3e-6
     )
@@ -351,8 +358,7 @@ def test_the_convergence_test_refuses_what_is_not_a_kkt_point(neighbour):
 
     def verdict(x, lam_x, lam_g):
         _, gf, g, jnz = newton._first(x, params)
-        jt = newton._jacobian_t(jnz, lam_g)
-        return newton._residual(x, lam_x, lam_g, gf, g, jt, (1e-6, 1e-6))
+        return newton._measure(x, lam_x, None, lam_g, gf, g, jnz, (1e-6, 1e-6))[:2]
 
     assert verdict(x, lam_x, lam_g)[1]
     # A speed row pushed as if it were at its limit (it is not): stationarity then fails
