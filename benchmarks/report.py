@@ -303,6 +303,14 @@ def _benchmarks(which: str) -> list[str]:
         drop=("Goal sets", "How it is measured", "Per goal set, method, N and start", "Methods"),
     )
     lines += [
+        "### Cold card plans: where the time goes",
+        "",
+        "Full report: [cold_breakdown.md](cold_breakdown.md) (CSV: `cold_breakdown.csv`; "
+        "`python benchmarks/cold_breakdown.py`, not re-run by `--benchmarks`).",
+        "",
+    ]
+    lines += _embedded("cold_breakdown", level=4)
+    lines += [
         "### Compiled interval derivatives",
         "",
         "Full report: [compiled_timing.md](compiled_timing.md) (CSV: `compiled_timing.csv`; "
