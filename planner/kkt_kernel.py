@@ -554,6 +554,7 @@ class StepKernel:
             nC=self._arrays["c_tgt"].size,
         )
         self.sizes = sizes
+        self._check_layout()
         self._layout = _Layout(
             *(sizes[k] for k in _SIZES),
             *(None if k in _BOUNDS else _address(self._arrays[k]) for k in _POINTERS),
@@ -561,6 +562,47 @@ class StepKernel:
         self._layout_address = ctypes.addressof(self._layout)
         self._bounds: tuple[Any, ...] = ()
         self._bound_copies: tuple[NDArray[np.float64], ...] = ()
+
+    def _check_layout(self) -> None:
+        """Every index the C code follows lands inside its array (else ``ValueError``), and
+        the least sizes of the per-call arrays it reads by index are recorded."""
+        n, a = self.sizes, self._arrays
+        unified, band = n["nv"] + n["ng"], n["nS"] * n["ldab"] + 1
+        expected = {
+            "eq": (n["ng"], 2),
+            "fixed": (n["nv"], 2),
+            "s_is_var": (n["nS"], 2),
+            "block_is_var": (n["E"], 2),
+            "c_src": (n["nC"], None),
+            "s_diag": (n["nS"], band),
+            "kept": (n["nS"], unified),
+            "elim": (n["N"] * n["E"], unified),
+            "c_tgt": (n["nC"], band),
+            "band_rows": (n["nS"] * n["width"], band),
+            "jt_ptr": (n["nv"] + 1, None),
+            "jr": (None, n["ng"]),
+        }
+        for name, (size, bound) in expected.items():
+            v = a[name]
+            if size is not None and v.size != size:
+                raise ValueError(f"the layout's {name} has {v.size} entries, not {size}")
+            if bound is not None and v.size and (v.min() < 0 or v.max() >= bound):
+                raise ValueError(f"the layout's {name} points outside 0..{bound - 1}")
+        ptr = a["jt_ptr"]
+        if ptr[0] != 0 or np.any(np.diff(ptr) < 0) or ptr[-1] != a["jr"].size:
+            raise ValueError("the layout's jt_ptr is not a column pointer of jr")
+        sources = [
+            a["c_src"],
+            *(e[2] for e in (self.eliminator.a_entries, self.eliminator.b_entries)),
+        ]
+        self._values_size = 1 + max((int(v.max()) for v in sources if v.size), default=-1)
+        self._jnz_size = int(ptr[-1])
+
+    def _sized(self, named: dict[str, tuple[NDArray[Any], int]]) -> None:
+        """Refuse (``ValueError``) an array with fewer entries than the C code reads."""
+        for name, (array, least) in named.items():
+            if array.size < least:
+                raise ValueError(f"{name} has {array.size} entries; the layout reads {least}")
 
     def _bind(self, bounds: tuple[NDArray[np.float64], ...]) -> None:
         """Point the layout at the bounds ``(lbx, ubx, lbg, ubg)`` (contiguous float64 copies
@@ -614,6 +656,10 @@ class StepKernel:
         rhs = np.empty(n["nv"] + n["ng"])
         x_active, row_active = np.empty(n["nv"], np.uint8), np.empty(n["ng"], np.uint8)
         inputs = [_float(a) for a in (values, x, lam_x, lam_g, gf, g)]
+        nv, ng = n["nv"], n["ng"]
+        least = (self._values_size, nv, nv, ng, nv, ng)
+        names = ("values", "x", "lam_x", "lam_g", "gf", "g")
+        self._sized({k: (v, m) for k, v, m in zip(names, inputs, least, strict=True)})
         self._bind(bounds)
         status = self._functions[2](
             self._layout_address,
@@ -636,7 +682,13 @@ class StepKernel:
         """``(x + dx, λ_g⁺)`` from the kept system's solution ``y``: the eliminated unknowns
         by back substitution, inactive rows' multipliers exactly 0."""
         x_new, lam_new = np.empty(self.sizes["nv"]), np.empty(self.sizes["ng"])
-        arrays = (solved, _float(y), _float(x), row_active, x_new, lam_new)
+        n = self.sizes
+        if solved.shape != (n["N"], n["E"], n["nL"] + 1) or not solved.flags.c_contiguous:
+            raise ValueError("the eliminated blocks do not fit the kernel")
+        y, x = _float(y), _float(x)
+        row_active = np.ascontiguousarray(row_active, dtype=np.uint8)
+        self._sized({"y": (y, n["nS"]), "x": (x, n["nv"]), "row_active": (row_active, n["ng"])})
+        arrays = (solved, y, x, row_active, x_new, lam_new)
         self._functions[3](self._layout_address, *(_address(a) for a in arrays))
         return x_new, lam_new
 
@@ -665,6 +717,11 @@ class StepKernel:
             lam = np.empty(self.sizes["nv"])
             bound = np.ascontiguousarray(at_bound, dtype=np.uint8)
         inputs = [_float(a) for a in (x, lam_g, gf, g, jnz)]
+        nv, ng = self.sizes["nv"], self.sizes["ng"]
+        least = (nv, ng, nv, ng, self._jnz_size)
+        names = ("x", "lam_g", "gf", "g", "jnz")
+        self._sized({k: (v, m) for k, v, m in zip(names, inputs, least, strict=True)})
+        self._sized({"lam_x": (lam, nv)} if bound is None else {"at_bound": (bound, nv)})
         self._bind(bounds)
         value = self._functions[4](
             self._layout_address,

@@ -340,3 +340,35 @@ def test_the_kernels_sign_test_is_numpys_at_a_kkt_point():
     # The sign part is the residual: the largest wrong multiplier over the dual scale.
     scale = 1e-6 * (1 + np.abs(gf).max())
     assert rn == pytest.approx(np.abs(lam_x[off]).max() / scale, rel=1e-12)
+
+
+def test_arrays_too_short_for_the_step_kernel_are_refused():
+    """The C code reads by index: a per-call array shorter than the layout reads, or a
+    layout that points outside its arrays, is refused before any C runs."""
+    newton, x, lam_x, lam_g, gf, g, jnz, hnz = _generic_point(OPTIONS[0])
+    kernel = newton._kernel
+    values = np.concatenate((jnz, hnz))
+    bounds = (newton.lbx, newton.ubx, newton.lbg, newton.ubg)
+    reg = CONSTRAINT_REGULARISATION
+    with pytest.raises(ValueError, match="values has"):
+        kernel.system(values[:-5], x, lam_x, lam_g, gf, g, bounds, 1e-9, reg)
+    with pytest.raises(ValueError, match="lam_g has"):
+        kernel.system(values, x, lam_x, lam_g[:-1], gf, g, bounds, 1e-9, reg)
+    with pytest.raises(ValueError, match="jnz has"):
+        kernel.residual(x, lam_x, None, lam_g, gf, g, jnz[:-1], bounds, (1e-6, 1e-6))
+    with pytest.raises(ValueError, match="at_bound has"):
+        kernel.residual(x, None, np.zeros(3, bool), lam_g, gf, g, jnz, bounds, (1e-6, 1e-6))
+    system = kernel.system(values, x, lam_x, lam_g, gf, g, bounds, 1e-9, reg)
+    assert system is not None
+    _, _, solved, _, row_active = system
+    with pytest.raises(ValueError, match="y has"):
+        kernel.update(solved, np.zeros(3), x, row_active)
+    with pytest.raises(ValueError, match="do not fit"):
+        kernel.update(solved[:-1], np.zeros(newton._nS), x, row_active)
+    # A layout pointing outside its arrays.
+    layout = dict(kernel._arrays)
+    layout.update({k: kernel.sizes[k] for k in ("nv", "ng", "nS", "ldab", "width")})
+    layout["kept"] = layout["kept"].copy()
+    layout["kept"][0] = kernel.sizes["nv"] + kernel.sizes["ng"]
+    with pytest.raises(ValueError, match="kept points outside"):
+        kkt_kernel.StepKernel.build(kernel.eliminator, **layout)
