@@ -7,7 +7,9 @@ a problem of three (planar) or six (spatial) unknowns. In numpy each step is two
 on arrays of a handful of numbers, about 0.1 ms, and a re-simulation of a plan at N = 50
 (:meth:`planner.plan.Plan.verify`, about 1300 instants) spent most of its second there. This
 C function runs the same iteration (the same objective, step, damping, line search and
-stopping tests) on the same normalised data.
+stopping tests) on the same normalised data; :func:`instant_twist` also normalises the
+instant and restores the answer's units in C (in Python that cost twice the iteration:
+verification at N = 50 went from 0.70 to 0.46 s).
 
 Compiled once per machine like :mod:`planner.kkt_kernel` (:mod:`planner.compiled`: the same
 cache, compiler and ``PLANNER_COMPILE`` switch) and called through :mod:`ctypes`; where no
@@ -18,6 +20,7 @@ answers to rounding: ``tests/test_instant_kernel.py``).
 from __future__ import annotations
 
 import ctypes
+import functools
 from dataclasses import dataclass
 from typing import Any
 
@@ -35,6 +38,7 @@ __all__ = [
     "Objective",
     "available",
     "exact_newton",
+    "instant_twist",
     "min_dissipation",
 ]
 
@@ -241,11 +245,10 @@ static void newton_step(int64_t m, const double *H, const double *g, double *ste
    the answer in z; 1 a contact sticks at the start; 2 a non-finite gradient or Hessian; 3 a
    line search failed (a contact would stick, or no descent); 4 the iteration limit; -1 the
    sizes exceed the buffers. *iterations: the Newton steps taken. */
-int planner_instant_exact_newton(int64_t n, int64_t kf, double power0, double floor_,
-                                 double stick, double *data, int64_t *iterations) {
-    const double *JE = data, *base = JE + 3 * n * kf, *lw = base + 3 * n;
-    const double *force = lw + 3 * n, *load = force + n;
-    double *z = (double *)load + kf;
+static int exact_newton(int64_t n, int64_t kf, const double *JE, const double *base,
+                        const double *lw, const double *force, const double *load,
+                        double power0, double floor_, double stick, double *z,
+                        int64_t *iterations) {
     double f0, g[MAX_K], H[MAX_K * MAX_K], step[MAX_K], trial[MAX_K];
     double previous = INFINITY;
     int64_t it, j;
@@ -290,6 +293,124 @@ int planner_instant_exact_newton(int64_t n, int64_t kf, double power0, double fl
         }
     }
     return 4;
+}
+
+int planner_instant_exact_newton(int64_t n, int64_t kf, double power0, double floor_,
+                                 double stick, double *data, int64_t *iterations) {
+    const double *JE = data, *base = JE + 3 * n * kf, *lw = base + 3 * n;
+    const double *force = lw + 3 * n, *load = force + n;
+    *iterations = 0;
+    if (n < 1 || n > MAX_N || kf < 1 || kf > MAX_K) return -1;
+    return exact_newton(n, kf, JE, base, lw, force, load, power0, floor_, stick,
+                        (double *)load + kf, iterations);
+}
+
+/* planner.quasistatic.solve_instant_twist's fast path, from the instant in SI units: the
+   normalisation of planner.quasistatic._Scaled.of, exact_newton from the guess, and the
+   answer in SI units again. data, contiguous (one buffer: each pointer passed through ctypes
+   costs more than the iteration): J (3n x k, row-major; k = 3 planar, 6 spatial), u (3n),
+   force (n), lam (n), wext (k), prescribed (k: the prescribed twist components, NaN where
+   free), twist (k: in, the guess; out, the answer), slips (3n, out), the Newton steps taken
+   (1, out). Returns exact_newton's status (0: the answer; twist and slips are written only
+   then), or -1 for sizes beyond the buffers or no free component. */
+int planner_instant_twist(int64_t n, int64_t k, double stick, double *data) {
+    const double *J = data, *u = J + 3 * n * k, *force = u + 3 * n, *lam = force + n;
+    const double *wext = lam + n, *prescribed = wext + k;
+    double *twist = (double *)prescribed + k, *slips = twist + k, *steps = slips + 3 * n;
+    int64_t iterations[1] = {0};
+    double JE[3 * MAX_N * MAX_K], base[3 * MAX_N], lw[3 * MAX_N], force_hat[MAX_N];
+    double load[MAX_K], z[MAX_K], ts[MAX_K], v0[MAX_K];
+    double length = 0.0, speed = 0.0, force0 = 0.0, power0 = 0.0, wmax = 0.0;
+    int64_t i, j, r, kf = 0, free_[MAX_K];
+    int status;
+    *steps = 0.0;
+    if (n < 1 || n > MAX_N || (k != 3 && k != 6)) return -1;
+    /* the rotational twist components: 2 (planar), 3..5 (spatial); each contact's third */
+#define ROT_V(j) (k == 3 ? (j) == 2 : (j) >= 3)
+    for (j = 0; j < k; ++j) {
+        free_[j] = isnan(prescribed[j]);
+        kf += free_[j];
+    }
+    if (kf == 0) return -1;
+    /* the length scale: the largest lever (a contact translation per object rotation) or
+       λ; the speed scale: the largest fingertip speed or spin times length, or prescribed
+       component (rotations times length); the force scale: the largest limit force */
+    for (r = 0; r < 3 * n; ++r)
+        if (r % 3 != 2)
+            for (j = 0; j < k; ++j)
+                if (ROT_V(j) && fabs(J[r * k + j]) > length) length = fabs(J[r * k + j]);
+    for (i = 0; i < n; ++i)
+        if (lam[i] > length) length = lam[i];
+    if (!(length > 0.0)) length = 1.0;
+    {
+        double spin = 0.0;
+        for (r = 0; r < 3 * n; ++r) {
+            double a = fabs(u[r]);
+            if (r % 3 != 2) {
+                if (a > speed) speed = a;
+            } else if (a > spin) {
+                spin = a;
+            }
+        }
+        if (length * spin > speed) speed = length * spin;
+    }
+    for (j = 0; j < k; ++j)
+        if (!free_[j]) {
+            double a = fabs(prescribed[j]) * (ROT_V(j) ? length : 1.0);
+            if (a > speed) speed = a;
+        }
+    if (!(speed > 0.0)) speed = 1.0;
+    for (i = 0; i < n; ++i)
+        if (force[i] > force0) force0 = force[i];
+    if (!(force0 > 0.0)) force0 = 1.0;
+    for (j = 0; j < k; ++j) {
+        ts[j] = ROT_V(j) ? speed / length : speed;
+        v0[j] = free_[j] ? 0.0 : prescribed[j] / ts[j];
+    }
+    /* J_hat = J ts / cs; its free columns (JE), the slips at z = 0 (base) */
+    for (r = 0; r < 3 * n; ++r) {
+        double cs = r % 3 == 2 ? speed / length : speed, e = u[r] / cs;
+        int64_t a = 0;
+        for (j = 0; j < k; ++j) {
+            double jh = J[r * k + j] * ts[j] / cs;
+            if (free_[j])
+                JE[r * kf + a++] = jh;
+            else
+                e -= jh * v0[j];
+        }
+        base[r] = e;
+        lw[r] = r % 3 == 2 ? (lam[r / 3] / length) * (lam[r / 3] / length) : 1.0;
+    }
+    for (i = 0; i < n; ++i) force_hat[i] = force[i] / force0;
+    {
+        int64_t a = 0;
+        for (j = 0; j < k; ++j) {
+            double w = wext[j] / (ROT_V(j) ? force0 * length : force0);
+            if (fabs(w) > wmax || isnan(w)) wmax = fabs(w);
+            if (free_[j]) {
+                load[a] = w;
+                z[a++] = twist[j] / ts[j];
+            } else {
+                power0 += w * v0[j];
+            }
+        }
+    }
+    status = exact_newton(n, kf, JE, base, lw, force_hat, load, power0,
+                          1e-12 * (1.0 + wmax), stick, z, iterations);
+    *steps = (double)iterations[0];
+    if (status != 0) return status;
+    {
+        int64_t a = 0;
+        for (j = 0; j < k; ++j) twist[j] = (free_[j] ? z[a++] : v0[j]) * ts[j];
+    }
+    for (r = 0; r < 3 * n; ++r) {
+        double e = base[r];
+        int64_t a;
+        for (a = 0; a < kf; ++a) e -= JE[r * kf + a] * z[a];
+        slips[r] = e * (r % 3 == 2 ? speed / length : speed);
+    }
+#undef ROT_V
+    return 0;
 }
 
 /* planner.quasistatic._min_dissipation: damped Newton on the objective smoothed by each of
@@ -352,8 +473,8 @@ _loaded = False
 
 
 def available() -> Any:
-    """The compiled kernel's two functions (exact Newton, continuation; loaded once per
-    process), or ``None``."""
+    """The compiled kernel's three functions (exact Newton, continuation, the instant's twist
+    from its SI data; loaded once per process), or ``None``."""
     global _kernel, _loaded
     if not _loaded:
         _loaded = True
@@ -372,6 +493,7 @@ def available() -> Any:
                     ctypes.c_int,
                     [size] * 2 + [real] * 2 + [size, pointer, real] + [pointer] * 2,
                 ),
+                "planner_instant_twist": (ctypes.c_int, [size] * 2 + [real, pointer]),
             },
         )
     return _kernel
@@ -465,3 +587,72 @@ def min_dissipation(
         ctypes.addressof(steps),
     )
     return int(status), data[-kf:].copy(), int(steps.value)
+
+
+@functools.lru_cache(maxsize=8)
+def _all_free_marks(k: int) -> NDArray[np.float64]:
+    """``(k,)`` NaN: no twist component prescribed (read-only, shared)."""
+    marks = np.full(k, np.nan)
+    marks.flags.writeable = False
+    return marks
+
+
+def instant_twist(
+    kernel: Any,
+    jacobian: NDArray[np.float64],
+    fingertip_twists: NDArray[np.float64],
+    force: NDArray[np.float64],
+    lam: NDArray[np.float64],
+    external_wrench: NDArray[np.float64],
+    prescribed: dict[int, float],
+    guess: NDArray[np.float64],
+    stick: float,
+) -> tuple[int, NDArray[np.float64], NDArray[np.float64], int]:
+    """An instant's object twist and slips by Newton's method from ``guess``, all in C: the
+    normalisation (:class:`planner.quasistatic._Scaled`), the iteration of
+    :func:`exact_newton` while every contact's normalised slip size exceeds ``stick``, and
+    the answer in SI units.
+
+    Args:
+        jacobian: ``(3n, k)`` the grasp Jacobian (``k`` = 3 or 6).
+        fingertip_twists: ``(3n,)`` [m/s, rad/s] (this and the other arrays one-dimensional).
+        force, lam: ``(n,)`` the contacts' limit forces [N] and ``λ`` [m].
+        external_wrench: ``(k,)`` [N, N·m].
+        prescribed: ``{component: value}`` of the twist fixed from outside.
+        guess: ``(k,)`` the starting twist [m/s, rad/s] (its prescribed components unused).
+        stick: The normalised slip size below which a contact counts as sticking.
+
+    Returns ``(status, twist (k,) [m/s, rad/s], slips (n, 3), iterations)``: the answer where
+    ``status`` is :data:`CONVERGED`; else no answer (the outputs are then meaningless).
+    """
+    m, k = jacobian.shape
+    n = m // 3
+    if n > MAX_CONTACTS or k not in (3, 6):
+        raise InputError(
+            "jacobian",
+            f"array of shape {jacobian.shape}",
+            f"shape (3n, 3) or (3n, 6) with n at most {MAX_CONTACTS} (the kernel's buffers)",
+        )
+    if prescribed:
+        marks = np.full(k, np.nan)
+        for i, v in prescribed.items():
+            marks[i] = v
+    else:
+        marks = _all_free_marks(k)
+    parts = (jacobian.reshape(-1), fingertip_twists, force, lam, external_wrench, marks, guess)
+    try:
+        data = np.concatenate((*parts, np.empty(3 * n + 1)), dtype=np.float64)
+    except ValueError:  # not one-dimensional (np.ravel would cost more than the iteration)
+        raise InputError(
+            "fingertip_twists, force, lam, external_wrench, guess",
+            f"shapes {[np.shape(a) for a in parts[1:5]] + [np.shape(guess)]}",
+            "one-dimensional arrays",
+        ) from None
+    if data.size != m * k + 2 * m + 2 * n + 3 * k + 1:  # a part of the wrong size: which
+        names = ("fingertip_twists", "force", "lam", "external_wrench", "", "guess")
+        for name, a, size in zip(names, parts[1:], (m, n, n, k, k, k), strict=True):
+            if np.size(a) != size:
+                raise InputError(name, f"{np.size(a)} entries", f"{size} entries")
+    status = kernel[2](n, k, stick, data.__array_interface__["data"][0])
+    out = data[-(k + 3 * n + 1) :]
+    return int(status), out[:k].copy(), out[k:-1].reshape(n, 3).copy(), int(out[-1])

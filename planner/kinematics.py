@@ -97,7 +97,11 @@ def _planar_jacobian(
     """:func:`planar_grasp_jacobian` of checked arrays: contact points ``r`` ``(..., n, 2)``
     relative to the reference point [m], ``cos φ_i`` and ``sin φ_i`` broadcasting to
     ``(..., n)`` (the simulator's stages: thousands of Jacobians a motion)."""
-    lead, n = np.broadcast_shapes(r.shape[:-1], np.shape(cos))[:-1], r.shape[-2]
+    n = r.shape[-2]
+    if isinstance(cos, float) and isinstance(sin, float):  # one frame angle for all (cheaper)
+        lead = r.shape[:-2]
+    else:
+        lead = np.broadcast_shapes(r.shape[:-1], np.shape(cos))[:-1]
     # Row block i: [R(φ)ᵀ, R(φ)ᵀ (ẑ × r)] over [0 0 1], with ẑ × r = (−r_y, r_x), written
     # entry by entry (the products of small stacked matrices cost more than the arithmetic).
     J = np.zeros((*lead, n, 3, 3))

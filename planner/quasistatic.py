@@ -276,11 +276,29 @@ def solve_instant_twist(
     construction for sliding contacts. Otherwise :func:`solve_instant` solves and checks it.
     """
     if initial_twist is not None and instant.free.any():
-        sc = _Scaled.of(instant)
-        z = _exact_newton(sc, (initial_twist / sc.twist_scale)[instant.free])
-        if z is not None:
-            s = sc.slips(z) * sc.contact_scale.reshape(-1, 3)
-            return sc.twist(z) * sc.twist_scale, s
+        kernel = instant_kernel.available()
+        if kernel is not None and instant.n_contacts <= instant_kernel.MAX_CONTACTS:
+            # The normalisation, Newton and the answer's units in one C call: in Python the
+            # normalisation alone cost twice the iteration (re-simulations make thousands).
+            status, V, s, _ = instant_kernel.instant_twist(
+                kernel,
+                instant.jacobian,
+                instant.fingertip_twists,
+                instant.force,
+                instant.lam,
+                instant.external_wrench,
+                instant.prescribed,
+                initial_twist,
+                _WARM_STICK,
+            )
+            if status == instant_kernel.CONVERGED:
+                return V, s
+        else:
+            sc = _Scaled.of(instant)
+            z = _exact_newton(sc, (initial_twist / sc.twist_scale)[instant.free])
+            if z is not None:
+                s = sc.slips(z) * sc.contact_scale.reshape(-1, 3)
+                return sc.twist(z) * sc.twist_scale, s
     sol = solve_instant(instant, initial_twist=initial_twist)
     return sol.object_twist, sol.slips
 

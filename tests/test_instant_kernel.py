@@ -132,6 +132,131 @@ def test_too_many_contacts_are_left_to_numpy(monkeypatch):
     assert not calls
 
 
+def _numpy_instant_twist(inst, guess):
+    """:func:`planner.quasistatic.solve_instant_twist`'s numpy path: the normalisation, the
+    numpy iteration and the answer in SI units, or None."""
+    sc = quasistatic._Scaled.of(inst)
+    z = quasistatic._exact_newton_numpy(sc, (guess / sc.twist_scale)[inst.free])
+    if z is None:
+        return None
+    return sc.twist(z) * sc.twist_scale, sc.slips(z) * sc.contact_scale.reshape(-1, 3)
+
+
+def _instant_twist(inst, guess):
+    """The kernel's ``(status, twist, slips, steps)`` on the instant ``inst`` from ``guess``."""
+    return instant_kernel.instant_twist(
+        instant_kernel.available(),
+        inst.jacobian,
+        inst.fingertip_twists,
+        inst.force,
+        inst.lam,
+        inst.external_wrench,
+        inst.prescribed,
+        guess,
+        quasistatic._WARM_STICK,
+    )
+
+
+@pytest.mark.parametrize(("n", "spatial", "load", "prescribe"), CASES)
+def test_the_instant_in_si_units_reaches_numpys_answer_and_obeys_the_physics(
+    n, spatial, load, prescribe
+):
+    rng = np.random.default_rng(1000 + 100 * n + 10 * spatial + 2 * load + prescribe)
+    failures = 0
+    for _ in range(5):
+        inst, sc, answer = _sliding_instant(rng, n, spatial, load, prescribe)
+        k = inst.jacobian.shape[1]
+        # A neighbouring answer in SI units (its prescribed components are not read).
+        near = answer * (1 + rng.normal(0, 0.02, answer.size)) + rng.normal(0, 1e-3, answer.size)
+        guess = rng.normal(0, 1, k) * sc.twist_scale
+        guess[inst.free] = near * sc.twist_scale[inst.free]
+        status, V, slips, steps = _instant_twist(inst, guess)
+        reference = _numpy_instant_twist(inst, guess)
+        if reference is None:  # numpy's line search fails from here too: no answer either way
+            assert status != instant_kernel.CONVERGED
+            failures += 1
+            continue
+        assert status == instant_kernel.CONVERGED
+        assert steps >= 1
+        V_ref, slips_ref = reference
+        np.testing.assert_allclose(V / sc.twist_scale, V_ref / sc.twist_scale, rtol=0, atol=1e-8)
+        scale = sc.contact_scale.reshape(-1, 3)
+        np.testing.assert_allclose(slips / scale, slips_ref / scale, rtol=0, atol=1e-8)
+        # Prescribed components as prescribed, the slips compatible with the twist.
+        for i, v in inst.prescribed.items():
+            assert V[i] == pytest.approx(v, rel=1e-14, abs=0)
+        compat = inst.fingertip_twists - inst.jacobian @ V - slips.reshape(-1)
+        assert np.abs(compat / sc.contact_scale).max() < 1e-12
+        # The answer: every contact condition holds at that twist.
+        z = (V / sc.twist_scale)[inst.free]
+        assert sc.solution_from_twist(z, "min-dissipation", 0.0).max_residual() < 1e-9
+        # solve_instant_twist takes this path, and returns this answer.
+        V_public, slips_public = quasistatic.solve_instant_twist(inst, guess)
+        np.testing.assert_array_equal(V_public, V)
+        np.testing.assert_array_equal(slips_public, slips)
+    assert failures <= 1
+
+
+def test_an_instant_starting_where_a_contact_sticks_is_refused_and_solved_in_full():
+    rng = np.random.default_rng(13)
+    inst, sc, _ = _sliding_instant(rng, 2, False)
+    J0 = sc.JE_hat[:3]
+    stuck = np.linalg.lstsq(J0, sc.slip_base[:3], rcond=None)[0]  # contact 0 does not slip
+    guess = sc.twist(stuck) * sc.twist_scale
+    assert _instant_twist(inst, guess)[0] == 1
+    assert _numpy_instant_twist(inst, guess) is None
+    # solve_instant_twist then solves the instant in full: the checked solution's twist.
+    V, _ = quasistatic.solve_instant_twist(inst, guess)
+    np.testing.assert_allclose(V, solve_instant(inst, initial_twist=guess).object_twist)
+
+
+def test_an_instant_from_a_nan_guess_or_with_nothing_free_gives_no_answer():
+    rng = np.random.default_rng(14)
+    inst, sc, answer = _sliding_instant(rng, 3, True)
+    guess = sc.twist(answer) * sc.twist_scale
+    guess[0] = np.nan
+    assert _instant_twist(inst, guess)[0] != instant_kernel.CONVERGED
+    fixed = MotionInstant(
+        inst.jacobian,
+        inst.fingertip_twists,
+        inst.surfaces,
+        prescribed={i: 0.0 for i in range(inst.jacobian.shape[1])},
+    )
+    assert _instant_twist(fixed, np.zeros(6))[0] == -1
+
+
+def test_instant_arrays_of_the_wrong_size_or_shape_are_refused_by_name():
+    rng = np.random.default_rng(15)
+    inst, sc, answer = _sliding_instant(rng, 2, False)
+    guess = sc.twist(answer) * sc.twist_scale
+    kernel = instant_kernel.available()
+    args = [inst.jacobian, inst.fingertip_twists, inst.force, inst.lam, inst.external_wrench]
+    with pytest.raises(InputError, match="guess"):
+        instant_kernel.instant_twist(kernel, *args, {}, guess[:2], 1e-4)
+    with pytest.raises(InputError, match="lam"):
+        instant_kernel.instant_twist(kernel, *args[:3], np.ones(3), args[4], {}, guess, 1e-4)
+    with pytest.raises(InputError, match="one-dimensional"):
+        instant_kernel.instant_twist(kernel, *args[:2], args[2][None], *args[3:], {}, guess, 1e-4)
+    with pytest.raises(InputError, match="jacobian"):
+        instant_kernel.instant_twist(kernel, np.zeros((6, 4)), *args[1:], {}, guess, 1e-4)
+
+
+def test_instants_with_too_many_contacts_are_left_to_numpy(monkeypatch):
+    rng = np.random.default_rng(16)
+    inst, sc, answer = _sliding_instant(rng, 4, False)
+    guess = sc.twist(answer) * sc.twist_scale
+    compiled = quasistatic.solve_instant_twist(inst, guess)
+    monkeypatch.setattr(instant_kernel, "MAX_CONTACTS", 3)
+    with pytest.raises(InputError, match="at most 3"):
+        _instant_twist(inst, guess)
+    calls = []
+    monkeypatch.setattr(instant_kernel, "instant_twist", lambda *a: calls.append(a))
+    in_numpy = quasistatic.solve_instant_twist(inst, guess)
+    assert not calls
+    scale = sc.twist_scale
+    np.testing.assert_allclose(in_numpy[0] / scale, compiled[0] / scale, rtol=0, atol=1e-8)
+
+
 def _card_motion():
     return simulate_planar_motion(
         contacts_body=np.array([[0.0, 0.015], [0.0, -0.015]]),
