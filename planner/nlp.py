@@ -111,6 +111,13 @@ IPOPT_MONOTONE_OPTIONS: dict[str, Any] = {"ipopt.mu_strategy": "monotone"}
 IPOPT_LARGE_OPTIONS: dict[str, Any] = {"ipopt.mumps_pivot_order": 0}
 AMD_FROM_KNOTS = 100
 
+#: IPOPT's options for the card NLP's cold solves: its constraints' multipliers start at zero
+#: rather than at their least-squares estimate (one factorisation of the KKT matrix fewer,
+#: which at N = 100 costs about 6 ms). Cold contact goals at N = 50 and 100 (−30°, −45°,
+#: −60°; paired runs on a 2-core AMD EPYC): 1-12% quicker, the same iterations' optima to
+#: the fourth digit of the objective.
+IPOPT_COLD_OPTIONS: dict[str, Any] = {"ipopt.constr_mult_init_max": 0.0}
+
 #: IPOPT's options for a solve started at (primal and dual) a solution nearby: its warm-start
 #: options, and an early stop (60 iterations; the caller then starts again another way).
 IPOPT_WARM_OPTIONS: dict[str, Any] = {**WARM_START_OPTIONS["ipopt"], "ipopt.max_iter": 60}
@@ -597,6 +604,7 @@ def build_plan_nlp(
                     **derivatives,
                     **value_options,
                     **IPOPT_CARD_OPTIONS,
+                    **({} if warm_start else IPOPT_COLD_OPTIONS),
                     **(IPOPT_LARGE_OPTIONS if N >= AMD_FROM_KNOTS and not warm_start else {}),
                     **(IPOPT_LOOSE_OPTIONS if loose else {}),
                     **(IPOPT_WARM_OPTIONS if warm_start else {}),

@@ -40,9 +40,13 @@ def test_rotation_goals_verify_by_re_simulation(rotation_planner, degrees):
 def test_a_re_solve_reuses_the_built_nlp(rotation_planner):
     before = rotation_planner.nlp
     solves = before.solves
-    rotation_planner.plan(np.radians(-40.0))
+    plan = rotation_planner.plan(np.radians(-40.0))
     assert rotation_planner.nlp is before
-    assert before.solves > solves
+    # Solved on that NLP: by IPOPT, or (near the fixture's last plan) by its Newton re-solver.
+    if plan.solver["status"] == "Newton_Converged":
+        assert rotation_planner._newton[id(before)][0] is before
+    else:
+        assert before.solves > solves
 
 
 @pytest.mark.parametrize(

@@ -111,7 +111,9 @@ def test_fatrop_in_stage_order_plans_what_ipopt_plans(degrees):
     assert plan.verify().ok
     assert plan.objective["value"] == pytest.approx(reference.objective["value"], rel=1e-5)
     np.testing.assert_allclose(plan.velocity, reference.velocity, atol=1e-5)  # [m/s]
-    np.testing.assert_allclose(plan.pose, reference.pose, atol=1e-6)
+    # The optimum is flat along the path: at −45° the two objectives agree to 1e-9 relative
+    # while the poses differ by 1.5e-6 rad (IPOPT's point the lower objective).
+    np.testing.assert_allclose(plan.pose, reference.pose, atol=5e-6)  # [rad], [m]
     # A neighbouring goal, warm-started from that plan.
     warm = fatrop.plan(theta + np.radians(5.0), warm=True)
     assert (True, True) in fatrop.nlp._variants  # the warm-start solver ran
