@@ -444,7 +444,7 @@ def simulate_planar_motion(
         def given(_t: float) -> NDArray[np.float64]:
             return constant
 
-    def velocity(t: float) -> NDArray[np.float64]:
+    def checked_velocity(t: float) -> NDArray[np.float64]:
         try:
             u = np.asarray(given(t), dtype=float)
         except (TypeError, ValueError) as exc:
@@ -460,6 +460,12 @@ def simulate_planar_motion(
         if not np.all(np.isfinite(u)):
             raise InputError("fingertip_velocity", f"NaN or inf at t = {t:.6g} s", "finite entries")
         return u
+
+    # A constant velocity is checked once here: every stage's solve need not check it again.
+    fixed = None if callable(fingertip_velocity) else checked_velocity(0.0)
+
+    def velocity(t: float) -> NDArray[np.float64]:
+        return checked_velocity(t) if fixed is None else fixed
 
     velocity(0.0)
     if twist_guess is not None:
