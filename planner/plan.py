@@ -223,6 +223,7 @@ class Plan:
                 fingertip_spin=self.spin[k],
                 rtol=rtol,
                 twist_guess=guess,
+                first_step=h,  # one step of the whole interval where error control allows
             )
             # The interval's end starts the next one's solves: near it unless the controls jump.
             pose, contacts, guess = tr.pose[-1], tr.contacts_body[-1], tr.object_twist[-1]

@@ -249,10 +249,20 @@ def _integrate_adaptive(
     rtol: float,
     events: list[Any],
     length: float,
+    first_step: float | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], str]:
     atol = np.r_[rtol * length, rtol * length, rtol, np.full(y0.size - 3, rtol * length)]
     try:
-        res = solve_ivp(rhs, (0.0, t_max), y0, method="DOP853", rtol=rtol, atol=atol, events=events)
+        res = solve_ivp(
+            rhs,
+            (0.0, t_max),
+            y0,
+            method="DOP853",
+            rtol=rtol,
+            atol=atol,
+            events=events,
+            first_step=first_step,
+        )
     except PlannerError:
         raise
     if res.status < 0:
@@ -341,6 +351,7 @@ def simulate_planar_motion(
     rtol: float = 1e-10,
     problem: dict[str, Any] | None = None,
     twist_guess: NDArray[np.float64] | None = None,
+    first_step: float | None = None,
 ) -> PlanarTrajectory:
     """Simulate a planar object under motion control: fingertip velocities are given.
 
@@ -375,6 +386,12 @@ def simulate_planar_motion(
         twist_guess: ``(3,)`` a guess of the object's twist at the start, object frame
             [m/s, m/s, rad/s] (the end of a motion this one continues): the first instant's
             solve starts from it instead of from scratch. The motion does not depend on it.
+        first_step: The adaptive integrator's first trial step [s] (converged mode; default:
+            its own estimate, which starts small); at most ``duration`` is taken. Error control
+            still decides: a step too long is shortened. A plan's interval (constant
+            controls, a smooth motion) is integrated in one step of its whole length, where
+            the estimate took two and two more evaluations (:meth:`planner.plan.Plan.verify`
+            passes the interval's length).
 
     Returns:
         The trajectory; its ``external_wrench`` is the load in the object frame at each sample.
@@ -392,6 +409,8 @@ def simulate_planar_motion(
         raise UnknownNameError("mode", mode, MODES)
     duration = positive_scalar("duration", duration)
     dt = positive_scalar("dt", dt)
+    if first_step is not None:
+        first_step = min(positive_scalar("first_step", first_step), duration)
     if mode == "thesis" and duration / dt > _MAX_EULER_STEPS:
         raise InputError(
             "dt",
@@ -527,7 +546,7 @@ def simulate_planar_motion(
 
     length = float(max(np.linalg.norm(c0, axis=1).max(), 1e-3))
     if mode == "converged":
-        ts, ys, why = _integrate_adaptive(rhs, y0, duration, rtol, events, length)
+        ts, ys, why = _integrate_adaptive(rhs, y0, duration, rtol, events, length, first_step)
         if why == "time limit":
             why = "end of the motion"
     else:

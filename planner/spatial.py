@@ -470,8 +470,18 @@ def simulate_hemi_ellipsoid(
         for k in range(schedule.velocity.shape[0]):
             controls[:] = [schedule.velocity[k], spins[k]]
             span = (float(schedule.t[k]), float(schedule.t[k + 1]))
+            # The first trial step the whole interval (constant controls, a smooth motion):
+            # error control accepted it on the plans replayed here, where scipy's own
+            # estimate started small and took two steps and two more evaluations.
             res = solve_ivp(
-                rhs, span, y, method="DOP853", rtol=rtol, atol=rtol * problem.a, events=[bottom]
+                rhs,
+                span,
+                y,
+                method="DOP853",
+                rtol=rtol,
+                atol=rtol * problem.a,
+                events=[bottom],
+                first_step=span[1] - span[0],
             )
             if res.status < 0:
                 raise SolverError("scipy.solve_ivp/DOP853", res.status, res.message)

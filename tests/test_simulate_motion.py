@@ -238,6 +238,8 @@ BAD_MOTION = [
     ("rtol", -1e-10),
     ("rtol", 2.0),
     ("dt", 0.0),
+    ("first_step", 0.0),
+    ("first_step", np.nan),
     ("twist_guess", [0.0, 0.0]),
     ("twist_guess", [0.0, np.nan, 0.0]),
 ]
@@ -252,6 +254,24 @@ def test_a_twist_guess_changes_the_solves_not_the_motion():
         np.testing.assert_allclose(guessed.pose, plain.pose, rtol=0, atol=1e-12)
         np.testing.assert_allclose(guessed.object_twist, plain.object_twist, rtol=0, atol=1e-10)
         assert guessed.max_residual() < 1e-9
+
+
+@pytest.mark.parametrize("duration", [1.0, 5.0])
+def test_a_first_step_of_the_whole_motion_changes_the_steps_not_the_motion(duration):
+    # Error control still decides: the long trial step is taken where it is accurate and
+    # shortened where not; either way the motion is the fine-step reference's.
+    motion = {**MOTION, "duration": duration}
+    reference = simulate_planar_motion(**motion, rtol=1e-13)
+    default = simulate_planar_motion(**motion)
+    long_first = simulate_planar_motion(**motion, first_step=10 * duration)  # clipped
+    assert long_first.t[-1] == pytest.approx(duration, rel=1e-15)
+    assert long_first.t.size <= default.t.size
+    for tr in (default, long_first):
+        np.testing.assert_allclose(tr.pose[-1], reference.pose[-1], rtol=0, atol=1e-11)
+        np.testing.assert_allclose(
+            tr.contacts_body[-1], reference.contacts_body[-1], rtol=0, atol=1e-11
+        )
+        assert tr.max_residual() < 1e-9
 
 
 @pytest.mark.parametrize(("name", "value"), BAD_MOTION)
