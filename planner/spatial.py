@@ -396,26 +396,33 @@ def simulate_hemi_ellipsoid(
     last: list[NDArray[np.float64] | None] = [None]
 
     fb_last = [1.0 if setup.support_force is None else float(setup.support_force)]
+    # The reaction's slope in F_b at the last stage: neighbouring stages' slopes are close,
+    # so the first secant step from it lands nearer the root than one along the slope −1.
+    slope_last = [-1.0]
 
     def solve(y: NDArray[np.float64], t: float) -> tuple[InstantSolution, float]:
         # The contacts stay put while the support force is sought: their geometry is made once.
         geometry = _contact_geometry(params, y[7 : 7 + n], y[7 + n :])
+
+        start = [last[0]]  # each attempt from the last one's answer: the same instant but F_b
 
         def attempt(fb: float) -> InstantSolution:
             velocity, spin = controls
             inst, _ = _instant(
                 params, y[7 : 7 + n], y[7 + n :], y[3:7], fb, velocity, spin, geometry
             )
-            return solve_instant(inst, initial_twist=last[0])
+            sol = solve_instant(inst, initial_twist=start[0])
+            start[0] = sol.object_twist
+            return sol
 
         try:
             fb = fb_last[0]
             sol = attempt(fb)
             if setup.support_force is None:
                 # F_b is what vertical equilibrium needs: a root of the lift's reaction,
-                # found by secant steps from F_b + reaction.
+                # found by secant steps, the first along the last stage's slope.
                 prev_fb, prev_r = fb, float(sol.reaction[2])
-                fb = fb + prev_r
+                fb = fb - prev_r / slope_last[0]
                 for _ in range(40):
                     if fb <= 0:
                         raise LoadNotHeldError(
@@ -427,6 +434,8 @@ def simulate_hemi_ellipsoid(
                     if abs(r) <= 1e-12 * max(1.0, fb):
                         break
                     slope = (r - prev_r) / (fb - prev_fb) if fb != prev_fb else -1.0
+                    if slope < 0:  # as it must: −1 where nothing but F_b changes
+                        slope_last[0] = slope
                     prev_fb, prev_r = fb, r
                     fb = fb - r / slope if slope != 0 else fb + r
                 else:
