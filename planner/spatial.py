@@ -23,6 +23,7 @@ move over it at the slip velocity. Object twist and contact frames are in the ob
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -566,6 +567,14 @@ def _body(params: dict[str, Any]) -> Ellipsoid:
     return Ellipsoid(p["a"], p["b"], p["c"])
 
 
+@functools.lru_cache(maxsize=1)
+def _lifter_frame() -> NDArray[np.float64]:
+    """``(1, 3, 3)`` the lifter's contact frame (its normal −z), made once (read-only)."""
+    frame = contact_frame(np.array([[0.0, 0.0, -1.0]]))
+    frame.flags.writeable = False
+    return frame
+
+
 def _contact_geometry(
     params: dict[str, Any], heights: NDArray[np.float64], azimuths: NDArray[np.float64]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
@@ -575,10 +584,8 @@ def _contact_geometry(
     points = body.point_at(np.asarray(heights), np.asarray(azimuths))
     normals = body.normal(points)
     frames = contact_frame(normals)
-    base_point = np.zeros((1, 3))
-    base_frame = contact_frame(np.array([[0.0, 0.0, -1.0]]))
     J = spatial_grasp_jacobian(
-        np.vstack([points, base_point]), np.concatenate([frames, base_frame])
+        np.vstack([points, np.zeros((1, 3))]), np.concatenate([frames, _lifter_frame()])
     )
     return points, normals, J
 
@@ -612,16 +619,18 @@ def _instant(
     if spin is not None:
         u[2 : 3 * n : 3] = spin
     radius = s["support_radius"] if s["support_radius"] is not None else p["a"]
-    surfaces = EllipticLimitSurface(
-        np.r_[np.full(n, s["mu"]), s["support_mu"]],
-        np.r_[np.full(n, p["fn"]), support_force],
-        np.r_[np.full(n, p["lam"]), 2.0 * radius / 3.0],
-    )
+    # Per contact (the fingers, then the lifter); arrays written in place, not by np.r_,
+    # which cost a third of an instant's making (thousands of instants a replay).
+    mu, fn, lam = np.empty(n + 1), np.empty(n + 1), np.empty(n + 1)
+    mu[:n], fn[:n], lam[:n] = s["mu"], p["fn"], p["lam"]
+    mu[n], fn[n], lam[n] = s["support_mu"], support_force, 2.0 * radius / 3.0
+    surfaces = EllipticLimitSurface(mu, fn, lam)
     # Normal forces: each finger pushes along −n_i; the lifter pushes up through the origin.
     external = np.zeros(6)
     for i in range(n):
         f = -p["fn"] * normals[i]
-        external += np.r_[f, cross(points[i], f)]
+        external[:3] += f
+        external[3:] += cross(points[i], f)
     external[2] += support_force
     if s.get("mass", 0.0):
         q = np.array([1.0, 0.0, 0.0, 0.0]) if quaternion is None else np.asarray(quaternion)
