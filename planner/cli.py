@@ -760,6 +760,8 @@ def _run_bench(args: argparse.Namespace) -> int:
         print(f"{name} benchmark ({args.settings}):", file=sys.stderr)
         sweep = {"jobs": args.jobs, "scheduler": args.scheduler} if name == "nlp" else {}
         result = runs[name](args.settings, out, progress=_progress_bar, **sweep)
+        for set_name, why in getattr(result, "left_out", {}).items():
+            print(f"{name} benchmark left out {set_name}: {why}", file=sys.stderr)
         for key, value in result.headline.items():
             print(
                 f"{name} {key}: {value:.4g}"

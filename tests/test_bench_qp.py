@@ -18,9 +18,12 @@ from planner.bench.qp import (
     make_sets,
     run_qp_benchmark,
 )
+from planner.bench.qp_sets import bounded_sets_left_out
 from planner.bench.stats import penalised_times, shifted_geometric_mean
 from planner.exceptions import InputError, UnknownNameError
 
+# Its outcome depends on optional extras; CI runs it again with ".[dev]" (-m extras).
+pytestmark = pytest.mark.extras
 TINY = dataclasses.replace(
     SETTINGS["quick"],
     card_instances=3,
@@ -31,6 +34,12 @@ TINY = dataclasses.replace(
 )
 CLOSED_FORMS = ("planner:project [exact]", "planner:project_batch [exact]")
 TIGHT_OSQP = ("qpsolvers:osqp [tight]", "osqp:workspace [tight]")
+ALL_SETS = {"card", "card-bounded", "planar", "planar-bounded", "spatial", "spatial-bounded"}
+# Bounded references need two QP backends; ".[test]" alone installs only OSQP.
+needs_bounded_sets = pytest.mark.skipif(
+    bounded_sets_left_out() is not None,
+    reason=f"bounded sets left out: {bounded_sets_left_out()}",
+)
 
 
 def _raises_on_call(qpset):
@@ -89,15 +98,22 @@ def test_csv_has_the_long_format_columns_and_every_method(run):
     expected = {m.label for m in [*default_methods(), *FAKES]}
     assert labels == expected
     assert len(rows) == len(result.rows)
+    # Every set is either run or reported as left out, with the reason.
     sets = {r["set"] for r in rows}
-    assert sets == {
-        "card",
-        "card-bounded",
-        "planar",
-        "planar-bounded",
-        "spatial",
-        "spatial-bounded",
-    }
+    assert sets | set(result.left_out) == ALL_SETS
+    assert not sets & set(result.left_out)
+    if result.left_out:
+        assert bounded_sets_left_out() is not None
+        text = result.markdown_path.read_text()
+        for name, why in result.left_out.items():
+            assert f"**Left out: `{name}`**, {why}." in text
+
+
+@needs_bounded_sets
+def test_every_set_runs_where_two_reference_backends_are_installed(run):
+    result, rows, _ = run
+    assert {r["set"] for r in rows} == ALL_SETS
+    assert result.left_out == {}
 
 
 def test_closed_forms_and_tight_osqp_are_correct_on_every_unbounded_instance(run):
@@ -109,6 +125,7 @@ def test_closed_forms_and_tight_osqp_are_correct_on_every_unbounded_instance(run
         assert all(float(r["time_s"]) > 0 for r in picked), label
 
 
+@needs_bounded_sets
 def test_only_the_batch_runs_on_bounded_sets_and_is_correct_there(run):
     # project() has no bounds; project_batch() takes them (active set, KKT-checked).
     _, rows, _ = run
@@ -155,6 +172,7 @@ def test_progress_reaches_its_total(run):
     assert [d for d, _ in calls] == sorted(d for d, _ in calls)
 
 
+@needs_bounded_sets
 def test_bounded_sets_have_active_bounds():
     for s in make_sets(TINY):
         if s.bounded:

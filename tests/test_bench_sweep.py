@@ -66,6 +66,7 @@ def test_labels() -> None:
     assert sweep_label(2, "tcp://h:1") == "Dask scheduler tcp://h:1"
 
 
+@pytest.mark.extras
 def test_local_dask_cluster() -> None:
     distributed = pytest.importorskip("distributed", reason="dask.distributed not installed")
     with distributed.LocalCluster(
@@ -78,6 +79,7 @@ def test_local_dask_cluster() -> None:
         assert out[0][0] == 25
 
 
+@pytest.mark.extras
 def test_unreachable_scheduler_is_an_input_error(monkeypatch: pytest.MonkeyPatch) -> None:
     pytest.importorskip("distributed", reason="dask.distributed not installed")
     monkeypatch.setattr("planner.bench.sweep.CONNECT_TIMEOUT_S", 1.0)

@@ -21,6 +21,8 @@ from planner.qp import available_qp_solvers
 
 from .grasps import random_planar_grasp, random_spatial_grasp
 
+# Its outcome depends on optional extras; CI runs it again with ".[dev]" (-m extras).
+pytestmark = pytest.mark.extras
 SOLVERS = available_qp_solvers()
 # Agreement with the closed form, relative to the twist's size, each backend at the tight
 # settings of planner.qp (the bar is 1e-8 for OSQP).

@@ -11,6 +11,8 @@ from planner.mujoco_replay import MujocoSettings, card_force_direction_mjcf, run
 
 choose_gl()  # MUJOCO_GL for offscreen rendering, before MuJoCo picks its OpenGL context
 
+# Its outcome depends on optional extras; CI runs it again with ".[dev]" (-m extras).
+pytestmark = pytest.mark.extras
 mujoco = pytest.importorskip("mujoco", reason='MuJoCo is an optional extra: "planner[mujoco]"')
 
 

@@ -14,6 +14,8 @@ from planner.mujoco_replay import MujocoSettings
 
 choose_gl()  # MUJOCO_GL for offscreen rendering, before MuJoCo picks its OpenGL context
 
+# Its outcome depends on optional extras; CI runs it again with ".[dev]" (-m extras).
+pytestmark = pytest.mark.extras
 mujoco = pytest.importorskip("mujoco", reason='MuJoCo is an optional extra: "planner[mujoco]"')
 
 

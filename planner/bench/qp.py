@@ -45,7 +45,7 @@ from ..io import atomic_write_text
 from ..qp import _quiet_stdout
 from .qp_methods import Prepared, QPMethod, default_methods
 from .qp_report import headline, render_markdown, summarise
-from .qp_sets import QPSet, error, make_sets
+from .qp_sets import QPSet, bounded_sets_left_out, error, make_sets
 from .report import write_table_csv
 
 __all__ = [
@@ -129,6 +129,7 @@ class QPBenchResult:
         headline: The headline ratios and the times behind them [s].
         probes: Per risky method label: ``None`` if its probe passed, else why it failed.
         csv_path, markdown_path: The files written.
+        left_out: Per test set that was not run: why (e.g. too few reference backends).
     """
 
     rows: list[tuple[Any, ...]]
@@ -137,6 +138,7 @@ class QPBenchResult:
     probes: dict[str, str | None]
     csv_path: Path
     markdown_path: Path
+    left_out: dict[str, str]
 
 
 # --- probing risky backends in a subprocess ------------------------------------------------
@@ -366,6 +368,7 @@ def run_qp_benchmark(
     load_start = _load()
     t_start = time.perf_counter()
     sets = make_sets(preset)
+    left_out = _left_out(sets)
     units = [(m, s) for s in sets for m in chosen if m.bounded or not s.bounded]
     total, done = len(units) + 1, 0
     probes = _probe(chosen, sets, preset.probe_timeout_s)
@@ -401,10 +404,30 @@ def run_qp_benchmark(
     # Six significant digits: far below timing noise and the 1e-8 correctness bar.
     folder_csv = write_table_csv(folder / "qp_benchmark.csv", CSV_COLUMNS, rows, digits=6)
     text = render_markdown(
-        preset, sets, chosen, rows, summary, head, probes, failures, elapsed, (load_start, _load())
+        preset,
+        sets,
+        chosen,
+        rows,
+        summary,
+        head,
+        probes,
+        failures,
+        elapsed,
+        (load_start, _load()),
+        left_out,
     )
     md = atomic_write_text(folder / "qp_benchmark.md", text)
-    return QPBenchResult(rows, summary, head, probes, folder_csv, md)
+    return QPBenchResult(rows, summary, head, probes, folder_csv, md, left_out)
+
+
+def _left_out(sets: Sequence[QPSet]) -> dict[str, str]:
+    """The bounded sets :func:`make_sets` did not make, each with the reason."""
+    made = {s.name for s in sets}
+    missing = bounded_sets_left_out()
+    why = missing or "no instance on which two reference backends agreed to 1e-10"
+    return {
+        f"{s.name}-bounded": why for s in sets if not s.bounded and f"{s.name}-bounded" not in made
+    }
 
 
 def _load() -> float:

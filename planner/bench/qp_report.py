@@ -155,6 +155,7 @@ def render_markdown(
     failures: dict[str, str],
     elapsed_s: float,
     load: tuple[float, float],
+    left_out: dict[str, str] | None = None,
 ) -> str:
     """The report ``qp_benchmark.md``: set-up, headline, per-method and per-set tables."""
     import os
@@ -194,6 +195,8 @@ def render_markdown(
             for s in sets
         ],
     )
+    for name, why in (left_out or {}).items():
+        lines += ["", f"**Left out: `{name}`**, {why}."]
     lines += [
         "",
         "The card is the thesis' (contacts 15 mm from the centre, fingertips pushing along "

@@ -30,10 +30,19 @@ from ..qp import available_qp_solvers, solve_qp_problem
 if TYPE_CHECKING:
     from .qp import QPBenchSettings
 
-__all__ = ["QPInstance", "QPSet", "error", "make_sets"]
+__all__ = [
+    "BOUNDED_REFERENCE_BACKENDS",
+    "QPInstance",
+    "QPSet",
+    "bounded_sets_left_out",
+    "error",
+    "make_sets",
+]
 
 _CARD_R, _CARD_SPEED = 0.015, 3e-3  # the thesis' card: contacts 15 mm from the centre, 3 mm/s
 _AGREE = 1e-10  # two reference backends must agree this closely on a bounded instance
+#: The backends tried, in this order, for a bounded instance's reference (two must agree).
+BOUNDED_REFERENCE_BACKENDS = ("daqp", "quadprog", "clarabel", "osqp")
 
 
 @dataclass(frozen=True)
@@ -100,11 +109,15 @@ def make_sets(settings: QPBenchSettings) -> list[QPSet]:
         ],
     }
     sets: list[QPSet] = []
+    # With fewer than two reference backends no bounded instance can have a reference.
+    with_bounds = bounded_sets_left_out() is None
     for name, items in raw.items():
         free = tuple(_unbounded(J, v, W) for J, v, W in items)
         if name == "card":
             _check_card(free, settings.card_instances)
         sets.append(QPSet(name, False, free, "closed form (planner.decomposition.project)"))
+        if not with_bounds:
+            continue
         boxed = [_bounded(rng, inst) for inst in free]
         kept = tuple(b for b in boxed if b is not None)
         note = (
@@ -116,6 +129,20 @@ def make_sets(settings: QPBenchSettings) -> list[QPSet]:
         if kept:
             sets.append(QPSet(f"{name}-bounded", True, kept, note))
     return sets
+
+
+def bounded_sets_left_out() -> str | None:
+    """Why the bounded sets cannot be made on this machine, or ``None`` if they can.
+
+    Their references need two of :data:`BOUNDED_REFERENCE_BACKENDS` installed.
+    """
+    installed = [s for s in BOUNDED_REFERENCE_BACKENDS if s in available_qp_solvers()]
+    if len(installed) >= 2:
+        return None
+    return (
+        f"their references need two of {', '.join(BOUNDED_REFERENCE_BACKENDS)} and this "
+        f'machine has {", ".join(installed) or "none"} (pip install "planner[solvers]")'
+    )
 
 
 def _card(q: float) -> tuple[NDArray[np.float64], ...]:
@@ -180,7 +207,7 @@ def _bounded(rng: np.random.Generator, free: QPInstance) -> QPInstance | None:
 def _bounded_reference(problem: qpsolvers.Problem) -> NDArray[np.float64] | None:
     """A tight solve on which two backends agree to 1e-10, with a vanishing KKT residual."""
     installed = available_qp_solvers()
-    candidates = [s for s in ("daqp", "quadprog", "clarabel", "osqp") if s in installed]
+    candidates = [s for s in BOUNDED_REFERENCE_BACKENDS if s in installed]
     found: list[NDArray[np.float64]] = []
     for solver in candidates:
         try:
