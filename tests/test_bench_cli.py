@@ -8,6 +8,7 @@ import pytest
 
 import planner.bench.nlp as nlp_bench
 import planner.bench.qp as qp_bench
+from planner.bench.qp_sets import bounded_sets_left_out
 from planner.cli import main
 
 TINY_QP = dataclasses.replace(
@@ -36,6 +37,7 @@ def run(capsys, *argv: str) -> tuple[int, str, str]:
     return code, out, err
 
 
+@pytest.mark.extras
 def test_bench_qp_writes_its_files(tmp_path, capsys):
     code, out, err = run(capsys, "bench", "qp", "--settings", "quick", "--out", str(tmp_path))
     assert code == 0
@@ -43,8 +45,13 @@ def test_bench_qp_writes_its_files(tmp_path, capsys):
     assert (tmp_path / "qp_benchmark.md").read_text().startswith("# The per-step")
     assert "qp osqp_over_batch:" in out
     assert "\r[" in err  # the progress bar
-    done, total = err.rstrip().rsplit("] ", 1)[1].split("/")
+    bar, *notes = err.rstrip().split("\n")[1:]
+    done, total = bar.rsplit("] ", 1)[1].split("/")
     assert done == total
+    # Sets left out (too few QP backends installed) are said, each with the reason.
+    left_out = [line for line in notes if line.startswith("qp benchmark left out ")]
+    assert len(left_out) == len(notes)
+    assert (bounded_sets_left_out() is None) == (not left_out)
 
 
 def test_bench_all_writes_both(tmp_path, capsys):
