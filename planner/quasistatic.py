@@ -158,6 +158,35 @@ class MotionInstant:
         """Mask of the object-twist components the physics decides (read-only)."""
         return self._free  # type: ignore[attr-defined]
 
+    @property
+    def frictionless(self) -> NDArray[np.bool_]:
+        """``(n,)`` mask of the contacts with ``μ f_n = 0``: they transmit no wrench and
+        constrain nothing (their fingertips slide freely)."""
+        return np.asarray(self.force == 0.0)
+
+    def _contacts(self, keep: NDArray[np.bool_]) -> MotionInstant:
+        """The same instant over the contacts ``keep`` (a mask with one True at least): the
+        load and the prescribed components unchanged, nothing checked again."""
+        n = self.n_contacts
+        rows = np.repeat(keep, 3)
+        s = self.surfaces
+        surfaces = EllipticLimitSurface(
+            *(np.broadcast_to(p, (n,))[keep] for p in (s.mu, s.fn, s.lam))
+        )
+        sub = object.__new__(MotionInstant)
+        for name, value in (
+            ("jacobian", self.jacobian[rows]),
+            ("fingertip_twists", self.fingertip_twists[rows]),
+            ("surfaces", surfaces),
+            ("external_wrench", self.external_wrench),
+            ("prescribed", self.prescribed),
+            ("_force", self.force[keep]),
+            ("_lam", self.lam[keep]),
+            ("_free", self.free),
+        ):
+            object.__setattr__(sub, name, value)
+        return sub
+
 
 @dataclass(frozen=True)
 class InstantSolution:
@@ -212,12 +241,20 @@ def solve_instant(
 
     Raises:
         UnknownNameError: Unknown ``method``.
-        LoadNotHeldError: The contacts cannot hold the load (the object would accelerate).
+        LoadNotHeldError: The contacts cannot hold the load (the object would accelerate),
+            also where no contact transmits friction and the load has a free component.
+        InputError: No contact transmits friction (``μ f_n = 0`` at every one) and some twist
+            component is free: the motion is undetermined.
         SolverError: The solver failed.
+
+    Contacts with ``μ f_n = 0`` constrain nothing: the instant over the others is solved,
+    and they slide with ``s = u − J V``, zero wrench and ``κ = 0``.
     """
     if method not in METHODS:
         raise UnknownNameError("method", method, METHODS)
     tol = positive_scalar("tol", tol)
+    if np.count_nonzero(force := instant.force) < force.size:  # (cheaper than .all())
+        return _without_frictionless(instant, method, tol, initial_twist)
     scaled = _Scaled.of(instant)
     if not instant.free.any():  # fully prescribed: nothing to solve, only to evaluate
         return scaled.solution_from_twist(np.zeros(0), method, 0.0)
@@ -244,10 +281,11 @@ def solve_instant(
             solution = warm
         else:
             z, eps = _min_dissipation(scaled, tol, start)
+            exact = _refined(scaled, z, eps) if eps > 0 else z
             solution = (
                 _polish(scaled, z, eps, method)
-                if eps > 0
-                else scaled.solution_from_twist(z, method, 0.0)
+                if exact is None
+                else scaled.solution_from_twist(exact, method, 0.0)
             )
     else:
         solution = _complementarity(scaled, tol)
@@ -274,7 +312,21 @@ def solve_instant_twist(
     convergence test is the equilibrium residual itself (the objective's gradient, below
     1e-12 of the loads), and the flow rule, limit surface and compatibility hold by
     construction for sliding contacts. Otherwise :func:`solve_instant` solves and checks it.
+    Contacts with ``μ f_n = 0`` are left out before either (they slide with ``s = u − J V``).
+
+    Raises:
+        LoadNotHeldError, InputError, SolverError: As :func:`solve_instant`.
     """
+    if np.count_nonzero(force := instant.force) < force.size:
+        # Reduced before the kernel: the frictionless contacts' slips only follow from V.
+        keep = ~instant.frictionless
+        V = (
+            solve_instant_twist(instant._contacts(keep), initial_twist)[0]
+            if keep.any()
+            else _undetermined_twist(instant)
+        )
+        s = (instant.fingertip_twists - instant.jacobian @ V).reshape(-1, 3)
+        return V, s
     if initial_twist is not None and instant.free.any():
         kernel = instant_kernel.available()
         if kernel is not None and instant.n_contacts <= instant_kernel.MAX_CONTACTS:
@@ -303,6 +355,66 @@ def solve_instant_twist(
     return sol.object_twist, sol.slips
 
 
+def _without_frictionless(
+    instant: MotionInstant, method: str, tol: float, initial_twist: ArrayLike | None
+) -> InstantSolution:
+    """:func:`solve_instant` where some contacts have ``μ f_n = 0``: the instant over the
+    others, solved and checked there, then the frictionless contacts added back sliding
+    freely (``s = u − J V``, zero wrench, ``κ = 0``). Their wrench is zero, so the
+    equilibrium, and the reaction of the prescribed components, are the reduced instant's."""
+    keep = ~instant.frictionless
+    n = instant.n_contacts
+    if keep.any():
+        sub = solve_instant(instant._contacts(keep), method, tol=tol, initial_twist=initial_twist)
+        V = sub.object_twist
+    else:
+        V = _undetermined_twist(instant)
+    slips = (instant.fingertip_twists - instant.jacobian @ V).reshape(n, 3)
+    wrenches = np.zeros((n, 3))
+    kappa = np.zeros(n)
+    states = np.full(n, int(ContactState.SLIDE))
+    if keep.any():
+        slips[keep], wrenches[keep], kappa[keep] = sub.slips, sub.wrenches, sub.kappa
+        states[keep] = sub.states
+        reaction = sub.reaction
+    else:
+        reaction = np.where(instant.free, 0.0, -instant.external_wrench)
+    return InstantSolution(instant, V, slips, wrenches, kappa, states, reaction, method)
+
+
+def _undetermined_twist(instant: MotionInstant) -> NDArray[np.float64]:
+    """The object twist [m/s, rad/s] of an instant where no contact transmits friction: the
+    prescribed one if every component is; else the motion is not determined by the physics.
+
+    Raises:
+        LoadNotHeldError: The external load has a free component: nothing balances it.
+        InputError: No load on the free components: any motion along them is quasistatic.
+    """
+    free = instant.free
+    V = np.zeros(instant.jacobian.shape[1])
+    for i, value in instant.prescribed.items():
+        V[i] = value
+    if not free.any():
+        return V
+    load = np.where(free, instant.external_wrench, 0.0)
+    if np.any(load != 0.0):
+        direction = load / np.linalg.norm(load)
+        raise LoadNotHeldError(
+            f"no contact transmits friction (mu*fn = 0 at all {instant.n_contacts} contacts): "
+            "nothing balances the external load on the free twist components "
+            f"{np.flatnonzero(free).tolist()}",
+            contacts=tuple(range(instant.n_contacts)),
+            direction=direction,
+        )
+    raise InputError(
+        "surfaces",
+        f"mu*fn = {instant.force.tolist()} [N]",
+        "mu*fn > 0 at one contact at least, or every twist component prescribed: no contact "
+        "transmits friction, so the free twist components "
+        f"{np.flatnonzero(free).tolist()} are undetermined",
+    )
+
+
 def instant_residuals(
     instant: MotionInstant,
     twist: ArrayLike,
@@ -316,7 +428,9 @@ def instant_residuals(
     ``|s − κ(f, m/λ²)|`` over the speed scale (:func:`planner.physics.flow_residual`);
     ``complementarity``: largest ``|1 − gauge|`` over sliding contacts; ``equilibrium``: largest
     free component of ``Jᵀw + w_ext`` over the force (or moment) scale; ``compatibility``:
-    largest ``|u − J V − s|`` over the speed scale.
+    largest ``|u − J V − s|`` over the speed scale. A frictionless contact (``μ f_n = 0``)
+    has two conditions only: zero wrench (its ``limit_surface`` entry is its wrench's size
+    over the force scale) and compatibility.
     """
     return _residuals(
         _Scaled.of(instant),
@@ -343,13 +457,22 @@ def _residuals(
     k_hat = k * sc.force0 / sc.speed
     gauge = instant.surfaces.gauge(w) if w.size else np.zeros(0)
     gauge = np.broadcast_to(gauge, (instant.n_contacts,))
+    excess = np.maximum(gauge - 1.0, 0.0)
     flow = _flow_residual(s_hat, w_hat, k_hat, sc.lam_hat)
     sliding = k > 0
+    if np.count_nonzero(sc.force_hat) < sc.force_hat.size:
+        # A frictionless contact's limit surface is the zero wrench (gauge inf off it): its
+        # excess is its wrench's size; its slip is free, so no flow rule or complementarity.
+        frictionless = sc.force_hat == 0.0
+        excess = np.where(frictionless, np.abs(w_hat).max(axis=1), excess)
+        flow[frictionless] = 0.0
+        k_hat = np.where(frictionless, 0.0, k_hat)
+        sliding &= ~frictionless
     eq = instant.jacobian.T @ w.reshape(-1) + instant.external_wrench
     eq_hat = (eq / sc.object_wrench_scale)[instant.free]
     compat = (instant.fingertip_twists - instant.jacobian @ V - s.reshape(-1)) / sc.contact_scale
     return {
-        "limit_surface": float(np.max(np.maximum(gauge - 1.0, 0.0), initial=0.0)),
+        "limit_surface": float(np.max(excess, initial=0.0)),
         # κ < 0 would be friction doing positive work: a violation of the flow rule too.
         "flow_rule": float(max(np.max(np.abs(flow), initial=0.0), np.max(-k_hat, initial=0.0))),
         "complementarity": float(np.max(np.abs(1.0 - gauge[sliding]), initial=0.0)),
@@ -568,7 +691,10 @@ class _Scaled:
         s_hat = self.slips(z)
         weighted = s_hat * self.lam_weights  # Λ s
         norm = np.sqrt((s_hat * weighted).sum(axis=1))
-        sliding = norm > _STICK_TOL
+        # A soft finger with a small λ can spin at a rate its slip size λ|s_ω| hides: it
+        # slides where either is above the bound (reporting it stuck lost the spin slip).
+        spin = np.where(self.lam_hat > 0, np.abs(s_hat[:, 2]), 0.0)
+        sliding = np.maximum(norm, spin) > _STICK_TOL
         smooth = np.sqrt(norm**2 + np.where(sliding, 0.0, eps**2))
         scale = np.divide(self.force_hat, smooth, out=np.zeros_like(smooth), where=smooth > 0)
         w_hat = scale[:, None] * weighted
@@ -624,10 +750,10 @@ class _Scaled:
         if stick.size:
             free = self.instant.free
             rest = self.J_hat.T @ w.reshape(-1) + self.wext_hat
-            cols = np.concatenate([np.arange(3 * i, 3 * i + 3) for i in stick])
+            # A hard finger (λ = 0) transmits no moment: its moment is no unknown.
+            cols = [3 * i + c for i in stick for c in range(3) if c < 2 or self.lam_hat[i] > 0]
             A = self.J_hat[cols][:, free].T
-            sol = np.linalg.lstsq(A, -rest[free], rcond=None)[0]
-            w[stick] = sol.reshape(-1, 3)
+            w.reshape(-1)[cols] = np.linalg.lstsq(A, -rest[free], rcond=None)[0]
         return w
 
 
@@ -913,6 +1039,32 @@ def _value_and_norms(
     return value - float(sc.load_free @ z), np.sqrt(squared)
 
 
+def _refined(sc: _Scaled, z: NDArray[np.float64], eps: float) -> NDArray[np.float64] | None:
+    """The exact minimum from the continuation's smoothed one ``z`` (smoothing ``eps``,
+    normalised) where every contact slides there, else None (some stick: :func:`_polish`).
+
+    The smoothed optimum is off by about ``(ε/|s|)²`` of the loads where a contact slips at
+    ``|s|``: 5e-6 at ``|s| = 3e-6``, which failed the residual check (the near-stick band
+    of slips between 1e-6 and 2e-5 of the speed). Newton on the exact objective, its slips
+    kept above ``ε``, removes it. Its answer is kept only where the equilibrium (the exact
+    gradient) is met to 1e-8 of the loads, so a contact that sticks, not slides slowly, is
+    left to the polish: taken as sliding it would transmit ``μ f_n`` where it needs less.
+    The bound is not the 1e-12 of Newton's own test: a contact slipping at 1e-7 stiffens
+    the objective by 1e7, and rounding alone leaves gradients of 1e-9 there.
+    """
+    kernel = instant_kernel.available()
+    n, kf = sc.force_hat.size, z.size
+    if kernel is None or n > instant_kernel.MAX_CONTACTS or kf > instant_kernel.MAX_FREE:
+        exact = _sliding_newton(sc, z, eps)
+    else:
+        status, exact, _ = instant_kernel.exact_newton(kernel, sc.kernel_objective, eps, z)
+        exact = exact if status == instant_kernel.CONVERGED else None
+    if exact is None or sc.slip_norms(exact).min(initial=np.inf) > _WARM_STICK:
+        return exact  # (Newton's own test trusted where every slip is large, as when warm)
+    gradient = _objective_numpy(sc, exact)[1]
+    return exact if np.abs(gradient).max(initial=0.0) <= 1e4 * sc.gradient_floor else None
+
+
 def _exact_newton(sc: _Scaled, z: NDArray[np.float64]) -> NDArray[np.float64] | None:
     """Newton on the exact objective from a neighbouring answer ``z`` while every contact
     slides (the objective is smooth there: a few steps); None if one sticks.
@@ -930,7 +1082,15 @@ def _exact_newton(sc: _Scaled, z: NDArray[np.float64]) -> NDArray[np.float64] | 
 
 def _exact_newton_numpy(sc: _Scaled, z: NDArray[np.float64]) -> NDArray[np.float64] | None:
     """:func:`_exact_newton` in numpy: the kernel's fallback and its tests' reference."""
-    if not (sc.slip_norms(z) > _WARM_STICK).all():
+    return _sliding_newton(sc, z, _WARM_STICK)
+
+
+def _sliding_newton(
+    sc: _Scaled, z: NDArray[np.float64], stick: float
+) -> NDArray[np.float64] | None:
+    """Newton on the exact objective from ``z`` while every contact's slip size (normalised)
+    stays above ``stick``, in numpy (the kernel's ``planner_instant_exact_newton``)."""
+    if not (sc.slip_norms(z) > stick).all():
         return None
     previous = np.inf  # the last iterate's largest gradient component
     for _ in range(30):
@@ -946,7 +1106,7 @@ def _exact_newton_numpy(sc: _Scaled, z: NDArray[np.float64]) -> NDArray[np.float
         while t > 1e-6:
             trial = z + t * step
             value, norms = _value_and_norms(sc, trial)
-            if (norms > _WARM_STICK).all() and value <= f0 + t * slope + _rounding(f0):
+            if (norms > stick).all() and value <= f0 + t * slope + _rounding(f0):
                 break
             t *= 0.5
         else:
