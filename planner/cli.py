@@ -23,7 +23,12 @@ __all__ = ["main"]
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
+    from .cli_grasp import is_grasp_file_argument
+
     parser = _parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if is_grasp_file_argument(argv, ("card", "hemi-ellipsoid")):
+        argv.insert(1, "grasp")  # planner simulate FILE: a grasp file, not a built-in problem
     args = parser.parse_args(argv)
     if not hasattr(args, "run"):
         parser.print_usage(sys.stderr)
@@ -82,7 +87,8 @@ def _parser() -> argparse.ArgumentParser:
         sub.set_defaults(run=runner)
 
     simulate = commands.add_parser(
-        "simulate", help="simulate a finite quasistatic motion of a built-in problem"
+        "simulate",
+        help="simulate a finite quasistatic motion of a built-in problem or a grasp file",
     )
     which = simulate.add_subparsers(title="problems", metavar="PROBLEM", required=True)
     sub = which.add_parser("card", help="the thesis' card under force-direction control (SI)")
@@ -95,6 +101,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     _simulation_options(sub, dt=0.5, what="a problem or setup parameter")
     sub.set_defaults(run=_run_simulate_hemi, animate=None)
+    from .cli_grasp import add_grasp_parser
+
+    add_grasp_parser(which, _simulation_options)
 
     plan = commands.add_parser("plan", help="plan fingertip motions that reach a goal")
     which = plan.add_subparsers(title="problems", metavar="PROBLEM", required=True)

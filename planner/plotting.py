@@ -76,9 +76,17 @@ def _file(path: Any, suffixes: tuple[str, ...]) -> Path:
 
 
 def _card_outline(tr: PlanarTrajectory | Plan, k: int) -> np.ndarray:
-    params = tr.problem.get("parameters", {})
-    hx, hy = params.get("width", 0.036) / 2, params.get("height", 0.048) / 2
-    corners = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy], [hx, hy]])
+    """The object's outline in the world at sample ``k`` [m]: the grasp's shape where the
+    problem records one (:mod:`planner.shapes`), else the card's rectangle."""
+    shape = tr.problem.get("shape")
+    if isinstance(shape, dict):
+        from .grasp_file import shape_from_dict
+
+        corners = shape_from_dict(shape).outline()
+    else:
+        params = tr.problem.get("parameters", {})
+        hx, hy = params.get("width", 0.036) / 2, params.get("height", 0.048) / 2
+        corners = np.array([[hx, hy], [-hx, hy], [-hx, -hy], [hx, -hy], [hx, hy]])
     x, y, th = tr.pose[k]
     c, s = np.cos(th), np.sin(th)
     return np.asarray(corners @ np.array([[c, s], [-s, c]]) + [x, y])

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from ._validation import finite_array, positive_scalar
+from ._validation import finite_array, nonnegative_scalar, positive_scalar
 from .exceptions import InputError, LoadNotHeldError, PlannerError, SolverError, UnknownNameError
 from .force_control import (
     ForceDirectionInstant,
@@ -27,6 +27,7 @@ from .force_control import (
 )
 from .friction import ContactState
 from .kinematics import rotation_2d
+from .shapes import PlanarShape, Rectangle
 from .trajectory import PlanarTrajectory
 
 __all__ = ["MODES", "simulate_card", "simulate_force_direction", "simulate_planar_motion"]
@@ -120,7 +121,7 @@ def simulate_force_direction(
     aligned.direction = -1  # type: ignore[attr-defined]
     events: list[Callable[[float, NDArray[np.float64]], float]] = [aligned]
     if stop_edge:
-        events.insert(0, _edge_event(c0, h))
+        events.insert(0, _edge_event(c0, Rectangle(2 * h[0], 2 * h[1])))
 
     if mode == "converged":
         ts, ys, why = _integrate_adaptive(rhs, y0, t_max, rtol, events, r0)
@@ -216,30 +217,57 @@ def _half_extent(value: Any) -> NDArray[np.float64]:
 
 
 def _edge_event(
-    c0: NDArray[np.float64], h: NDArray[np.float64]
+    c0: NDArray[np.float64], shape: PlanarShape
 ) -> Callable[[float, NDArray[np.float64]], float]:
-    """The terminal event "a contact reaches the edge" of the rectangle ``|x| <= h[0]``,
-    ``|y| <= h[1]`` (object frame), shared by both control schemes.
+    """The terminal event "a contact reaches the edge" of ``shape`` (its smallest margin
+    over the contacts, :meth:`~planner.shapes.PlanarShape.margin`), shared by both control
+    schemes.
 
     Raises:
-        InputError: A contact starts outside the rectangle (``contacts_body``).
+        InputError: A contact starts outside the shape (``contacts_body``).
     """
-    outside = np.flatnonzero(np.any(np.abs(c0) > h, axis=1))
+    outside = np.flatnonzero(shape.margin(c0) < 0.0)
     if outside.size:
         raise InputError(
             "contacts_body",
             f"contact(s) {outside.tolist()} outside the object",
-            f"contacts within |x| <= {h[0]:g}, |y| <= {h[1]:g} (half_extent) at the start",
+            f"contacts inside the {shape.kind} {shape.to_dict()} at the start",
         )
-    n, hx, hy = c0.shape[0], float(h[0]), float(h[1])
+    n = c0.shape[0]
+    margin = shape._margin_fn.map(n)
 
     def edge(_t: float, y: NDArray[np.float64]) -> float:
-        c = y[3:].reshape(n, 2)
-        return float(min(np.min(hx - np.abs(c[:, 0])), np.min(hy - np.abs(c[:, 1]))))
+        return float(margin(y[3:].reshape(n, 2).T).full().min())
 
     edge.terminal = True  # type: ignore[attr-defined]
     edge.direction = -1  # type: ignore[attr-defined]
     return edge
+
+
+def _spin_schedule(value: Any, n: int) -> Callable[[float], NDArray[np.float64]]:
+    """The fingertip spins ``(n,)`` [rad/s] as a checked function of time."""
+    if value is None:
+        zero = np.zeros(n)
+        return lambda _t: zero
+    if not callable(value):
+        spin = finite_array("fingertip_spin", value)
+        if spin.shape != (n,):
+            raise InputError("fingertip_spin", f"array of shape {spin.shape}", f"shape ({n},)")
+        return lambda _t: spin
+
+    def checked(t: float) -> NDArray[np.float64]:
+        try:
+            w = np.asarray(value(t), dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InputError("fingertip_spin", f"non-numeric at t = {t:.6g} s", "reals") from exc
+        if w.shape != (n,) or not np.all(np.isfinite(w)):
+            raise InputError(
+                "fingertip_spin", f"shape {w.shape} or NaN at t = {t:.6g} s", f"({n},) finite"
+            )
+        return w
+
+    checked(0.0)
+    return checked
 
 
 def _integrate_adaptive(
@@ -347,6 +375,9 @@ def simulate_planar_motion(
     support: tuple[float, float, float] | None = None,
     half_extent: tuple[float, float] | None = None,
     mode: str = "converged",
+    shape: PlanarShape | None = None,
+    support_center: tuple[float, float] = (0.0, 0.0),
+    support_lam: float | None = None,
     dt: float = 0.01,
     rtol: float = 1e-10,
     problem: dict[str, Any] | None = None,
@@ -363,12 +394,13 @@ def simulate_planar_motion(
         contacts_body: ``(n, 2)`` initial contact points in the object frame [m].
         fingertip_velocity: ``(n, 2)`` world fingertip velocities [m/s], constant, or a
             function of time returning them (e.g. piecewise constant over a plan's intervals).
-        mu, fn, lam: ``(n,)`` friction coefficient [-] (> 0), normal force [N] (> 0), λ [m]
-            (>= 0). A contact with ``μ·f_n = 0`` transmits nothing and leaves its residuals
-            undefined, so it is refused.
+        mu, fn, lam: ``(n,)`` friction coefficient [-] (>= 0), normal force [N] (> 0), λ [m]
+            (>= 0). A frictionless contact (``μ = 0``) transmits nothing: its fingertip slides
+            freely over the object.
         duration: Length of the motion [s].
         pose: Initial world pose ``(x [m], y [m], θ [rad])``.
-        fingertip_spin: ``(n,)`` fingertip spin rates [rad/s] (default 0: no rotation).
+        fingertip_spin: ``(n,)`` fingertip spin rates [rad/s] (default 0: no rotation),
+            constant or a function of time returning them.
         external_wrench_world: ``(3,)`` constant load on the object's origin, world frame
             [N, N, N·m].
         support: ``(μ_s [-], F_s [N], R [m])``: the object rests on a table through a
@@ -378,6 +410,12 @@ def simulate_planar_motion(
             ``None``: a frictionless table (the thesis' card).
         half_extent: Half the object's size along its axes [m]; the motion ends when a
             contact reaches the edge, and the contacts must start inside. ``None``: no edge.
+            Shorthand for ``shape=Rectangle(2 h_x, 2 h_y)``.
+        shape: The object's outline (:mod:`planner.shapes`); the motion ends when a contact
+            reaches its edge, and the contacts must start inside. Not with ``half_extent``.
+        support_center: Where the support's patch is centred, object frame [m].
+        support_lam: The support's λ [m] (default ``2R/3``, the uniform disc; a power-law
+            pressure gives ``c_k R``, :func:`planner.friction.moment_ratio`).
         mode: ``"converged"`` or ``"thesis"`` (explicit Euler with step ``dt``; the last step
             is shortened to end on ``duration``).
         dt: Euler step [s] (thesis mode only).
@@ -421,7 +459,7 @@ def simulate_planar_motion(
     rtol = _tolerance(rtol)
     c0 = _contacts(contacts_body)
     n = c0.shape[0]
-    mu_a, fn_a = _per_contact("mu", mu, n), _per_contact("fn", fn, n)
+    mu_a, fn_a = _per_contact("mu", mu, n, allow_zero=True), _per_contact("fn", fn, n)
     lam_a = _per_contact("lam", lam, n, allow_zero=True)
     if support is None:
         support_params: dict[str, float] = {}
@@ -434,17 +472,22 @@ def simulate_planar_motion(
             "fn": positive_scalar("support[1] (normal force)", support[1]),
             "radius": positive_scalar("support[2] (radius)", support[2]),
         }
+        centre = finite_array("support_center", support_center)
+        if centre.shape != (2,):
+            raise InputError("support_center", support_center, "(x [m], y [m]), object frame")
+        support_params["lam"] = (
+            2.0 * support_params["radius"] / 3.0
+            if support_lam is None
+            else nonnegative_scalar("support_lam", support_lam)
+        )
+        support_params["x"], support_params["y"] = float(centre[0]), float(centre[1])
         surfaces = EllipticLimitSurface(
             np.r_[mu_a, support_params["mu"]],
             np.r_[fn_a, support_params["fn"]],
-            np.r_[lam_a, 2.0 * support_params["radius"] / 3.0],
+            np.r_[lam_a, support_params["lam"]],
         )
     extra = 1 if support is not None else 0
-    spin = np.zeros(n)
-    if fingertip_spin is not None:
-        spin = finite_array("fingertip_spin", fingertip_spin)
-        if spin.shape != (n,):
-            raise InputError("fingertip_spin", f"array of shape {spin.shape}", f"shape ({n},)")
+    spin_at = _spin_schedule(fingertip_spin, n)
     if external_wrench_world is None:
         wext = np.zeros(3)
     else:
@@ -454,7 +497,12 @@ def simulate_planar_motion(
                 "external_wrench_world", f"array of shape {wext.shape}", "shape (3,): (f_x, f_y, m)"
             )
     y0 = np.concatenate([_pose(pose), c0.reshape(-1)])
-    events: list[Any] = [] if half_extent is None else [_edge_event(c0, _half_extent(half_extent))]
+    if half_extent is not None:
+        if shape is not None:
+            raise InputError("half_extent", half_extent, "None when shape is given")
+        h = _half_extent(half_extent)
+        shape = Rectangle(2 * h[0], 2 * h[1])
+    events: list[Any] = [] if shape is None else [_edge_event(c0, shape)]
     if callable(fingertip_velocity):
         given = fingertip_velocity
     else:
@@ -514,9 +562,11 @@ def simulate_planar_motion(
         R = np.array([[cos, -sin], [sin, cos]])
         u = np.zeros((n + extra, 3))  # the table under the origin (if any) does not move
         u[:n, :2] = velocity(t) @ R  # world → object frame: Rᵀ u
-        u[:n, 2] = spin
+        u[:n, 2] = spin_at(t)
         c = np.zeros((n + extra, 2))
         c[:n] = y[3:].reshape(n, 2)
+        if extra:
+            c[n] = support_params["x"], support_params["y"]
         return MotionInstant._unchecked(
             _planar_jacobian(c, 1.0, 0.0), u.reshape(-1), surfaces, load_body(R), force, lam_all
         )

@@ -193,24 +193,26 @@ class PlanarTrajectory:
         :func:`planner.quasistatic.instant_residuals`), re-evaluated from the stored arrays."""
         out: dict[str, list[float]] = {}
         mu, fn, lam = self.mu, self.fn, self.lam
-        if self.support:  # the table: one more contact, at the origin, that does not move
+        if self.support:  # the table: one more contact, under the object, that does not move
             mu = np.r_[mu, self.support["mu"]]
             fn = np.r_[fn, self.support["fn"]]
-            lam = np.r_[lam, 2.0 * self.support["radius"] / 3.0]
+            lam = np.r_[lam, self.support.get("lam", 2.0 * self.support["radius"] / 3.0)]
+            centre = np.array([[self.support.get("x", 0.0), self.support.get("y", 0.0)]])
         surfaces = EllipticLimitSurface(mu, fn, lam)
         force = mu * fn
         for k in range(len(self.t)):
             points, u = self.contacts_body[k], self.fingertip_twists[k].reshape(-1)
             s, w = self.slips[k], self.wrenches[k]
             if self.support:
-                points = np.vstack([points, np.zeros((1, 2))])
+                points = np.vstack([points, centre])
                 u = np.r_[u, 0.0, 0.0, 0.0]
                 s = np.vstack([s, self.support_slip[k]])
                 w = np.vstack([w, self.support_wrench[k]])
             J = planar_grasp_jacobian(points, np.zeros(len(points)))
             inst = MotionInstant(J, u, surfaces, external_wrench=self.external_wrench[k])
             norm = np.sqrt(s[:, 0] ** 2 + s[:, 1] ** 2 + (lam * s[:, 2]) ** 2)
-            kappa = np.where(norm > 0, norm / force, 0.0)
+            # A frictionless contact (μ f_n = 0) has no flow multiplier: κ = 0.
+            kappa = np.where((norm > 0) & (force > 0), norm / np.where(force > 0, force, 1.0), 0.0)
             for name, value in instant_residuals(inst, self.object_twist[k], s, w, kappa).items():
                 out.setdefault(name, []).append(value)
         return {name: np.asarray(v) for name, v in out.items()}
@@ -324,8 +326,15 @@ class PlanarTrajectory:
         support: dict[str, float] = {}
         if "support" in doc:
             raw = doc["support"]
-            if not isinstance(raw, dict) or set(raw) != {"mu", "fn", "radius"}:
-                raise InputError(f"{path}: support", raw, "an object with mu, fn and radius")
+            # lam, x, y: written since supports may sit anywhere (older files: 2R/3 at 0).
+            if (
+                not isinstance(raw, dict)
+                or not {"mu", "fn", "radius"} <= set(raw)
+                or not set(raw) <= {"mu", "fn", "radius", "lam", "x", "y"}
+            ):
+                raise InputError(
+                    f"{path}: support", raw, "an object with mu, fn, radius (and lam, x, y)"
+                )
             support = {k: float(read_arrays(raw, f"{path}: support", (k,))[k]) for k in raw}
             extra = read_arrays(doc, path, ("support_wrench", "support_slip"))
             check_shapes(extra, {"support_wrench": (N, 3), "support_slip": (N, 3)}, path, True)

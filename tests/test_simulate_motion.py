@@ -219,7 +219,7 @@ BAD_MOTION = [
     ("fingertip_velocity", np.array([[np.nan, 0.0], [0.0, 0.0]])),
     ("fingertip_velocity", _changes_shape),
     ("fingertip_velocity", _nan_later),
-    ("mu", [0.38, 0.0]),
+    ("mu", [0.38, -0.1]),
     ("mu", [0.38]),
     ("fn", [1.0, 0.0]),
     ("fn", [1.0, -1.0]),

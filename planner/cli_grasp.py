@@ -1,0 +1,113 @@
+"""``planner simulate GRASP_FILE``: simulate a grasp described in a TOML or JSON file."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["add_grasp_parser", "is_grasp_file_argument"]
+
+
+def is_grasp_file_argument(argv: list[str], problems: tuple[str, ...]) -> bool:
+    """Whether ``planner simulate X ...`` names a file rather than a built-in problem."""
+    return (
+        len(argv) >= 2
+        and argv[0] == "simulate"
+        and argv[1] not in (*problems, "grasp")
+        and not argv[1].startswith("-")
+    )
+
+
+def add_grasp_parser(which: Any, simulation_options: Any) -> None:
+    """Add ``simulate grasp FILE`` (also reached as ``simulate FILE``) to ``which``."""
+    sub = which.add_parser(
+        "grasp",
+        help="a grasp file (.toml or .json, docs/grasp-files.md); also: planner simulate FILE",
+    )
+    sub.add_argument("file", help="the grasp file")
+    sub.add_argument(
+        "--duration",
+        help="length of the motion, e.g. 3s or 500ms (default: the file's [simulation] duration)",
+    )
+    simulation_options(sub, dt=0.01, what="nothing (not for grasp files)")
+    sub.add_argument("--animate", metavar="FILE", help="write an animation (.gif)")
+    sub.set_defaults(run=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .cli import _check_outputs
+    from .exceptions import InputError
+    from .grasp_file import load_grasp
+    from .simulate_grasp import simulate_grasp
+    from .units import quantity
+
+    _check_outputs(args)
+    if args.set:
+        raise InputError("--set", args.set[0], "no --set for a grasp file: edit the file")
+    grasp, settings = load_grasp(_resolve(args.file))
+    if args.duration is not None:
+        duration = quantity("--duration", args.duration, "time")
+    elif "duration" in settings:
+        duration = settings["duration"]
+    else:
+        raise InputError("--duration", "missing", "--duration 3s, or [simulation] duration")
+    if not np.isfinite(args.dt) or args.dt <= 0:
+        raise InputError("--dt", args.dt, "a step > 0 in s")
+    print(f"simulating {grasp.name or args.file} for {duration:g} s ...", file=sys.stderr)
+    traj = simulate_grasp(grasp, duration, mode=args.mode, dt=args.dt)
+    x, y, _ = traj.pose[-1] * 1e3
+    print(
+        f"{grasp.name or args.file} ({args.mode}): rotation {np.degrees(traj.rotation[-1]):+.4f} "
+        f"deg (counter-clockwise positive) in {traj.t[-1]:.4f} s, {len(traj.t)} samples; "
+        f"ended: {traj.termination}"
+    )
+    print(f"  object origin at ({x:.4f}, {y:.4f}) mm; largest residual {traj.max_residual():.2e}")
+    for i, (cx, cy) in enumerate(traj.contacts_body[-1] * 1e3):
+        print(f"  contact {i + 1} at ({cx:.4f}, {cy:.4f}) mm on the object")
+    _write(args, traj)
+    return 0
+
+
+def _resolve(name: str) -> Path:
+    """A grasp file's path: as given if it exists, else a built-in grasp of that name."""
+    given = Path(name)
+    if given.exists() or given.suffix:
+        return given
+    from . import problems
+
+    builtin = Path(problems.__file__).parent / f"{name.replace('-', '_')}.toml"
+    if builtin.is_file():
+        return builtin
+    from .exceptions import InputError
+
+    names = sorted(p.stem.replace("_", "-") for p in builtin.parent.glob("*.toml"))
+    raise InputError(
+        "grasp file", name, "an existing file, or a built-in grasp: " + ", ".join(names)
+    )
+
+
+def _write(args: argparse.Namespace, traj: Any) -> None:
+    written = []
+    if args.csv:
+        written.append(traj.to_csv(args.csv))
+    if args.json:
+        written.append(traj.to_json(args.json))
+    if args.plot or args.animate:
+        import matplotlib
+
+        matplotlib.use("Agg")  # files only: never open a window
+    if args.plot:
+        from .plotting import plot_summary, save_figure
+
+        written.append(save_figure(plot_summary(traj), args.plot))
+    if args.animate:
+        from .plotting import animate_planar
+
+        print("rendering the animation ...", file=sys.stderr)
+        written.append(animate_planar(traj, args.animate))
+    for path in written:
+        print(f"wrote {path}", file=sys.stderr)

@@ -1,0 +1,356 @@
+"""Grasp files: a :class:`~planner.grasp.PlanarGrasp` in TOML or JSON, format ``planner.grasp/1``.
+
+Users write these by hand and keep them with their experiments; ``docs/grasp-files.md``
+documents every field. Numbers alone are SI; any quantity may carry a unit as a string
+(``"60 mm"``, ``"2 N"``, ``"3 mm/s"``), and angles and angular speeds must
+(``"30 deg"``, ``"0 deg/s"``): :func:`planner.units.quantity`. Unknown fields are errors,
+so a misspelt name is never silently ignored.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .exceptions import InputError, PlannerError
+from .friction import PowerLawPressure
+from .grasp import Finger, FingertipMotion, PlanarGrasp, Support
+from .io import atomic_write_text
+from .shapes import SHAPES, ConvexPolygon, Disc, Ellipse, PlanarShape, Rectangle
+from .units import quantity
+
+__all__ = [
+    "FORMAT",
+    "grasp_from_dict",
+    "grasp_to_dict",
+    "load_grasp",
+    "save_grasp",
+    "shape_from_dict",
+]
+
+#: The format tag every grasp file carries.
+FORMAT = "planner.grasp/1"
+
+_SUFFIXES = (".toml", ".json")
+
+
+def load_grasp(path: str | Path) -> tuple[PlanarGrasp, dict[str, Any]]:
+    """Read a grasp file (``.toml`` or ``.json``).
+
+    Returns:
+        The grasp, and the file's ``[simulation]`` table in SI (``duration`` [s] if given).
+
+    Raises:
+        InputError: A missing or unreadable file, a wrong suffix, a syntax error, or a field
+            out of range; the message names the file and the field.
+    """
+    file = Path(path)
+    if file.suffix.lower() not in _SUFFIXES:
+        raise InputError("grasp file", str(path), "a .toml or .json file")
+    try:
+        text = file.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise InputError("grasp file", str(path), f"a readable file ({exc.strerror})") from None
+    try:
+        doc = tomllib.loads(text) if file.suffix.lower() == ".toml" else json.loads(text)
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(
+            f"{path}", "a syntax error", f"valid {file.suffix[1:].upper()}: {exc}"
+        ) from None
+    try:
+        return grasp_from_dict(doc), _simulation(doc.get("simulation", {}))
+    except InputError as exc:
+        raise InputError(f"{path}: {exc.argument}", exc.value, exc.allowed) from None
+
+
+def save_grasp(grasp: PlanarGrasp, path: str | Path, duration: float | None = None) -> Path:
+    """Write ``grasp`` (and a default ``duration`` [s]) as TOML or JSON, atomically, SI units.
+
+    Raises:
+        InputError: A wrong suffix, or a finger moved by a function of time (no file holds it).
+    """
+    file = Path(path)
+    if file.suffix.lower() not in _SUFFIXES:
+        raise InputError("path", str(path), "a .toml or .json file")
+    doc = grasp_to_dict(grasp)
+    if duration is not None:
+        doc["simulation"] = {"duration": float(duration)}
+    text = _to_toml(doc) if file.suffix.lower() == ".toml" else json.dumps(doc, indent=2) + "\n"
+    return atomic_write_text(file, text)
+
+
+def grasp_to_dict(grasp: PlanarGrasp) -> dict[str, Any]:
+    """The grasp as a ``planner.grasp/1`` document (SI numbers; angles as ``"... rad"``)."""
+    obj: dict[str, Any] = {"shape": grasp.shape.kind}
+    obj.update({k: v for k, v in grasp.shape.to_dict().items() if k != "kind"})
+    x, y, theta = (float(v) for v in grasp.pose)
+    obj["pose"] = [x, y, f"{theta!r} rad"]
+    obj["mass"] = grasp.mass
+    fingers = []
+    for f in grasp.fingers:
+        entry: dict[str, Any] = {"contact": f.contact.tolist(), "mu": f.mu, "fn": f.fn}
+        if f.pressure is not None:
+            p = f.pressure
+            entry["pressure"] = {"delta": p.delta, "gamma": p.gamma, "k": _number(p.k)}
+        else:
+            entry["lam"] = f.lam
+        motion = f.motion.to_dict()
+        if "velocity" in motion:
+            entry["velocity"] = motion["velocity"]
+            entry["spin"] = f"{motion['spin']!r} rad/s"
+        else:
+            entry["motion"] = [
+                {"start": t, "velocity": [w[0], w[1]], "spin": f"{w[2]!r} rad/s"}
+                for t, w in zip(motion["starts"], motion["twists"], strict=True)
+            ]
+        fingers.append(entry)
+    doc: dict[str, Any] = {"format": FORMAT, "name": grasp.name, "object": obj, "fingers": fingers}
+    if grasp.support is not None:
+        s = grasp.support
+        doc["support"] = {
+            "mu": s.mu,
+            "radius": s.radius,
+            "center": s.center.tolist(),
+            "k": _number(s.k),
+        }
+    if grasp.external_wrench.any():
+        doc["load"] = {"wrench": grasp.external_wrench.tolist()}
+    return doc
+
+
+def grasp_from_dict(doc: Any) -> PlanarGrasp:
+    """A grasp from a ``planner.grasp/1`` document (see :func:`load_grasp`).
+
+    Raises:
+        InputError: The field at fault named, e.g. ``fingers[2].fn``.
+    """
+    table = _Table(doc, "")
+    fmt = table.take("format")
+    if fmt != FORMAT:
+        raise InputError("format", fmt, f"{FORMAT!r}")
+    name = table.take("name", "")
+    if not isinstance(name, str):
+        raise InputError("name", name, "a string")
+    obj = _Table(table.take("object"), "object")
+    shape = _shape(obj)
+    pose = obj.take("pose", [0.0, 0.0, "0 rad"])
+    if not isinstance(pose, list) or len(pose) != 3:
+        raise InputError("object.pose", pose, "[x, y, θ] (θ with its unit, e.g. '0 deg')")
+    pose_si = [
+        quantity("object.pose[0]", pose[0], "length"),
+        quantity("object.pose[1]", pose[1], "length"),
+        quantity("object.pose[2]", pose[2], "angle"),
+    ]
+    mass = quantity("object.mass", obj.take("mass", 0.0), "mass")
+    obj.done()
+    raw_fingers = table.take("fingers")
+    if not isinstance(raw_fingers, list) or not raw_fingers:
+        raise InputError("fingers", raw_fingers, "a list of one or more finger tables")
+    fingers = tuple(_finger(_Table(f, f"fingers[{i}]")) for i, f in enumerate(raw_fingers))
+    support = None
+    if "support" in table.raw:
+        support = _support(_Table(table.take("support"), "support"))
+    wrench = np.zeros(3)
+    if "load" in table.raw:
+        load = _Table(table.take("load"), "load")
+        raw = load.take("wrench")
+        if not isinstance(raw, list) or len(raw) != 3:
+            raise InputError("load.wrench", raw, "[f_x, f_y, m] in the world frame")
+        kinds = ("force", "force", "moment")
+        wrench = np.array(
+            [
+                quantity(f"load.wrench[{i}]", v, k)
+                for i, (v, k) in enumerate(zip(raw, kinds, strict=True))
+            ]
+        )
+        load.done()
+    table.take("simulation", {})
+    table.done()
+    try:
+        return PlanarGrasp(shape, fingers, np.array(pose_si), support, mass, wrench, name)
+    except InputError as exc:
+        raise InputError(_field(exc.argument), exc.value, exc.allowed) from None
+
+
+class _Table:
+    """A table of a grasp document whose fields are taken one by one, then checked all used."""
+
+    def __init__(self, raw: Any, where: str) -> None:
+        if not isinstance(raw, dict):
+            raise InputError(where or "document", type(raw).__name__, "a table of fields")
+        self.raw, self.where = raw, where
+        self.used: set[str] = set()
+
+    def name(self, key: str) -> str:
+        return f"{self.where}.{key}" if self.where else key
+
+    def take(self, key: str, default: Any = ...) -> Any:
+        self.used.add(key)
+        if key not in self.raw:
+            if default is ...:
+                raise InputError(self.name(key), "missing", "a value (see docs/grasp-files.md)")
+            return default
+        return self.raw[key]
+
+    def done(self) -> None:
+        unknown = sorted(set(self.raw) - self.used)
+        if unknown:
+            raise InputError(
+                self.name(unknown[0]), "an unknown field", f"one of {sorted(self.used)}"
+            )
+
+
+def shape_from_dict(doc: dict[str, Any]) -> PlanarShape:
+    """A shape from :meth:`~planner.shapes.PlanarShape.to_dict`'s form (``kind`` and SI sizes)."""
+    fields = dict(doc)
+    fields["shape"] = fields.pop("kind", None)
+    table = _Table(fields, "object")
+    out = _shape(table)
+    table.done()
+    return out
+
+
+def _shape(obj: _Table) -> PlanarShape:
+    kind = obj.take("shape")
+    if kind not in SHAPES:
+        raise InputError("object.shape", kind, "one of " + ", ".join(repr(k) for k in SHAPES))
+    length = lambda key: quantity(obj.name(key), obj.take(key), "length")  # noqa: E731
+    try:
+        if kind == "rectangle":
+            return Rectangle(length("width"), length("height"))
+        if kind == "disc":
+            return Disc(length("radius"))
+        if kind == "ellipse":
+            return Ellipse(length("a"), length("b"))
+        raw = obj.take("vertices")
+        if not isinstance(raw, list) or not all(isinstance(v, list) and len(v) == 2 for v in raw):
+            raise InputError("object.vertices", raw, "a list of [x, y] vertices")
+        vertices = [
+            [quantity(f"object.vertices[{i}]", c, "length") for c in v] for i, v in enumerate(raw)
+        ]
+        return ConvexPolygon(np.array(vertices))
+    except InputError as exc:
+        if exc.argument.startswith("object."):
+            raise
+        raise InputError(f"object.{exc.argument}", exc.value, exc.allowed) from None
+
+
+def _pair(table: _Table, key: str, kind: str, default: Any = ...) -> list[float]:
+    raw = table.take(key, default)
+    if not isinstance(raw, list) or len(raw) != 2:
+        raise InputError(table.name(key), raw, "[x, y]")
+    return [quantity(f"{table.name(key)}[{i}]", v, kind) for i, v in enumerate(raw)]
+
+
+def _finger(f: _Table) -> Finger:
+    contact = _pair(f, "contact", "length")
+    mu = quantity(f.name("mu"), f.take("mu"), "dimensionless")
+    fn = quantity(f.name("fn"), f.take("fn"), "force")
+    lam, pressure = None, None
+    if "pressure" in f.raw:
+        p = _Table(f.take("pressure"), f.name("pressure"))
+        try:
+            pressure = PowerLawPressure(
+                mu,
+                quantity(p.name("delta"), p.take("delta"), "dimensionless"),
+                quantity(p.name("gamma"), p.take("gamma"), "dimensionless"),
+                _exponent(p.name("k"), p.take("k", 2.0)),
+            )
+        except InputError as exc:
+            raise InputError(p.name(exc.argument), exc.value, exc.allowed) from None
+        p.done()
+    else:
+        lam = quantity(f.name("lam"), f.take("lam"), "length")
+    if "motion" in f.raw:
+        pieces = f.take("motion")
+        if not isinstance(pieces, list) or not pieces:
+            raise InputError(f.name("motion"), pieces, "a list of {start, velocity, spin} tables")
+        starts, twists = [], []
+        for i, raw in enumerate(pieces):
+            piece = _Table(raw, f"{f.name('motion')}[{i}]")
+            starts.append(quantity(piece.name("start"), piece.take("start"), "time"))
+            v = _pair(piece, "velocity", "speed")
+            w = quantity(piece.name("spin"), piece.take("spin", "0 rad/s"), "angular speed")
+            twists.append([*v, w])
+            piece.done()
+        motion = _named(f.name("motion"), FingertipMotion.piecewise, starts, twists)
+    else:
+        v = _pair(f, "velocity", "speed")
+        w = quantity(f.name("spin"), f.take("spin", "0 rad/s"), "angular speed")
+        motion = FingertipMotion.constant(v, w)
+    f.done()
+    return _named(f.where, Finger, np.array(contact), mu, fn, motion, lam, pressure)
+
+
+def _support(s: _Table) -> Support:
+    mu = quantity(s.name("mu"), s.take("mu"), "dimensionless")
+    radius = quantity(s.name("radius"), s.take("radius"), "length")
+    center = _pair(s, "center", "length", [0.0, 0.0])
+    k = _exponent(s.name("k"), s.take("k", math.inf))
+    s.done()
+    return Support(mu, radius, np.array(center), k)
+
+
+def _simulation(raw: Any) -> dict[str, Any]:
+    sim = _Table(raw, "simulation")
+    out: dict[str, Any] = {}
+    if "duration" in raw:
+        out["duration"] = quantity("simulation.duration", sim.take("duration"), "time")
+    sim.done()
+    return out
+
+
+def _exponent(name: str, value: Any) -> float:
+    if value in ("inf", "uniform"):
+        return math.inf
+    return quantity(name, value, "dimensionless")
+
+
+def _named(where: str, make: Any, *args: Any) -> Any:
+    """``make(*args)`` with an error's argument placed under ``where``."""
+    try:
+        return make(*args)
+    except InputError as exc:
+        raise InputError(f"{where}.{exc.argument}", exc.value, exc.allowed) from None
+
+
+def _field(argument: str) -> str:
+    """A grasp error's argument as the file's field (``support.mu`` stays, ``pose`` moves)."""
+    return {"pose": "object.pose", "mass": "object.mass", "shape": "object.shape"}.get(
+        argument, argument
+    )
+
+
+def _number(value: float) -> float | str:
+    return "inf" if math.isinf(value) else value
+
+
+def _to_toml(doc: dict[str, Any]) -> str:
+    """TOML for a grasp document (its tables, arrays of tables and inline values only)."""
+    lines = [f"format = {_toml(doc['format'])}", f"name = {_toml(doc['name'])}"]
+    for key in ("object", "support", "load", "simulation"):
+        if key in doc:
+            lines += ["", f"[{key}]", *(f"{k} = {_toml(v)}" for k, v in doc[key].items())]
+        if key == "object":
+            for finger in doc["fingers"]:
+                lines += ["", "[[fingers]]", *(f"{k} = {_toml(v)}" for k, v in finger.items())]
+    return "\n".join(lines) + "\n"
+
+
+def _toml(value: Any) -> str:
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)
+    if isinstance(value, bool):
+        raise PlannerError("a grasp document holds no booleans")
+    if isinstance(value, (int, float)):
+        return repr(float(value))
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{ " + ", ".join(f"{k} = {_toml(v)}" for k, v in value.items()) + " }"
+    raise PlannerError(f"no TOML form for {type(value).__name__}")

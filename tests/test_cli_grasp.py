@@ -1,0 +1,105 @@
+"""``planner simulate GRASP_FILE``: a grasp file simulated from the command line."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+
+from planner.cli import main
+from planner.grasp_file import load_grasp
+from planner.simulate_grasp import simulate_grasp
+
+GRASP = """
+format = "planner.grasp/1"
+name = "two fingers"
+
+[object]
+shape = "ellipse"
+a = "40 mm"
+b = "25 mm"
+
+[[fingers]]
+contact = ["10 mm", "0 mm"]
+mu = 0.5
+fn = "2 N"
+lam = "4 mm"
+velocity = ["0 mm/s", "3 mm/s"]
+
+[[fingers]]
+contact = ["-10 mm", "0 mm"]
+mu = 0.5
+fn = "2 N"
+lam = "4 mm"
+velocity = ["0 mm/s", "-3 mm/s"]
+
+[simulation]
+duration = "2 s"
+"""
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_a_grasp_file_is_simulated_and_its_files_written(tmp_path, capsys):
+    path = tmp_path / "g.toml"
+    path.write_text(GRASP)
+    out_csv, plot = tmp_path / "g.csv", tmp_path / "g.png"
+    code, out, err = run(capsys, "simulate", str(path), "--csv", str(out_csv), "--plot", str(plot))
+    assert code == 0
+    # The printed rotation is the library's own simulation of the same file.
+    traj = simulate_grasp(*load_grasp(path)[:1], 2.0)
+    assert f"rotation {np.degrees(traj.rotation[-1]):+.4f} deg" in out
+    assert "counter-clockwise positive" in out
+    assert f"wrote {out_csv}" in err
+    assert f"wrote {plot}" in err
+    assert plot.stat().st_size > 0
+    with out_csv.open() as handle:
+        rows = list(csv.reader(handle))
+    assert len(rows) == len(traj.t) + 1
+
+
+def test_the_duration_option_takes_a_unit_and_wins_over_the_file(tmp_path, capsys):
+    path = tmp_path / "g.json"
+    import json
+    import tomllib
+
+    path.write_text(json.dumps(tomllib.loads(GRASP)))
+    code, out, _ = run(capsys, "simulate", "grasp", str(path), "--duration", "500ms")
+    assert code == 0
+    assert "in 0.5000 s" in out
+
+
+def test_built_in_grasps_run_by_name(capsys):
+    code, out, _ = run(capsys, "simulate", "three-finger-rectangle")
+    assert code == 0
+    assert out.startswith("three-finger rectangle (converged)")
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["simulate", "no-such-grasp"], "built-in grasp: pentagon-on-table"),
+        (["simulate", "missing.toml"], "readable file"),
+        (["simulate", "three-finger-rectangle", "--duration", "3deg"], "--duration"),
+        (["simulate", "three-finger-rectangle", "--set", "mu=1"], "--set"),
+    ],
+)
+def test_bad_grasp_commands_fail_with_one_line(capsys, argv, needle):
+    code, out, err = run(capsys, *argv)
+    assert code == 2
+    assert out == ""
+    assert err.count("\n") == 1
+    assert needle in err
+
+
+def test_a_grasp_file_without_a_duration_needs_the_option(tmp_path, capsys):
+    path = tmp_path / "g.toml"
+    path.write_text(GRASP.replace('[simulation]\nduration = "2 s"\n', ""))
+    code, _, err = run(capsys, "simulate", str(path))
+    assert code == 2
+    assert "--duration" in err
