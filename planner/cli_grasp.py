@@ -41,6 +41,7 @@ def add_grasp_parser(which: Any, simulation_options: Any) -> None:
 def _run(args: argparse.Namespace) -> int:
     from .cli import _check_outputs
     from .exceptions import InputError
+    from .grasp import PlanarGrasp
     from .grasp_file import load_grasp
     from .simulate_grasp import simulate_grasp
     from .units import quantity
@@ -58,6 +59,8 @@ def _run(args: argparse.Namespace) -> int:
     if not np.isfinite(args.dt) or args.dt <= 0:
         raise InputError("--dt", args.dt, "a step > 0 in s")
     print(f"simulating {grasp.name or args.file} for {duration:g} s ...", file=sys.stderr)
+    if not isinstance(grasp, PlanarGrasp):
+        return _run_spatial(args, grasp, duration, settings.get("stop_height"))
     traj = simulate_grasp(grasp, duration, mode=args.mode, dt=args.dt)
     x, y, _ = traj.pose[-1] * 1e3
     print(
@@ -69,6 +72,33 @@ def _run(args: argparse.Namespace) -> int:
     for i, (cx, cy) in enumerate(traj.contacts_body[-1] * 1e3):
         print(f"  contact {i + 1} at ({cx:.4f}, {cy:.4f}) mm on the object")
     _write(args, traj)
+    return 0
+
+
+def _run_spatial(args: argparse.Namespace, grasp: Any, duration: float, stop: Any) -> int:
+    from .exceptions import InputError
+    from .simulate_spatial import simulate_spatial_grasp
+
+    for option in ("json", "plot", "animate"):
+        if getattr(args, option):
+            raise InputError(f"--{option}", getattr(args, option), "--csv (spatial grasps)")
+    traj = simulate_spatial_grasp(grasp, duration, mode=args.mode, dt=args.dt, stop_height=stop)
+    x, y, z = traj.position[-1] * 1e3
+    print(
+        f"{grasp.name or args.file} ({args.mode}): yaw {np.degrees(traj.yaw[-1]):+.4f} deg "
+        f"(counter-clockwise seen from above) in {traj.t[-1]:.4f} s, {len(traj.t)} samples; "
+        f"ended: {traj.termination}"
+    )
+    print(
+        f"  object origin at ({x:.4f}, {y:.4f}, {z:.4f}) mm; largest residual "
+        f"{traj.max_residual():.2e}; contacts within {traj.surface_gap.max():.1e} m of the surface"
+    )
+    if traj.support_force.size:
+        print(f"  support force {traj.support_force[-1]:.6g} N")
+    for i, (cx, cy, cz) in enumerate(traj.contacts_body[-1] * 1e3):
+        print(f"  contact {i + 1} at ({cx:.4f}, {cy:.4f}, {cz:.4f}) mm on the object")
+    if args.csv:
+        print(f"wrote {traj.to_csv(args.csv)}", file=sys.stderr)
     return 0
 
 

@@ -39,11 +39,13 @@ FORMAT = "planner.grasp/1"
 _SUFFIXES = (".toml", ".json")
 
 
-def load_grasp(path: str | Path) -> tuple[PlanarGrasp, dict[str, Any]]:
+def load_grasp(path: str | Path) -> tuple[Any, dict[str, Any]]:
     """Read a grasp file (``.toml`` or ``.json``).
 
     Returns:
-        The grasp, and the file's ``[simulation]`` table in SI (``duration`` [s] if given).
+        The grasp (:class:`~planner.grasp.PlanarGrasp`, or
+        :class:`~planner.spatial_grasp.SpatialGrasp` for a solid), and the file's
+        ``[simulation]`` table in SI (``duration`` [s], ``stop_height`` [m], if given).
 
     Raises:
         InputError: A missing or unreadable file, a wrong suffix, a syntax error, or a field
@@ -68,7 +70,7 @@ def load_grasp(path: str | Path) -> tuple[PlanarGrasp, dict[str, Any]]:
         raise InputError(f"{path}: {exc.argument}", exc.value, exc.allowed) from None
 
 
-def save_grasp(grasp: PlanarGrasp, path: str | Path, duration: float | None = None) -> Path:
+def save_grasp(grasp: Any, path: str | Path, duration: float | None = None) -> Path:
     """Write ``grasp`` (and a default ``duration`` [s]) as TOML or JSON, atomically, SI units.
 
     Raises:
@@ -84,31 +86,19 @@ def save_grasp(grasp: PlanarGrasp, path: str | Path, duration: float | None = No
     return atomic_write_text(file, text)
 
 
-def grasp_to_dict(grasp: PlanarGrasp) -> dict[str, Any]:
-    """The grasp as a ``planner.grasp/1`` document (SI numbers; angles as ``"... rad"``)."""
+def grasp_to_dict(grasp: Any) -> dict[str, Any]:
+    """The grasp (planar or spatial) as a ``planner.grasp/1`` document (SI numbers; angles
+    as ``"... rad"``)."""
+    if not isinstance(grasp, PlanarGrasp):
+        from .grasp_file_spatial import spatial_to_dict
+
+        return spatial_to_dict(grasp)
     obj: dict[str, Any] = {"shape": grasp.shape.kind}
     obj.update({k: v for k, v in grasp.shape.to_dict().items() if k != "kind"})
     x, y, theta = (float(v) for v in grasp.pose)
     obj["pose"] = [x, y, f"{theta!r} rad"]
     obj["mass"] = grasp.mass
-    fingers = []
-    for f in grasp.fingers:
-        entry: dict[str, Any] = {"contact": f.contact.tolist(), "mu": f.mu, "fn": f.fn}
-        if f.pressure is not None:
-            p = f.pressure
-            entry["pressure"] = {"delta": p.delta, "gamma": p.gamma, "k": _number(p.k)}
-        else:
-            entry["lam"] = f.lam
-        motion = f.motion.to_dict()
-        if "velocity" in motion:
-            entry["velocity"] = motion["velocity"]
-            entry["spin"] = f"{motion['spin']!r} rad/s"
-        else:
-            entry["motion"] = [
-                {"start": t, "velocity": [w[0], w[1]], "spin": f"{w[2]!r} rad/s"}
-                for t, w in zip(motion["starts"], motion["twists"], strict=True)
-            ]
-        fingers.append(entry)
+    fingers = [finger_entry(f) for f in grasp.fingers]
     doc: dict[str, Any] = {"format": FORMAT, "name": grasp.name, "object": obj, "fingers": fingers}
     if grasp.support is not None:
         s = grasp.support
@@ -123,8 +113,30 @@ def grasp_to_dict(grasp: PlanarGrasp) -> dict[str, Any]:
     return doc
 
 
-def grasp_from_dict(doc: Any) -> PlanarGrasp:
-    """A grasp from a ``planner.grasp/1`` document (see :func:`load_grasp`).
+def finger_entry(f: Any) -> dict[str, Any]:
+    """A finger (planar or spatial) as a grasp document's table (SI numbers)."""
+    entry: dict[str, Any] = {"contact": f.contact.tolist(), "mu": f.mu, "fn": f.fn}
+    if f.pressure is not None:
+        p = f.pressure
+        entry["pressure"] = {"delta": p.delta, "gamma": p.gamma, "k": _number(p.k)}
+    else:
+        entry["lam"] = f.lam
+    motion = f.motion.to_dict()
+    if "velocity" in motion:
+        entry["velocity"] = motion["velocity"]
+        entry["spin"] = f"{motion['spin']!r} rad/s"
+    else:
+        entry["motion"] = [
+            {"start": t, "velocity": [w[0], w[1]], "spin": f"{w[2]!r} rad/s"}
+            for t, w in zip(motion["starts"], motion["twists"], strict=True)
+        ]
+    return entry
+
+
+def grasp_from_dict(doc: Any) -> Any:
+    """A grasp from a ``planner.grasp/1`` document (see :func:`load_grasp`): a
+    :class:`~planner.grasp.PlanarGrasp`, or a :class:`~planner.spatial_grasp.SpatialGrasp`
+    where the object is a solid (``ellipsoid``, ``sphere``, ``superellipsoid``).
 
     Raises:
         InputError: The field at fault named, e.g. ``fingers[2].fn``.
@@ -136,6 +148,18 @@ def grasp_from_dict(doc: Any) -> PlanarGrasp:
     name = table.take("name", "")
     if not isinstance(name, str):
         raise InputError("name", name, "a string")
+    raw_object = table.raw.get("object")
+    if isinstance(raw_object, dict) and raw_object.get("shape") in (
+        "ellipsoid",
+        "sphere",
+        "superellipsoid",
+    ):
+        from .grasp_file_spatial import spatial_from_dict
+
+        try:
+            return spatial_from_dict(table, name)
+        except InputError as exc:
+            raise InputError(_field(exc.argument), exc.value, exc.allowed) from None
     obj = _Table(table.take("object"), "object")
     shape = _shape(obj)
     pose = obj.take("pose", [0.0, 0.0, "0 rad"])
@@ -249,6 +273,13 @@ def _pair(table: _Table, key: str, kind: str, default: Any = ...) -> list[float]
 
 def _finger(f: _Table) -> Finger:
     contact = _pair(f, "contact", "length")
+    mu, fn, lam, pressure, motion = finger_fields(f)
+    f.done()
+    return _named(f.where, Finger, np.array(contact), mu, fn, motion, lam, pressure)
+
+
+def finger_fields(f: _Table) -> tuple[float, float, float | None, Any, FingertipMotion]:
+    """A finger table's μ, f_n [N], λ [m] or pressure model, and fingertip motion."""
     mu = quantity(f.name("mu"), f.take("mu"), "dimensionless")
     fn = quantity(f.name("fn"), f.take("fn"), "force")
     lam, pressure = None, None
@@ -283,8 +314,7 @@ def _finger(f: _Table) -> Finger:
         v = _pair(f, "velocity", "speed")
         w = quantity(f.name("spin"), f.take("spin", "0 rad/s"), "angular speed")
         motion = FingertipMotion.constant(v, w)
-    f.done()
-    return _named(f.where, Finger, np.array(contact), mu, fn, motion, lam, pressure)
+    return mu, fn, lam, pressure, motion
 
 
 def _support(s: _Table) -> Support:
@@ -301,12 +331,14 @@ def _simulation(raw: Any) -> dict[str, Any]:
     out: dict[str, Any] = {}
     if "duration" in raw:
         out["duration"] = quantity("simulation.duration", sim.take("duration"), "time")
+    if "stop_height" in raw:
+        out["stop_height"] = quantity("simulation.stop_height", sim.take("stop_height"), "length")
     sim.done()
     return out
 
 
 def _exponent(name: str, value: Any) -> float:
-    if value in ("inf", "uniform"):
+    if value in ("inf", "uniform") or (isinstance(value, float) and value == math.inf):
         return math.inf
     return quantity(name, value, "dimensionless")
 
@@ -321,9 +353,16 @@ def _named(where: str, make: Any, *args: Any) -> Any:
 
 def _field(argument: str) -> str:
     """A grasp error's argument as the file's field (``support.mu`` stays, ``pose`` moves)."""
-    return {"pose": "object.pose", "mass": "object.mass", "shape": "object.shape"}.get(
-        argument, argument
-    )
+    renamed = {
+        "pose": "object.pose",
+        "mass": "object.mass",
+        "shape": "object.shape",
+        "solid": "object.shape",
+        "position": "object.position",
+        "quaternion": "object.quaternion",
+        "center_of_mass": "object.center_of_mass",
+    }
+    return renamed.get(argument, argument)
 
 
 def _number(value: float) -> float | str:

@@ -7,18 +7,21 @@ gives the contact frame ``(l, m, n)`` of a contact anywhere on the surface.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
+import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._validation import finite_array, nonnegative_scalar, positive_scalar
 from .exceptions import InputError
+from .solids import Solid
 
 __all__ = ["Ellipsoid"]
 
 
 @dataclass(frozen=True)
-class Ellipsoid:
+class Ellipsoid(Solid):
     """Ellipsoid ``x²/a² + y²/b² + z²/c² = 1`` centred at the origin of the object frame.
 
     The thesis' hemi-ellipsoid (ch. 3) is its upper half, ``a = b = 3 cm``, ``c = 5 cm``.
@@ -30,10 +33,23 @@ class Ellipsoid:
     a: float
     b: float
     c: float
+    kind = "ellipsoid"
 
     def __post_init__(self) -> None:
         for name in ("a", "b", "c"):
             object.__setattr__(self, name, positive_scalar(name, getattr(self, name)))
+
+    def value_expr(self, point: ca.SX) -> ca.SX:
+        """``F`` as a CasADi expression (a spatial grasp's solid, :mod:`planner.solids`)."""
+        return (point[0] / self.a) ** 2 + (point[1] / self.b) ** 2 + (point[2] / self.c) ** 2 - 1
+
+    @property
+    def size(self) -> float:
+        """The largest semi-axis [m]."""
+        return max(self.a, self.b, self.c)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind, "a": self.a, "b": self.b, "c": self.c}
 
     @property
     def semi_axes(self) -> NDArray[np.float64]:

@@ -66,9 +66,10 @@ def quantity(name: str, value: Any, kind: str) -> float:
     """
     units = KINDS[kind]
     forms = ", ".join(f"'1.5{u}'" for u in units if u) or "a number"
-    allowed = f"a {kind} in {_SI[kind] or 'no unit'}" + (
-        f" or with a unit ({forms})" if forms else ""
-    )
+    if kind == "dimensionless":
+        allowed = "a number"
+    else:
+        allowed = f"a {kind} in {_SI[kind]} or with a unit ({forms})"
     if isinstance(value, bool):
         raise InputError(name, value, allowed)
     if isinstance(value, (int, float)):

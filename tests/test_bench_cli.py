@@ -51,7 +51,8 @@ def test_bench_qp_writes_its_files(tmp_path, capsys):
     # Sets left out (too few QP backends installed) are said, each with the reason.
     left_out = [line for line in notes if line.startswith("qp benchmark left out ")]
     assert len(left_out) == len(notes)
-    assert (bounded_sets_left_out() is None) == (not left_out)
+    if bounded_sets_left_out() is not None:
+        assert len(left_out) == 3  # all three bounded sets, none of which can be made
 
 
 def test_bench_all_writes_both(tmp_path, capsys):

@@ -21,6 +21,7 @@ from planner.bench.qp import (
 from planner.bench.qp_sets import bounded_sets_left_out
 from planner.bench.stats import penalised_times, shifted_geometric_mean
 from planner.exceptions import InputError, UnknownNameError
+from planner.qp import available_qp_solvers
 
 # Its outcome depends on optional extras; CI runs it again with ".[dev]" (-m extras).
 pytestmark = pytest.mark.extras
@@ -35,10 +36,11 @@ TINY = dataclasses.replace(
 CLOSED_FORMS = ("planner:project [exact]", "planner:project_batch [exact]")
 TIGHT_OSQP = ("qpsolvers:osqp [tight]", "osqp:workspace [tight]")
 ALL_SETS = {"card", "card-bounded", "planar", "planar-bounded", "spatial", "spatial-bounded"}
-# Bounded references need two QP backends; ".[test]" alone installs only OSQP.
+# Bounded references need two backends that agree to 1e-10: daqp and quadprog (exact active
+# sets) always do; ".[test]" installs only OSQP and Clarabel, which do on some sets only.
 needs_bounded_sets = pytest.mark.skipif(
-    bounded_sets_left_out() is not None,
-    reason=f"bounded sets left out: {bounded_sets_left_out()}",
+    not {"daqp", "quadprog"} <= set(available_qp_solvers()),
+    reason='bounded sets need daqp and quadprog (pip install "planner[solvers]")',
 )
 
 
@@ -102,15 +104,17 @@ def test_csv_has_the_long_format_columns_and_every_method(run):
     sets = {r["set"] for r in rows}
     assert sets | set(result.left_out) == ALL_SETS
     assert not sets & set(result.left_out)
+    missing = bounded_sets_left_out()
+    if missing is not None:  # too few backends: every bounded set is left out, for that reason
+        assert set(result.left_out.values()) == {missing}
     if result.left_out:
-        assert bounded_sets_left_out() is not None
         text = result.markdown_path.read_text()
         for name, why in result.left_out.items():
             assert f"**Left out: `{name}`**, {why}." in text
 
 
 @needs_bounded_sets
-def test_every_set_runs_where_two_reference_backends_are_installed(run):
+def test_every_set_runs_where_daqp_and_quadprog_are_installed(run):
     result, rows, _ = run
     assert {r["set"] for r in rows} == ALL_SETS
     assert result.left_out == {}

@@ -83,7 +83,10 @@ def test_built_in_grasps_run_by_name(capsys):
 @pytest.mark.parametrize(
     ("argv", "needle"),
     [
-        (["simulate", "no-such-grasp"], "built-in grasp: pentagon-on-table"),
+        (
+            ["simulate", "no-such-grasp"],
+            "built-in grasp: hemi-ellipsoid-on-lifter, pentagon-on-table",
+        ),
         (["simulate", "missing.toml"], "readable file"),
         (["simulate", "three-finger-rectangle", "--duration", "3deg"], "--duration"),
         (["simulate", "three-finger-rectangle", "--set", "mu=1"], "--set"),

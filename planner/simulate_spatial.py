@@ -1,0 +1,364 @@
+"""Simulate a user's spatial grasp (:class:`~planner.spatial_grasp.SpatialGrasp`) over time.
+
+The state is the object's world position and orientation (unit quaternion) and the contact
+points in the object frame. At every instant the fingers' wrenches and the object's twist
+come from the motion-controlled physics (:func:`planner.quasistatic.solve_instant`), with
+the fingers' normal forces, the support's normal force, the weight and the external load as
+the instant's load; a support's normal force is the one vertical equilibrium needs (found
+by secant steps). Contacts move over the surface at their slip velocity, which lies in the
+tangent plane: ``F`` is constant along the exact motion, so the contacts stay on the surface
+up to the integrator's tolerance (recorded per sample). The motion ends at its duration, or
+when a contact comes down to ``stop_height``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.integrate import solve_ivp
+
+from ._validation import finite_scalar, positive_scalar
+from .exceptions import InputError, LoadNotHeldError, SolverError, UnknownNameError
+from .friction import EllipticLimitSurface
+from .kinematics import contact_frame, cross, spatial_grasp_jacobian
+from .quasistatic import InstantSolution, MotionInstant, solve_instant
+from .spatial import _quat_mul, _rotate
+from .spatial_grasp import SpatialGrasp
+
+__all__ = ["SpatialGraspTrajectory", "simulate_spatial_grasp"]
+
+MODES = ("converged", "thesis")
+_SUPPORT_FRAME = contact_frame(np.array([[0.0, 0.0, -1.0]]))  # its normal: the object's −z
+
+
+@dataclass(frozen=True)
+class SpatialGraspTrajectory:
+    """A simulated spatial motion with ``N`` samples and ``n`` fingers (SI units).
+
+    Attributes:
+        t: ``(N,)`` times [s].
+        position: ``(N, 3)`` world position of the object's origin [m].
+        quaternion: ``(N, 4)`` orientation ``(w, x, y, z)``, object to world.
+        contacts_body: ``(N, n, 3)`` contact points, object frame [m].
+        object_twist: ``(N, 6)`` ``(v [m/s], ω [rad/s])`` of the origin, object frame.
+        fingertip_twists: ``(N, n, 3)`` ``(u_l, u_m [m/s], ω_n [rad/s])``, contact frames.
+        slips: ``(N, n, 3)`` slip twists, contact frames [m/s, m/s, rad/s].
+        wrenches: ``(N, n, 3)`` the fingers' tangential force and normal moment on the
+            object, contact frames [N, N, N·m].
+        states: ``(N, n)`` :class:`~planner.friction.ContactState` codes.
+        support_force: ``(N,)`` the support's normal force [N] (empty without a support).
+        support_wrench: ``(N, 3)`` the support's friction wrench, its contact frame.
+        support_slip: ``(N, 3)`` the object's slip over the support, that frame.
+        residual: ``(N,)`` the largest residual of each sample's contact conditions [-].
+        surface_gap: ``(N,)`` the largest ``|F|/|∇F|`` of the contacts [m]: their distance
+            off the surface.
+        mu, fn, lam: ``(n,)`` per finger [-], [N], [m].
+        problem: The grasp's name and solid.
+        mode: ``"converged"`` or ``"thesis"``.
+        termination: Why the motion ended.
+    """
+
+    t: NDArray[np.float64]
+    position: NDArray[np.float64]
+    quaternion: NDArray[np.float64]
+    contacts_body: NDArray[np.float64]
+    object_twist: NDArray[np.float64]
+    fingertip_twists: NDArray[np.float64]
+    slips: NDArray[np.float64]
+    wrenches: NDArray[np.float64]
+    states: NDArray[np.int_]
+    support_force: NDArray[np.float64]
+    support_wrench: NDArray[np.float64]
+    support_slip: NDArray[np.float64]
+    residual: NDArray[np.float64]
+    surface_gap: NDArray[np.float64]
+    mu: NDArray[np.float64]
+    fn: NDArray[np.float64]
+    lam: NDArray[np.float64]
+    problem: dict[str, Any] = field(default_factory=dict)
+    mode: str = "converged"
+    termination: str = ""
+
+    @property
+    def yaw(self) -> NDArray[np.float64]:
+        """``(N,)`` the object's turn about the world vertical since the start [rad],
+        counter-clockwise seen from above (for an upright object)."""
+        q = self.quaternion
+        angle = 2.0 * np.arctan2(q[:, 3], q[:, 0])
+        return np.asarray(np.unwrap(angle - angle[0]))
+
+    def max_residual(self) -> float:
+        """The largest contact-condition residual over the samples."""
+        return float(self.residual.max())
+
+    def csv_columns(self) -> tuple[list[str], NDArray[np.float64]]:
+        """Header (units in each name) and rows: time, pose, contacts, support force."""
+        n = self.contacts_body.shape[1]
+        header = ["t_s", "x_m", "y_m", "z_m", "qw", "qx", "qy", "qz", "yaw_deg"]
+        header += [f"contact{i + 1}_{a}_m" for i in range(n) for a in "xyz"]
+        cols = [self.t[:, None], self.position, self.quaternion, np.degrees(self.yaw)[:, None]]
+        cols.append(self.contacts_body.reshape(len(self.t), -1))
+        if self.support_force.size:
+            header.append("support_force_N")
+            cols.append(self.support_force[:, None])
+        return header, np.hstack(cols)
+
+    def to_csv(self, path: Any) -> Any:
+        """Write :meth:`csv_columns` atomically; returns the path."""
+        from .io import write_csv
+
+        header, rows = self.csv_columns()
+        return write_csv(path, header, rows)
+
+
+def simulate_spatial_grasp(
+    grasp: SpatialGrasp,
+    duration: float,
+    *,
+    mode: str = "converged",
+    dt: float = 0.01,
+    rtol: float = 1e-9,
+    stop_height: float | None = None,
+) -> SpatialGraspTrajectory:
+    """Simulate ``grasp`` under its fingertips' prescribed motions.
+
+    Args:
+        grasp: The solid, fingers, support and loads.
+        duration: Length of the motion [s], > 0.
+        mode: ``"converged"`` (adaptive DOP853, error-controlled) or ``"thesis"`` (explicit
+            Euler with step ``dt``).
+        dt: Euler step [s] (thesis mode).
+        rtol: Relative tolerance of the adaptive integrator, in (0, 1).
+        stop_height: End the motion when a contact's height (object frame) comes down to
+            this [m] (e.g. the rim of a hemi-ellipsoid's base); ``None``: no such event.
+
+    Returns:
+        The trajectory, each sample solved in full and its residuals recorded.
+
+    Raises:
+        InputError: A bad argument (named).
+        LoadNotHeldError: If at some instant the contacts cannot hold the object (with the
+            time), or the fingers would lift it off its support.
+    """
+    if not isinstance(grasp, SpatialGrasp):
+        raise InputError("grasp", type(grasp).__name__, "a SpatialGrasp")
+    if mode not in MODES:
+        raise UnknownNameError("mode", mode, MODES)
+    duration = positive_scalar("duration", duration)
+    dt = positive_scalar("dt", dt)
+    rtol = positive_scalar("rtol", rtol)
+    if rtol >= 1.0:
+        raise InputError("rtol", rtol, "a relative tolerance in (0, 1)")
+    if mode == "thesis" and duration / dt > 1e7:
+        raise InputError("dt", dt, f"a step covering {duration:g} s in at most 1e7 steps")
+    n = grasp.n_fingers
+    instant = _InstantMaker(grasp)
+    last: list[NDArray[np.float64] | None] = [None]
+
+    def solve(t: float, y: NDArray[np.float64]) -> tuple[InstantSolution, float]:
+        try:
+            sol, fb = instant.solve(t, y, last[0])
+        except LoadNotHeldError as exc:
+            raise exc.at(t) from exc
+        last[0] = sol.object_twist
+        return sol, fb
+
+    def rhs(t: float, y: NDArray[np.float64]) -> NDArray[np.float64]:
+        sol, _ = solve(t, y)
+        q = y[3:7] / np.linalg.norm(y[3:7])
+        V = sol.object_twist
+        frames = instant.frames(y[7:].reshape(n, 3))
+        rates = frames[:, :, 0] * sol.slips[:n, :1] + frames[:, :, 1] * sol.slips[:n, 1:2]
+        return np.concatenate(
+            [_rotate(q, V[:3]), 0.5 * _quat_mul(q, np.r_[0.0, V[3:]]), rates.ravel()]
+        )
+
+    events: list[Any] = []
+    if stop_height is not None:
+        floor = finite_scalar("stop_height", stop_height)
+        if np.min(grasp.contacts[:, 2]) <= floor:
+            raise InputError("stop_height", floor, "a height below every contact's at the start")
+
+        def low(_t: float, y: NDArray[np.float64]) -> float:
+            return float(np.min(y[9::3]) - floor)
+
+        low.terminal = True  # type: ignore[attr-defined]
+        low.direction = -1  # type: ignore[attr-defined]
+        events.append(low)
+    y0 = np.concatenate([grasp.position, grasp.quaternion, grasp.contacts.ravel()])
+    if mode == "converged":
+        scale = grasp.solid.size
+        atol = np.r_[np.full(3, rtol * scale), np.full(4, rtol), np.full(3 * n, rtol * scale)]
+        res = solve_ivp(
+            rhs, (0.0, duration), y0, method="DOP853", rtol=rtol, atol=atol, events=events
+        )
+        if res.status < 0:
+            raise SolverError("scipy.solve_ivp/DOP853", res.status, res.message)
+        ts, ys = res.t, res.y.T
+        why = "a contact came down to stop_height" if res.status == 1 else "end of the motion"
+    else:
+        ts, ys, why = _euler(rhs, y0, duration, dt, events)
+    ys[:, 3:7] /= np.linalg.norm(ys[:, 3:7], axis=1, keepdims=True)
+    last[0] = None
+    solved = [solve(float(t), y) for t, y in zip(ts, ys, strict=True)]
+    return _assemble(grasp, ts, ys, solved, mode, why)
+
+
+class _InstantMaker:
+    """The motion-controlled instant of a grasp at a state, and its support force."""
+
+    def __init__(self, grasp: SpatialGrasp) -> None:
+        self.grasp = grasp
+        self.n = grasp.n_fingers
+        s = grasp.support
+        extra = 0 if s is None else 1
+        self.mu = np.r_[grasp.mu, [s.mu] if s else []]
+        self.fn = grasp.fn
+        self.lam = np.r_[grasp.lam, [s.lam] if s else []]
+        self.extra = extra
+        self.fb_last = max(grasp.weight + float(grasp.fn.sum()), 1e-3)
+        self.slope_last = -1.0
+
+    def frames(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``(n, 3, 3)`` contact frames ``[l m n]`` at contact points, object frame."""
+        return np.asarray(contact_frame(self.grasp.solid.normal(points)))
+
+    def make(self, t: float, y: NDArray[np.float64], fb: float) -> MotionInstant:
+        g, n = self.grasp, self.n
+        points = y[7:].reshape(n, 3)
+        frames = self.frames(points)
+        normals = frames[:, :, 2]
+        q = y[3:7] / np.linalg.norm(y[3:7])
+        q_inv = q * np.array([1.0, -1.0, -1.0, -1.0])
+        u = np.zeros(3 * (n + self.extra))
+        u[: 3 * n] = g.fingertip_twists(t).ravel()
+        load = np.zeros(6)
+        push = -self.fn[:, None] * normals  # each finger presses along its inward normal
+        load[:3] = push.sum(axis=0)
+        load[3:] = cross(points, push).sum(axis=0)
+        if g.mass:
+            weight = _rotate(q_inv, np.array([0.0, 0.0, -g.weight]))
+            load += np.r_[weight, cross(g.center_of_mass, weight)]
+        if g.external_wrench.any():
+            load += np.r_[
+                _rotate(q_inv, g.external_wrench[:3]), _rotate(q_inv, g.external_wrench[3:])
+            ]
+        prescribed: dict[int, float] = {}
+        if g.support is not None:
+            base = g.support.point
+            assert base is not None  # placed by SpatialGrasp
+            up = np.array([0.0, 0.0, fb])
+            load += np.r_[up, cross(base, up)]
+            points = np.vstack([points, base])
+            frames = np.concatenate([frames, _SUPPORT_FRAME])
+            prescribed = {2: g.support.lift_speed, 3: 0.0, 4: 0.0}
+        fn_all = np.r_[self.fn, [fb] if self.extra else []]
+        return MotionInstant(
+            spatial_grasp_jacobian(points, frames),
+            u,
+            EllipticLimitSurface(self.mu, fn_all, self.lam),
+            external_wrench=load,
+            prescribed=prescribed,
+        )
+
+    def solve(
+        self, t: float, y: NDArray[np.float64], guess: NDArray[np.float64] | None
+    ) -> tuple[InstantSolution, float]:
+        """The instant's solution and the support force [N] (0 without a support)."""
+        if self.grasp.support is None:
+            return solve_instant(self.make(t, y, 0.0), initial_twist=guess), 0.0
+        start = [guess]
+
+        def attempt(fb: float) -> InstantSolution:
+            sol = solve_instant(self.make(t, y, fb), initial_twist=start[0])
+            start[0] = sol.object_twist
+            return sol
+
+        # F_b is a root of the vertical reaction: secant steps, the first along the last
+        # instant's slope (neighbouring instants' slopes are close).
+        fb = self.fb_last
+        sol = attempt(fb)
+        prev_fb, prev_r = fb, float(sol.reaction[2])
+        fb = fb - prev_r / self.slope_last
+        for _ in range(40):
+            if fb <= 0:
+                raise LoadNotHeldError(
+                    "the object lifts off its support: the fingers carry more than its load"
+                )
+            sol = attempt(fb)
+            r = float(sol.reaction[2])
+            if abs(r) <= 1e-12 * max(1.0, fb):
+                self.fb_last = fb
+                return sol, fb
+            slope = (r - prev_r) / (fb - prev_fb) if fb != prev_fb else -1.0
+            if slope < 0:
+                self.slope_last = slope
+            prev_fb, prev_r = fb, r
+            fb = fb - r / slope if slope != 0 else fb + r
+        raise SolverError(
+            "support force", "not converged", f"vertical equilibrium off by {sol.reaction[2]:.3g} N"
+        )
+
+
+def _euler(
+    rhs: Callable[[float, NDArray[np.float64]], NDArray[np.float64]],
+    y0: NDArray[np.float64],
+    duration: float,
+    dt: float,
+    events: list[Any],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], str]:
+    ts, ys, y, t = [0.0], [y0], y0, 0.0
+    steps = max(1, int(np.ceil(duration / dt - 1e-9)))
+    for k in range(steps):
+        h = duration - t if k == steps - 1 else dt
+        y = y + h * rhs(t, y)
+        y[3:7] /= np.linalg.norm(y[3:7])
+        t = duration if k == steps - 1 else t + dt
+        ts.append(t)
+        ys.append(y)
+        if any(ev(t, y) <= 0 for ev in events):
+            return np.asarray(ts), np.asarray(ys), "a contact came down to stop_height"
+    return np.asarray(ts), np.asarray(ys), "end of the motion"
+
+
+def _assemble(
+    grasp: SpatialGrasp,
+    ts: NDArray[np.float64],
+    ys: NDArray[np.float64],
+    solved: list[tuple[InstantSolution, float]],
+    mode: str,
+    why: str,
+) -> SpatialGraspTrajectory:
+    n = grasp.n_fingers
+    sols = [s for s, _ in solved]
+    points = ys[:, 7:].reshape(len(ts), n, 3)
+    f, g = grasp.solid._evaluate(points)
+    gap = np.abs(f) / np.linalg.norm(g, axis=-1)
+    with_support = grasp.support is not None
+    empty = np.zeros((len(ts), 3))
+    return SpatialGraspTrajectory(
+        t=np.asarray(ts, dtype=float),
+        position=ys[:, :3].copy(),
+        quaternion=ys[:, 3:7].copy(),
+        contacts_body=points.copy(),
+        object_twist=np.stack([s.object_twist for s in sols]),
+        fingertip_twists=np.stack([s.instant.fingertip_twists.reshape(-1, 3)[:n] for s in sols]),
+        slips=np.stack([s.slips[:n] for s in sols]),
+        wrenches=np.stack([s.wrenches[:n] for s in sols]),
+        states=np.stack([s.states[:n] for s in sols]),
+        support_force=np.array([fb for _, fb in solved]) if with_support else np.zeros(0),
+        support_wrench=np.stack([s.wrenches[n] for s in sols]) if with_support else empty,
+        support_slip=np.stack([s.slips[n] for s in sols]) if with_support else empty,
+        residual=np.array([s.max_residual() for s in sols]),
+        surface_gap=gap.max(axis=1),
+        mu=grasp.mu,
+        fn=grasp.fn,
+        lam=grasp.lam,
+        problem={"name": grasp.name or "spatial grasp", "solid": grasp.solid.kind},
+        mode=mode,
+        termination=why,
+    )
