@@ -13,7 +13,6 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from functools import cached_property
 from typing import Any
 
 import casadi as ca
@@ -48,21 +47,36 @@ class PlanarShape(ABC):
     def size(self) -> float:
         """A characteristic length: the largest distance from the origin to the edge [m]."""
 
-    @cached_property
-    def _margin_fn(self) -> ca.Function:
-        p = ca.SX.sym("p", 2)
-        return ca.Function("margin", [p], [self.margin_expr(p)])
+    def margin_map(self, n: int) -> ca.Function:
+        """The margins of ``n`` points, a CasADi function of a ``(2, n)`` matrix [m].
+
+        Made once per outline and ``n`` (equal outlines share it): building one costs more
+        than a simulation's edge events."""
+        return _margin_map(self, n)
 
     def margin(self, points: ArrayLike) -> NDArray[np.float64]:
         """The margin [m] of points ``(..., 2)`` in the object frame (> 0 inside)."""
         p = finite_array("points", points, last_dim=2)
         flat = p.reshape(-1, 2)
-        out = self._margin_fn.map(flat.shape[0])(flat.T).full().reshape(-1)
+        out = self.margin_map(flat.shape[0])(flat.T).full().reshape(-1)
         return out.reshape(p.shape[:-1])
 
     def contains(self, points: ArrayLike) -> NDArray[np.bool_]:
         """Whether points ``(..., 2)`` lie inside or on the edge."""
         return np.asarray(self.margin(points) >= 0.0)
+
+
+_MAPS: dict[tuple[str, int], ca.Function] = {}
+
+
+def _margin_map(shape: PlanarShape, n: int) -> ca.Function:
+    key = (repr(shape.to_dict()), n)  # equal outlines, one function (polygons hold arrays)
+    if key not in _MAPS:
+        if len(_MAPS) >= 256:
+            _MAPS.clear()
+        p = ca.SX.sym("p", 2)
+        _MAPS[key] = ca.Function("margin", [p], [shape.margin_expr(p)]).map(n)
+    return _MAPS[key]
 
 
 def _length(name: str, value: Any) -> float:

@@ -234,7 +234,7 @@ def _edge_event(
             f"contacts inside the {shape.kind} {shape.to_dict()} at the start",
         )
     n = c0.shape[0]
-    margin = shape._margin_fn.map(n)
+    margin = shape.margin_map(n)
 
     def edge(_t: float, y: NDArray[np.float64]) -> float:
         return float(margin(y[3:].reshape(n, 2).T).full().min())
