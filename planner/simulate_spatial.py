@@ -24,7 +24,7 @@ from scipy.integrate import solve_ivp
 from ._validation import finite_scalar, positive_scalar
 from .exceptions import InputError, LoadNotHeldError, SolverError, UnknownNameError
 from .friction import EllipticLimitSurface
-from .kinematics import contact_frame, cross, spatial_grasp_jacobian
+from .kinematics import contact_frame, spatial_grasp_jacobian
 from .quasistatic import InstantSolution, MotionInstant, solve_instant
 from .spatial import _quat_mul, _rotate
 from .spatial_grasp import SpatialGrasp
@@ -159,19 +159,18 @@ def simulate_spatial_grasp(
     instant = _InstantMaker(grasp)
     last: list[NDArray[np.float64] | None] = [None]
 
-    def solve(t: float, y: NDArray[np.float64]) -> tuple[InstantSolution, float]:
+    def solve(t: float, y: NDArray[np.float64]) -> tuple[InstantSolution, float, Any]:
         try:
-            sol, fb = instant.solve(t, y, last[0])
+            sol, fb, frames = instant.solve(t, y, last[0])
         except LoadNotHeldError as exc:
             raise exc.at(t) from exc
         last[0] = sol.object_twist
-        return sol, fb
+        return sol, fb, frames
 
     def rhs(t: float, y: NDArray[np.float64]) -> NDArray[np.float64]:
-        sol, _ = solve(t, y)
+        sol, _, frames = solve(t, y)
         q = y[3:7] / np.linalg.norm(y[3:7])
         V = sol.object_twist
-        frames = instant.frames(y[7:].reshape(n, 3))
         rates = frames[:, :, 0] * sol.slips[:n, :1] + frames[:, :, 1] * sol.slips[:n, 1:2]
         return np.concatenate(
             [_rotate(q, V[:3]), 0.5 * _quat_mul(q, np.r_[0.0, V[3:]]), rates.ravel()]
@@ -204,7 +203,7 @@ def simulate_spatial_grasp(
         ts, ys, why = _euler(rhs, y0, duration, dt, events)
     ys[:, 3:7] /= np.linalg.norm(ys[:, 3:7], axis=1, keepdims=True)
     last[0] = None
-    solved = [solve(float(t), y) for t, y in zip(ts, ys, strict=True)]
+    solved = [solve(float(t), y)[:2] for t, y in zip(ts, ys, strict=True)]
     return _assemble(grasp, ts, ys, solved, mode, why)
 
 
@@ -227,38 +226,49 @@ class _InstantMaker:
         """``(n, 3, 3)`` contact frames ``[l m n]`` at contact points, object frame."""
         return np.asarray(contact_frame(self.grasp.solid.normal(points)))
 
-    def make(self, t: float, y: NDArray[np.float64], fb: float) -> MotionInstant:
+    def geometry(self, y: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+        """The state's contact frames, grasp Jacobian and load without the support's normal
+        force: what the support force's secant steps share (made once per state)."""
         g, n = self.grasp, self.n
         points = y[7:].reshape(n, 3)
         frames = self.frames(points)
-        normals = frames[:, :, 2]
         q = y[3:7] / np.linalg.norm(y[3:7])
         q_inv = q * np.array([1.0, -1.0, -1.0, -1.0])
-        u = np.zeros(3 * (n + self.extra))
-        u[: 3 * n] = g.fingertip_twists(t).ravel()
         load = np.zeros(6)
-        push = -self.fn[:, None] * normals  # each finger presses along its inward normal
+        push = -self.fn[:, None] * frames[:, :, 2]  # each finger presses along −n
         load[:3] = push.sum(axis=0)
-        load[3:] = cross(points, push).sum(axis=0)
+        load[3:] = np.cross(points, push).sum(axis=0)
         if g.mass:
             weight = _rotate(q_inv, np.array([0.0, 0.0, -g.weight]))
-            load += np.r_[weight, cross(g.center_of_mass, weight)]
+            load += np.r_[weight, np.cross(g.center_of_mass, weight)]
         if g.external_wrench.any():
-            load += np.r_[
-                _rotate(q_inv, g.external_wrench[:3]), _rotate(q_inv, g.external_wrench[3:])
-            ]
-        prescribed: dict[int, float] = {}
+            w = g.external_wrench
+            load += np.r_[_rotate(q_inv, w[:3]), _rotate(q_inv, w[3:])]
         if g.support is not None:
-            base = g.support.point
-            assert base is not None  # placed by SpatialGrasp
+            assert g.support.point is not None  # placed by SpatialGrasp
+            J = spatial_grasp_jacobian(
+                np.vstack([points, g.support.point]), np.concatenate([frames, _SUPPORT_FRAME])
+            )
+        else:
+            J = spatial_grasp_jacobian(points, frames)
+        return frames, J, load
+
+    def make(self, t: float, geometry: tuple[NDArray[np.float64], ...], fb: float) -> MotionInstant:
+        """The instant at time ``t`` [s] on a state's ``geometry``, support force ``fb`` [N]."""
+        g, n = self.grasp, self.n
+        _, J, load = geometry
+        u = np.zeros(3 * (n + self.extra))
+        u[: 3 * n] = g.fingertip_twists(t).ravel()
+        prescribed: dict[int, float] = {}
+        fn_all = self.fn
+        if g.support is not None:
+            assert g.support.point is not None
             up = np.array([0.0, 0.0, fb])
-            load += np.r_[up, cross(base, up)]
-            points = np.vstack([points, base])
-            frames = np.concatenate([frames, _SUPPORT_FRAME])
+            load = load + np.r_[up, np.cross(g.support.point, up)]
             prescribed = {2: g.support.lift_speed, 3: 0.0, 4: 0.0}
-        fn_all = np.r_[self.fn, [fb] if self.extra else []]
+            fn_all = np.r_[self.fn, fb]
         return MotionInstant(
-            spatial_grasp_jacobian(points, frames),
+            J,
             u,
             EllipticLimitSurface(self.mu, fn_all, self.lam),
             external_wrench=load,
@@ -267,14 +277,17 @@ class _InstantMaker:
 
     def solve(
         self, t: float, y: NDArray[np.float64], guess: NDArray[np.float64] | None
-    ) -> tuple[InstantSolution, float]:
-        """The instant's solution and the support force [N] (0 without a support)."""
+    ) -> tuple[InstantSolution, float, NDArray[np.float64]]:
+        """The instant's solution, the support force [N] (0 without a support) and the
+        contact frames."""
+        geometry = self.geometry(y)
         if self.grasp.support is None:
-            return solve_instant(self.make(t, y, 0.0), initial_twist=guess), 0.0
+            sol = solve_instant(self.make(t, geometry, 0.0), initial_twist=guess)
+            return sol, 0.0, geometry[0]
         start = [guess]
 
         def attempt(fb: float) -> InstantSolution:
-            sol = solve_instant(self.make(t, y, fb), initial_twist=start[0])
+            sol = solve_instant(self.make(t, geometry, fb), initial_twist=start[0])
             start[0] = sol.object_twist
             return sol
 
@@ -293,7 +306,7 @@ class _InstantMaker:
             r = float(sol.reaction[2])
             if abs(r) <= 1e-12 * max(1.0, fb):
                 self.fb_last = fb
-                return sol, fb
+                return sol, fb, geometry[0]
             slope = (r - prev_r) / (fb - prev_fb) if fb != prev_fb else -1.0
             if slope < 0:
                 self.slope_last = slope
