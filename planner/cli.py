@@ -103,7 +103,7 @@ def _parser() -> argparse.ArgumentParser:
     sub.set_defaults(run=_run_simulate_hemi, animate=None)
     from .cli_grasp import add_grasp_parser
 
-    add_grasp_parser(which, _simulation_options)
+    add_grasp_parser(which)
 
     plan = commands.add_parser("plan", help="plan fingertip motions that reach a goal")
     which = plan.add_subparsers(title="problems", metavar="PROBLEM", required=True)

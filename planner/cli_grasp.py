@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -22,40 +23,65 @@ def is_grasp_file_argument(argv: list[str], problems: tuple[str, ...]) -> bool:
     )
 
 
-def add_grasp_parser(which: Any, simulation_options: Any) -> None:
+def add_grasp_parser(which: Any) -> None:
     """Add ``simulate grasp FILE`` (also reached as ``simulate FILE``) to ``which``."""
     sub = which.add_parser(
         "grasp",
         help="a grasp file (.toml or .json, docs/grasp-files.md); also: planner simulate FILE",
     )
-    sub.add_argument("file", help="the grasp file")
+    sub.add_argument(
+        "file",
+        help="the grasp file, or a built-in grasp: three-finger-rectangle, pentagon-on-table, "
+        "hemi-ellipsoid-on-lifter",
+    )
     sub.add_argument(
         "--duration",
         help="length of the motion, e.g. 3s or 500ms (default: the file's [simulation] duration)",
     )
-    simulation_options(sub, dt=0.01, what="nothing (not for grasp files)")
-    sub.add_argument("--animate", metavar="FILE", help="write an animation (.gif)")
-    sub.set_defaults(run=_run)
+    sub.add_argument(
+        "--mode",
+        choices=["converged", "thesis"],
+        default="converged",
+        help="adaptive error-controlled integration, or the thesis' explicit Euler",
+    )
+    sub.add_argument("--dt", type=float, default=0.01, help="Euler step in s (thesis mode)")
+    sub.add_argument("--csv", metavar="FILE", help="write the trajectory as CSV")
+    sub.add_argument("--json", metavar="FILE", help="write the trajectory as JSON (planar)")
+    sub.add_argument(
+        "--plot", metavar="FILE", help="write a summary figure (planar; .png/.pdf/.svg)"
+    )
+    sub.add_argument("--animate", metavar="FILE", help="write an animation (planar; .gif)")
+    sub.set_defaults(run=_run, set=[])
 
 
 def _run(args: argparse.Namespace) -> int:
     from .cli import _check_outputs
-    from .exceptions import InputError
+    from .exceptions import InputError, UnitWarning
     from .grasp import PlanarGrasp
     from .grasp_file import load_grasp
     from .simulate_grasp import simulate_grasp
     from .units import quantity
 
     _check_outputs(args)
-    if args.set:
-        raise InputError("--set", args.set[0], "no --set for a grasp file: edit the file")
-    grasp, settings = load_grasp(_resolve(args.file))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", UnitWarning)
+        grasp, settings = load_grasp(_resolve(args.file))
+    for warning in caught:
+        print(f"planner: warning: {warning.message}", file=sys.stderr)
+    if not isinstance(grasp, PlanarGrasp):
+        for option in ("json", "plot", "animate"):
+            if getattr(args, option):
+                raise InputError(
+                    f"--{option}", getattr(args, option), "--csv alone for a spatial grasp (so far)"
+                )
     if args.duration is not None:
         duration = quantity("--duration", args.duration, "time")
     elif "duration" in settings:
         duration = settings["duration"]
     else:
-        raise InputError("--duration", "missing", "--duration 3s, or [simulation] duration")
+        raise InputError(
+            "duration", "missing", "--duration 3s, or duration in the file's [simulation] table"
+        )
     if not np.isfinite(args.dt) or args.dt <= 0:
         raise InputError("--dt", args.dt, "a step > 0 in s")
     print(f"simulating {grasp.name or args.file} for {duration:g} s ...", file=sys.stderr)
@@ -76,12 +102,8 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _run_spatial(args: argparse.Namespace, grasp: Any, duration: float, stop: Any) -> int:
-    from .exceptions import InputError
     from .simulate_spatial import simulate_spatial_grasp
 
-    for option in ("json", "plot", "animate"):
-        if getattr(args, option):
-            raise InputError(f"--{option}", getattr(args, option), "--csv (spatial grasps)")
     traj = simulate_spatial_grasp(grasp, duration, mode=args.mode, dt=args.dt, stop_height=stop)
     x, y, z = traj.position[-1] * 1e3
     print(

@@ -15,8 +15,14 @@ __all__ = [
     "LoadNotHeldError",
     "PlannerError",
     "SolverError",
+    "UnitWarning",
     "UnknownNameError",
 ]
+
+
+class UnitWarning(UserWarning):
+    """A value given without a unit is implausible in SI (e.g. an object 25 m across, where
+    25 mm was meant): it is used as given, and the warning says what was read."""
 
 
 class PlannerError(Exception):

@@ -9,15 +9,18 @@ so a misspelt name is never silently ignored.
 
 from __future__ import annotations
 
+import difflib
 import json
 import math
+import re
 import tomllib
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .exceptions import InputError, PlannerError
+from .exceptions import InputError, PlannerError, UnitWarning
 from .friction import PowerLawPressure
 from .grasp import Finger, FingertipMotion, PlanarGrasp, Support
 from .io import atomic_write_text
@@ -65,9 +68,30 @@ def load_grasp(path: str | Path) -> tuple[Any, dict[str, Any]]:
             f"{path}", "a syntax error", f"valid {file.suffix[1:].upper()}: {exc}"
         ) from None
     try:
-        return grasp_from_dict(doc), _simulation(doc.get("simulation", {}))
+        grasp, settings = grasp_from_dict(doc), _simulation(doc.get("simulation", {}))
     except InputError as exc:
         raise InputError(f"{path}: {exc.argument}", exc.value, exc.allowed) from None
+    _warn_implausible(grasp, path)
+    return grasp, settings
+
+
+def _warn_implausible(grasp: Any, path: Any) -> None:
+    """A :class:`~planner.exceptions.UnitWarning` for sizes, forces and speeds far outside a
+    hand's: most likely a bare number meant in mm or mm/s but read in SI."""
+    size = grasp.shape.size if isinstance(grasp, PlanarGrasp) else grasp.solid.size
+    checks = [("the object's size", size, "m", 1e-4, 1.0)]
+    checks += [(f"fingers[{i}].fn", f.fn, "N", 1e-3, 1e3) for i, f in enumerate(grasp.fingers)]
+    for i, f in enumerate(grasp.fingers):
+        speed = float(np.max(np.linalg.norm(f.motion.twists[:, :2], axis=1), initial=0.0))
+        checks.append((f"fingers[{i}] fingertip speed", speed, "m/s", 0.0, 1.0))
+    for what, value, unit, low, high in checks:
+        if not low <= value <= high:
+            warnings.warn(
+                f"{path}: {what} is {value:g} {unit}, outside [{low:g}, {high:g}] {unit}: "
+                "a number without a unit is SI (write e.g. '25 mm' or '3 mm/s')",
+                UnitWarning,
+                stacklevel=3,
+            )
 
 
 def save_grasp(grasp: Any, path: str | Path, duration: float | None = None) -> Path:
@@ -201,6 +225,24 @@ def grasp_from_dict(doc: Any) -> Any:
         raise InputError(_field(exc.argument), exc.value, exc.allowed) from None
 
 
+# Every field a table of each kind may hold (docs/grasp-files.md), by its path with the
+# indices left out.
+_FIELDS: dict[str, tuple[str, ...]] = {
+    "": ("format", "name", "object", "fingers", "support", "load", "simulation"),
+    "object": (
+        "shape", "width", "height", "radius", "a", "b", "c", "p", "vertices", "pose",
+        "position", "yaw", "quaternion", "mass", "center_of_mass",
+    ),
+    "fingers": ("contact", "at", "mu", "fn", "lam", "pressure", "velocity", "spin", "motion"),
+    "fingers.pressure": ("delta", "gamma", "k"),
+    "fingers.motion": ("start", "velocity", "spin"),
+    "fingers.at": ("height", "azimuth"),
+    "support": ("mu", "radius", "center", "point", "k", "lift_speed"),
+    "load": ("wrench",),
+    "simulation": ("duration", "stop_height"),
+}  # fmt: skip
+
+
 class _Table:
     """A table of a grasp document whose fields are taken one by one, then checked all used."""
 
@@ -209,6 +251,7 @@ class _Table:
             raise InputError(where or "document", type(raw).__name__, "a table of fields")
         self.raw, self.where = raw, where
         self.used: set[str] = set()
+        self.fields = _FIELDS.get(re.sub(r"\[\d+\]", "", where), ())
 
     def name(self, key: str) -> str:
         return f"{self.where}.{key}" if self.where else key
@@ -217,16 +260,29 @@ class _Table:
         self.used.add(key)
         if key not in self.raw:
             if default is ...:
+                # A misspelling of a required field is named as the misspelling.
+                strangers = [k for k in self.raw if k not in self.fields]
+                close = difflib.get_close_matches(key, strangers, n=1)
+                if close:
+                    raise InputError(
+                        self.name(close[0]), "an unknown field", f"a known field: {key!r}?"
+                    )
                 raise InputError(self.name(key), "missing", "a value (see docs/grasp-files.md)")
             return default
         return self.raw[key]
 
     def done(self) -> None:
-        unknown = sorted(set(self.raw) - self.used)
-        if unknown:
-            raise InputError(
-                self.name(unknown[0]), "an unknown field", f"one of {sorted(self.used)}"
-            )
+        for key in sorted(set(self.raw) - self.used):
+            if key not in self.fields:
+                close = difflib.get_close_matches(key, self.fields, n=1)
+                hint = (
+                    f"a known field: {close[0]!r}?" if close else "one of " + ", ".join(self.fields)
+                )
+                raise InputError(self.name(key), "an unknown field", hint)
+            raise InputError(self.name(key), "a field this table does not use here", self._used())
+
+    def _used(self) -> str:
+        return "only " + ", ".join(sorted(self.used)) + " (see docs/grasp-files.md)"
 
 
 def shape_from_dict(doc: dict[str, Any]) -> PlanarShape:
@@ -283,6 +339,8 @@ def finger_fields(f: _Table) -> tuple[float, float, float | None, Any, Fingertip
     mu = quantity(f.name("mu"), f.take("mu"), "dimensionless")
     fn = quantity(f.name("fn"), f.take("fn"), "force")
     lam, pressure = None, None
+    if "pressure" in f.raw and "lam" in f.raw:
+        raise InputError(f.name("lam"), f.raw["lam"], "lam or pressure, not both")
     if "pressure" in f.raw:
         p = _Table(f.take("pressure"), f.name("pressure"))
         try:
@@ -331,6 +389,8 @@ def _simulation(raw: Any) -> dict[str, Any]:
     out: dict[str, Any] = {}
     if "duration" in raw:
         out["duration"] = quantity("simulation.duration", sim.take("duration"), "time")
+        if not out["duration"] > 0:
+            raise InputError("simulation.duration", raw["duration"], "a duration > 0")
     if "stop_height" in raw:
         out["stop_height"] = quantity("simulation.stop_height", sim.take("stop_height"), "length")
     sim.done()

@@ -192,7 +192,9 @@ def _normalised_wrench(
     """
     scale = force * np.asarray(lam, dtype=float)
     m = np.divide(mn, scale, out=np.zeros(np.shape(mn)), where=scale > 0)
-    return ft / force, m
+    # A frictionless contact (F = 0) transmits nothing: 0, not 0/0.
+    f = np.broadcast_to(np.asarray(force, dtype=float), np.shape(ft))
+    return np.divide(ft, f, out=np.zeros(np.shape(ft)), where=f > 0), m
 
 
 def _limit_surface_panel(

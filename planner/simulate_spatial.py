@@ -13,6 +13,7 @@ when a contact comes down to ``stop_height``.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -22,7 +23,13 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
 from ._validation import finite_scalar, positive_scalar
-from .exceptions import InputError, LoadNotHeldError, SolverError, UnknownNameError
+from .exceptions import (
+    InputError,
+    LoadNotHeldError,
+    PlannerError,
+    SolverError,
+    UnknownNameError,
+)
 from .friction import EllipticLimitSurface
 from .kinematics import contact_frame, spatial_grasp_jacobian
 from .quasistatic import InstantSolution, MotionInstant, solve_instant
@@ -167,8 +174,21 @@ def simulate_spatial_grasp(
         last[0] = sol.object_twist
         return sol, fb, frames
 
+    failed: list[PlannerError] = []
+
     def rhs(t: float, y: NDArray[np.float64]) -> NDArray[np.float64]:
-        sol, _, frames = solve(t, y)
+        if not np.all(np.isfinite(y)):
+            return np.full(y.size, np.nan)  # a rejected trial step's stage
+        try:
+            sol, _, frames = solve(t, y)
+        except (LoadNotHeldError, SolverError) as exc:
+            if mode != "converged":
+                raise
+            # A trial stage far off the motion (a long first step): NaN rates make the
+            # integrator reject the step and try a shorter one. A real failure recurs at
+            # ever shorter steps until the integrator gives up; it is raised then.
+            failed[:] = [exc]
+            return np.full(y.size, np.nan)
         q = y[3:7] / np.linalg.norm(y[3:7])
         V = sol.object_twist
         rates = frames[:, :, 0] * sol.slips[:n, :1] + frames[:, :, 1] * sol.slips[:n, 1:2]
@@ -189,22 +209,41 @@ def simulate_spatial_grasp(
         low.direction = -1  # type: ignore[attr-defined]
         events.append(low)
     y0 = np.concatenate([grasp.position, grasp.quaternion, grasp.contacts.ravel()])
+    solve(0.0, y0)  # a start the contacts cannot hold is reported as such, at t = 0
     if mode == "converged":
         scale = grasp.solid.size
         atol = np.r_[np.full(3, rtol * scale), np.full(4, rtol), np.full(3 * n, rtol * scale)]
-        res = solve_ivp(
-            rhs, (0.0, duration), y0, method="DOP853", rtol=rtol, atol=atol, events=events
-        )
-        if res.status < 0:
-            raise SolverError("scipy.solve_ivp/DOP853", res.status, res.message)
-        ts, ys = res.t, res.y.T
-        why = "a contact came down to stop_height" if res.status == 1 else "end of the motion"
+        # Integrated piece by piece of the fingertips' motions: no step straddles a jump.
+        breaks = _breaks(grasp, duration)
+        t_parts, y_parts, y, why = [np.zeros(1)], [y0[None]], y0, "end of the motion"
+        for start, end in itertools.pairwise(breaks):
+            res = solve_ivp(
+                rhs, (start, end), y, method="DOP853", rtol=rtol, atol=atol, events=events
+            )
+            if res.status < 0 or not np.all(np.isfinite(res.y)):
+                if failed:
+                    raise failed[0]
+                raise SolverError("scipy.solve_ivp/DOP853", res.status, res.message)
+            t_parts.append(res.t[1:])
+            y_parts.append(res.y.T[1:])
+            y = res.y[:, -1]
+            if res.status == 1:
+                why = "a contact came down to stop_height"
+                break
+        ts, ys = np.concatenate(t_parts), np.concatenate(y_parts)
     else:
         ts, ys, why = _euler(rhs, y0, duration, dt, events)
     ys[:, 3:7] /= np.linalg.norm(ys[:, 3:7], axis=1, keepdims=True)
     last[0] = None
     solved = [solve(float(t), y)[:2] for t, y in zip(ts, ys, strict=True)]
     return _assemble(grasp, ts, ys, solved, mode, why)
+
+
+def _breaks(grasp: SpatialGrasp, duration: float) -> NDArray[np.float64]:
+    """``0``, the times in ``(0, duration)`` where some fingertip's piecewise motion jumps,
+    and ``duration`` [s]."""
+    starts = [t for f in grasp.fingers for t in f.motion.starts if 0.0 < t < duration]
+    return np.unique(np.r_[0.0, starts, duration])
 
 
 class _InstantMaker:

@@ -224,15 +224,19 @@ class PlanarTrajectory:
     # --- files ---------------------------------------------------------------------------------
 
     def csv_columns(self) -> tuple[list[str], NDArray[np.float64]]:
-        """Header and rows: ``t,theta_deg,x1,y1,...`` (fingertips in the world), then more."""
+        """Header (each name with its unit) and rows: time ``t_s``, the object's angle
+        ``theta_deg``, the fingertips in the world ``x1_m, y1_m, ...``, the object's origin
+        ``obj_x_m, obj_y_m`` and rate ``omega_rad_s``, the RB fraction ``|v_rb|²/|v|²``
+        (``rb_fraction``), then per contact: fingertip velocity (world), contact point
+        (object frame), wrench (contact frame), slip and ``state`` (0 stick, 1 slide)."""
         xw = self.contacts_world()
         uw = self.fingertip_velocities_world()
-        header = ["t", "theta_deg"]
+        header = ["t_s", "theta_deg"]
         cols = [self.t, np.degrees(self.pose[:, 2])]
         for i in range(self.n_contacts):
-            header += [f"x{i + 1}", f"y{i + 1}"]
+            header += [f"x{i + 1}_m", f"y{i + 1}_m"]
             cols += [xw[:, i, 0], xw[:, i, 1]]
-        header += ["obj_x", "obj_y", "omega", "rb_fraction"]
+        header += ["obj_x_m", "obj_y_m", "omega_rad_s", "rb_fraction"]
         cols += [
             self.pose[:, 0],
             self.pose[:, 1],
@@ -242,16 +246,16 @@ class PlanarTrajectory:
         for i in range(self.n_contacts):
             j = i + 1
             header += [
-                f"vx{j}",
-                f"vy{j}",
-                f"cx{j}",
-                f"cy{j}",
-                f"fx{j}",
-                f"fy{j}",
-                f"mn{j}",
-                f"sx{j}",
-                f"sy{j}",
-                f"sw{j}",
+                f"vx{j}_m_s",
+                f"vy{j}_m_s",
+                f"cx{j}_m",
+                f"cy{j}_m",
+                f"fx{j}_N",
+                f"fy{j}_N",
+                f"mn{j}_N_m",
+                f"sx{j}_m_s",
+                f"sy{j}_m_s",
+                f"sw{j}_rad_s",
                 f"state{j}",
             ]
             cols += [

@@ -155,7 +155,7 @@ def test_simulate_card_writes_every_output(tmp_path, capsys):
     assert out["png"].read_bytes().startswith(PNG)
     assert out["gif"].read_bytes().startswith(b"GIF8")
     header = out["csv"].read_text().splitlines()[0].split(",")
-    assert header[:6] == ["t", "theta_deg", "x1", "y1", "x2", "y2"]
+    assert header[:6] == ["t_s", "theta_deg", "x1_m", "y1_m", "x2_m", "y2_m"]
 
 
 def test_simulate_card_overrides_and_thesis_mode(capsys):

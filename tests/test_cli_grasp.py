@@ -89,7 +89,7 @@ def test_built_in_grasps_run_by_name(capsys):
         ),
         (["simulate", "missing.toml"], "readable file"),
         (["simulate", "three-finger-rectangle", "--duration", "3deg"], "--duration"),
-        (["simulate", "three-finger-rectangle", "--set", "mu=1"], "--set"),
+        (["simulate", "hemi-ellipsoid-on-lifter", "--plot", "h.png"], "--plot"),
     ],
 )
 def test_bad_grasp_commands_fail_with_one_line(capsys, argv, needle):
@@ -106,3 +106,13 @@ def test_a_grasp_file_without_a_duration_needs_the_option(tmp_path, capsys):
     code, _, err = run(capsys, "simulate", str(path))
     assert code == 2
     assert "--duration" in err
+
+
+def test_an_implausible_bare_number_is_warned_about(tmp_path, capsys):
+    # 40 without a unit is 40 m: used as written, and said on stderr.
+    path = tmp_path / "g.toml"
+    path.write_text(GRASP.replace('a = "40 mm"', "a = 40").replace('b = "25 mm"', "b = 25"))
+    code, out, err = run(capsys, "simulate", str(path))
+    assert code == 0
+    assert "planner: warning:" in err
+    assert "the object's size is 40 m" in err

@@ -277,6 +277,13 @@ def test_a_grasp_survives_its_file(tmp_path, suffix):
         (lambda d: d["support"].update(mu=0), "support.mu"),
         (lambda d: d["simulation"].update(duration="4 deg"), "simulation.duration"),
         (lambda d: d.update(fingers=[]), "fingers"),
+        # a misspelt required field is named as written, not reported missing
+        (lambda d: d["fingers"][0].update(muu=d["fingers"][0].pop("mu")), "fingers[0].muu"),
+        (lambda d: d["simulation"].update(duraton="1 s"), "simulation.duraton"),
+        (lambda d: d.update(suport=d.pop("support")), "suport"),
+        (lambda d: d["fingers"][1].update(lam="3 mm"), "fingers[1].lam"),  # with pressure
+        (lambda d: d["object"].update(radius="3 mm"), "object.radius"),  # not a polygon's
+        (lambda d: d["simulation"].update(duration="-4 s"), "simulation.duration"),
     ],
 )
 def test_a_bad_grasp_file_names_the_file_and_the_field(tmp_path, edit, field):
@@ -289,6 +296,8 @@ def test_a_bad_grasp_file_names_the_file_and_the_field(tmp_path, edit, field):
     with pytest.raises(InputError) as info:
         load_grasp(path)
     assert info.value.argument == f"{path}: {field}"
+    if "unknown" in str(info.value.value) and field.split(".")[-1] in ("muu", "duraton", "suport"):
+        assert "?" in info.value.allowed  # the field it resembles
 
 
 def test_unreadable_grasp_files_are_input_errors(tmp_path):

@@ -163,4 +163,4 @@ def test_json_round_trip(tmp_path, converged):
 def test_csv_starts_with_the_documented_columns(tmp_path, converged):
     path = converged.to_csv(tmp_path / "card.csv")
     header = path.read_text().splitlines()[0].split(",")
-    assert header[:6] == ["t", "theta_deg", "x1", "y1", "x2", "y2"]
+    assert header[:6] == ["t_s", "theta_deg", "x1_m", "y1_m", "x2_m", "y2_m"]

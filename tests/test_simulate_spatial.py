@@ -132,8 +132,9 @@ def test_four_unequal_fingers_at_two_heights_agree_with_a_second_method():
     grasp = SpatialGrasp(solid, fingers, support=SpatialSupport(0.3, 0.01), mass=0.3)
     traj = simulate_spatial_grasp(grasp, 1.0)
     assert np.all(traj.states[0] == traj.states[0, 0])  # all sliding: a smooth problem
-    x, _, ok, msg = _free_twist_root(grasp, traj)
-    assert ok == 1, msg
+    x, info, _, msg = _free_twist_root(grasp, traj)
+    # A root: the free components' power gradient vanishes (to rounding, in N and N·m).
+    assert np.abs(info["fvec"]).max() < 1e-12, msg
     V = traj.object_twist[0]
     scale = 4e-3 / 0.03
     np.testing.assert_allclose(V[[0, 1]] / 0.03, x[:2] / 0.03, rtol=0, atol=1e-9 * scale)
@@ -373,3 +374,35 @@ def test_a_bad_spatial_grasp_file_names_the_field(tmp_path, edit, field):
     with pytest.raises(InputError) as info:
         load_grasp(path)
     assert info.value.argument == f"{path}: {field}"
+
+
+def test_a_jump_in_the_fingertip_motion_is_integrated_across_not_through():
+    # A fingertip that stops and starts spinning at 1.5 s: the converged motion runs to the
+    # end and agrees with the thesis' Euler (found by a user: it stopped with a false
+    # "lifts off" at a trial step that straddled the jump).
+    solid = Superellipsoid(0.03, 0.02, 0.025, p=4)
+    ring = [solid.point_at_height(0.005, a) for a in np.radians([0.0, 90.0, 180.0, 270.0])]
+    go = FingertipMotion.constant((3e-3, 0.0))
+    stop_and_spin = FingertipMotion.piecewise([0.0, 1.5], [[3e-3, 0, 0], [0, 0, math.radians(20)]])
+    fingers = [SpatialFinger(c, 0.7, 2.0, go, lam=0.003) for c in ring[:3]]
+    fingers.append(SpatialFinger(ring[3], 0.7, 2.0, stop_and_spin, lam=0.003))
+    grasp = SpatialGrasp(
+        solid,
+        fingers,
+        support=SpatialSupport(0.4, 0.015, k=2),
+        mass=0.08,
+        quaternion=np.array([math.cos(0.0873), 0, 0, math.sin(0.0873)]),
+    )
+    converged = simulate_spatial_grasp(grasp, 3.0)
+    assert converged.termination == "end of the motion"
+    assert 1.5 in converged.t  # a sample at the jump
+    e1, e2 = (
+        np.abs(
+            simulate_spatial_grasp(grasp, 3.0, mode="thesis", dt=h).contacts_body[-1]
+            - converged.contacts_body[-1]
+        ).max()
+        for h in (0.02, 0.01)
+    )
+    assert e2 < 1e-4 * solid.size
+    assert 1.6 < e1 / e2 < 2.4
+    assert converged.max_residual() < 1e-9
