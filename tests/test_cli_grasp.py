@@ -112,7 +112,7 @@ def test_an_implausible_bare_number_is_warned_about(tmp_path, capsys):
     # 40 without a unit is 40 m: used as written, and said on stderr.
     path = tmp_path / "g.toml"
     path.write_text(GRASP.replace('a = "40 mm"', "a = 40").replace('b = "25 mm"', "b = 25"))
-    code, out, err = run(capsys, "simulate", str(path))
+    code, _, err = run(capsys, "simulate", str(path))
     assert code == 0
     assert "planner: warning:" in err
     assert "the object's size is 40 m" in err
