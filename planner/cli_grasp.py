@@ -69,10 +69,12 @@ def _run(args: argparse.Namespace) -> int:
     for warning in caught:
         print(f"planner: warning: {warning.message}", file=sys.stderr)
     if not isinstance(grasp, PlanarGrasp):
-        for option in ("json", "plot", "animate"):
+        for option in ("json", "animate"):
             if getattr(args, option):
                 raise InputError(
-                    f"--{option}", getattr(args, option), "--csv alone for a spatial grasp (so far)"
+                    f"--{option}",
+                    getattr(args, option),
+                    "--csv or --plot for a spatial grasp (so far)",
                 )
     if args.duration is not None:
         duration = quantity("--duration", args.duration, "time")
@@ -121,6 +123,17 @@ def _run_spatial(args: argparse.Namespace, grasp: Any, duration: float, stop: An
         print(f"  contact {i + 1} at ({cx:.4f}, {cy:.4f}, {cz:.4f}) mm on the object")
     if args.csv:
         print(f"wrote {traj.to_csv(args.csv)}", file=sys.stderr)
+    if args.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")  # files only: never open a window
+        from .plotting import save_figure
+        from .plotting_spatial import plot_spatial_summary
+
+        print(
+            f"wrote {save_figure(plot_spatial_summary(traj, grasp.solid), args.plot)}",
+            file=sys.stderr,
+        )
     return 0
 
 

@@ -89,7 +89,7 @@ def test_built_in_grasps_run_by_name(capsys):
         ),
         (["simulate", "missing.toml"], "readable file"),
         (["simulate", "three-finger-rectangle", "--duration", "3deg"], "--duration"),
-        (["simulate", "hemi-ellipsoid-on-lifter", "--plot", "h.png"], "--plot"),
+        (["simulate", "hemi-ellipsoid-on-lifter", "--json", "h.json"], "--json"),
     ],
 )
 def test_bad_grasp_commands_fail_with_one_line(capsys, argv, needle):

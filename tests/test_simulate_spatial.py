@@ -406,3 +406,31 @@ def test_a_jump_in_the_fingertip_motion_is_integrated_across_not_through():
     assert e2 < 1e-4 * solid.size
     assert 1.6 < e1 / e2 < 2.4
     assert converged.max_residual() < 1e-9
+
+
+def test_the_spatial_summary_figure_draws_the_object_and_every_contact():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from planner.plotting_spatial import plot_spatial_summary, silhouette
+
+    solid = Superellipsoid(0.03, 0.02, 0.025, p=4)
+    grasp = SpatialGrasp(
+        solid, _ring(solid, 0.005, 4, 3e-3), support=SpatialSupport(0.4, 0.01), mass=0.1
+    )
+    traj = simulate_spatial_grasp(grasp, 1.0)
+    # The outline from above spans the semi-axes a and b (closed form of the shadow).
+    ring = silhouette(solid)
+    np.testing.assert_allclose(np.ptp(ring, axis=0), [0.06, 0.04], rtol=1e-6)
+    fig = plot_spatial_summary(traj, solid)
+    top, heights, surface, turn = fig.axes[:4]
+    assert top.get_xlabel() == "world x [mm]"
+    assert heights.get_ylabel() == "contact height z on the object [mm]"
+    assert surface.get_xlabel() == "|f_t| [N]"
+    assert "[deg]" in turn.get_ylabel()
+    labels = [t.get_text() for t in top.get_legend().get_texts()]
+    assert [f"fingertip {i}" for i in range(1, 5)] == [x for x in labels if x.startswith("finger")]
+    outline = top.get_lines()[0].get_xydata() / 1e3
+    assert np.ptp(np.hypot(*outline.T)) > 0.005  # a rounded box, not a circle
+    assert max(np.hypot(*outline.T)) == pytest.approx(np.hypot(*ring.T).max(), rel=1e-9)
+    assert fig.axes[-1].get_ylabel() == "support normal force [N]"
