@@ -23,7 +23,15 @@ from .exceptions import InputError
 from .friction import EllipticLimitSurface, PowerLawPressure, moment_ratio
 from .shapes import PlanarShape
 
-__all__ = ["GRAVITY", "Finger", "FingertipMotion", "PlanarGrasp", "Support"]
+__all__ = [
+    "GRAVITY",
+    "Finger",
+    "FingerLaw",
+    "FingerSet",
+    "FingertipMotion",
+    "PlanarGrasp",
+    "Support",
+]
 
 #: Standard gravity [m/s²], for an object's weight on its support.
 GRAVITY = 9.80665
@@ -114,8 +122,80 @@ class FingertipMotion:
         return {"starts": self.starts.tolist(), "twists": self.twists.tolist()}
 
 
+class FingerLaw:
+    """What every soft finger, planar or spatial, has besides its contact point: μ, its
+    normal force, its limit surface (λ, or a pressure model whose λ follows ``f_n``) and its
+    fingertip motion; checked by :meth:`_check_law`."""
+
+    mu: float
+    fn: float
+    motion: FingertipMotion
+    lam: float | None
+    pressure: PowerLawPressure | None
+
+    def _check_law(self) -> None:
+        object.__setattr__(self, "mu", nonnegative_scalar("mu", self.mu))
+        object.__setattr__(self, "fn", positive_scalar("fn", self.fn))
+        if not isinstance(self.motion, FingertipMotion):
+            raise InputError("motion", type(self.motion).__name__, "a FingertipMotion")
+        if (self.lam is None) == (self.pressure is None):
+            raise InputError("lam", self.lam, "either lam [m] or a pressure model, not both")
+        if self.lam is not None:
+            object.__setattr__(self, "lam", nonnegative_scalar("lam", self.lam))
+        elif not isinstance(self.pressure, PowerLawPressure):
+            raise InputError("pressure", type(self.pressure).__name__, "a PowerLawPressure")
+        elif not math.isclose(self.pressure.mu, self.mu, rel_tol=1e-12):
+            raise InputError(
+                "pressure", f"mu = {self.pressure.mu:g}", f"the finger's own mu = {self.mu:g}"
+            )
+
+    def lam_at(self, fn: float | None = None) -> float:
+        """λ [m] at normal force ``fn`` [N] (default: the finger's own)."""
+        force = self.fn if fn is None else positive_scalar("fn", fn)
+        if self.pressure is not None:
+            return float(self.pressure.lam(force))
+        assert self.lam is not None  # one of the two, checked at construction
+        return self.lam
+
+
+class FingerSet:
+    """Per-finger arrays of a grasp (planar or spatial) with ``fingers``."""
+
+    fingers: tuple[Any, ...]
+
+    @property
+    def n_fingers(self) -> int:
+        """Number of fingers."""
+        return len(self.fingers)
+
+    @property
+    def contacts(self) -> NDArray[np.float64]:
+        """``(n, 2)`` or ``(n, 3)`` initial contact points, object frame [m]."""
+        return np.stack([f.contact for f in self.fingers])
+
+    @property
+    def mu(self) -> NDArray[np.float64]:
+        """``(n,)`` friction coefficients [-]."""
+        return np.array([f.mu for f in self.fingers])
+
+    @property
+    def fn(self) -> NDArray[np.float64]:
+        """``(n,)`` normal forces [N]."""
+        return np.array([f.fn for f in self.fingers])
+
+    @property
+    def lam(self) -> NDArray[np.float64]:
+        """``(n,)`` λ at each finger's normal force [m]."""
+        return np.array([f.lam_at() for f in self.fingers])
+
+    def fingertip_twists(self, t: float) -> NDArray[np.float64]:
+        """``(n, 3)`` fingertip twists at ``t`` [s]: planar ``(v_x, v_y [m/s], ω [rad/s])``,
+        world frame; spatial ``(u_l, u_m [m/s], ω_n [rad/s])``, contact frames."""
+        return np.stack([f.motion(t) for f in self.fingers])
+
+
 @dataclass(frozen=True, eq=False)
-class Finger:
+class Finger(FingerLaw):
     """One soft finger pressing on the object's face.
 
     Args:
@@ -143,28 +223,7 @@ class Finger:
             raise InputError("contact", f"array of shape {c.shape}", "(x, y) in m, object frame")
         c.flags.writeable = False
         object.__setattr__(self, "contact", c)
-        object.__setattr__(self, "mu", nonnegative_scalar("mu", self.mu))
-        object.__setattr__(self, "fn", positive_scalar("fn", self.fn))
-        if not isinstance(self.motion, FingertipMotion):
-            raise InputError("motion", type(self.motion).__name__, "a FingertipMotion")
-        if (self.lam is None) == (self.pressure is None):
-            raise InputError("lam", self.lam, "either lam [m] or a pressure model, not both")
-        if self.lam is not None:
-            object.__setattr__(self, "lam", nonnegative_scalar("lam", self.lam))
-        elif not isinstance(self.pressure, PowerLawPressure):
-            raise InputError("pressure", type(self.pressure).__name__, "a PowerLawPressure")
-        elif not math.isclose(self.pressure.mu, self.mu, rel_tol=1e-12):
-            raise InputError(
-                "pressure", f"mu = {self.pressure.mu:g}", f"the finger's own mu = {self.mu:g}"
-            )
-
-    def lam_at(self, fn: float | None = None) -> float:
-        """λ [m] at normal force ``fn`` [N] (default: the finger's own)."""
-        force = self.fn if fn is None else positive_scalar("fn", fn)
-        if self.pressure is not None:
-            return float(self.pressure.lam(force))
-        assert self.lam is not None  # one of the two, checked at construction
-        return self.lam
+        self._check_law()
 
 
 @dataclass(frozen=True, eq=False)
@@ -209,7 +268,7 @@ class Support:
 
 
 @dataclass(frozen=True, eq=False)
-class PlanarGrasp:
+class PlanarGrasp(FingerSet):
     """A planar object, the fingers on it and what it rests on.
 
     Args:
@@ -276,31 +335,6 @@ class PlanarGrasp:
             )
 
     @property
-    def n_fingers(self) -> int:
-        """Number of fingers."""
-        return len(self.fingers)
-
-    @property
-    def contacts(self) -> NDArray[np.float64]:
-        """``(n, 2)`` initial contact points, object frame [m]."""
-        return np.stack([f.contact for f in self.fingers])
-
-    @property
-    def mu(self) -> NDArray[np.float64]:
-        """``(n,)`` friction coefficients [-]."""
-        return np.array([f.mu for f in self.fingers])
-
-    @property
-    def fn(self) -> NDArray[np.float64]:
-        """``(n,)`` normal forces [N]."""
-        return np.array([f.fn for f in self.fingers])
-
-    @property
-    def lam(self) -> NDArray[np.float64]:
-        """``(n,)`` λ at each finger's normal force [m]."""
-        return np.array([f.lam_at() for f in self.fingers])
-
-    @property
     def support_load(self) -> float:
         """The support's normal force: weight plus the fingers' normal forces [N]."""
         return float(self.mass * GRAVITY + self.fn.sum())
@@ -308,10 +342,6 @@ class PlanarGrasp:
     def limit_surfaces(self) -> EllipticLimitSurface:
         """The fingers' limit surfaces, stacked (the support's is not among them)."""
         return EllipticLimitSurface(self.mu, self.fn, self.lam)
-
-    def fingertip_twists(self, t: float) -> NDArray[np.float64]:
-        """``(n, 3)`` world fingertip twists ``(v_x [m/s], v_y [m/s], ω [rad/s])`` at ``t`` [s]."""
-        return np.stack([f.motion(t) for f in self.fingers])
 
     def with_fingers(self, **changes: Any) -> PlanarGrasp:
         """The same grasp with every finger's fields changed (e.g. ``fn=2.0``)."""

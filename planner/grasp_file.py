@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .exceptions import InputError, PlannerError, UnitWarning
 from .friction import PowerLawPressure
@@ -137,6 +138,22 @@ def grasp_to_dict(grasp: Any) -> dict[str, Any]:
     return doc
 
 
+def load_wrench(table: _Table, kinds: tuple[str, ...], form: str) -> NDArray[np.float64]:
+    """The ``[load]`` table's ``wrench`` in SI, one quantity of each of ``kinds``."""
+    load = _Table(table.take("load"), "load")
+    raw = load.take("wrench")
+    if not isinstance(raw, list) or len(raw) != len(kinds):
+        raise InputError("load.wrench", raw, f"{form}, world frame")
+    wrench = np.array(
+        [
+            quantity(f"load.wrench[{i}]", v, k)
+            for i, (v, k) in enumerate(zip(raw, kinds, strict=True))
+        ]
+    )
+    load.done()
+    return wrench
+
+
 def finger_entry(f: Any) -> dict[str, Any]:
     """A finger (planar or spatial) as a grasp document's table (SI numbers)."""
     entry: dict[str, Any] = {"contact": f.contact.tolist(), "mu": f.mu, "fn": f.fn}
@@ -205,18 +222,7 @@ def grasp_from_dict(doc: Any) -> Any:
         support = _support(_Table(table.take("support"), "support"))
     wrench = np.zeros(3)
     if "load" in table.raw:
-        load = _Table(table.take("load"), "load")
-        raw = load.take("wrench")
-        if not isinstance(raw, list) or len(raw) != 3:
-            raise InputError("load.wrench", raw, "[f_x, f_y, m] in the world frame")
-        kinds = ("force", "force", "moment")
-        wrench = np.array(
-            [
-                quantity(f"load.wrench[{i}]", v, k)
-                for i, (v, k) in enumerate(zip(raw, kinds, strict=True))
-            ]
-        )
-        load.done()
+        wrench = load_wrench(table, ("force", "force", "moment"), "[f_x, f_y, m]")
     table.take("simulation", {})
     table.done()
     try:

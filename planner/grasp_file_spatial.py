@@ -10,7 +10,16 @@ from typing import Any
 import numpy as np
 
 from .exceptions import InputError
-from .grasp_file import FORMAT, _exponent, _named, _number, _Table, finger_entry, finger_fields
+from .grasp_file import (
+    FORMAT,
+    _exponent,
+    _named,
+    _number,
+    _Table,
+    finger_entry,
+    finger_fields,
+    load_wrench,
+)
 from .solids import Solid, Sphere, Superellipsoid
 from .spatial_grasp import SpatialFinger, SpatialGrasp, SpatialSupport
 from .surfaces import Ellipsoid
@@ -116,18 +125,8 @@ def spatial_from_dict(table: _Table, name: str) -> SpatialGrasp:
         s.done()
     wrench = np.zeros(6)
     if "load" in table.raw:
-        load = _Table(table.take("load"), "load")
-        raw = load.take("wrench")
-        if not isinstance(raw, list) or len(raw) != 6:
-            raise InputError("load.wrench", raw, "[f_x, f_y, f_z, m_x, m_y, m_z], world frame")
         kinds = ("force",) * 3 + ("moment",) * 3
-        wrench = np.array(
-            [
-                quantity(f"load.wrench[{i}]", v, k)
-                for i, (v, k) in enumerate(zip(raw, kinds, strict=True))
-            ]
-        )
-        load.done()
+        wrench = load_wrench(table, kinds, "[f_x, f_y, f_z, m_x, m_y, m_z]")
     table.take("simulation", {})
     table.done()
     return SpatialGrasp(

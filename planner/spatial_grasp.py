@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 from ._validation import finite_array, finite_scalar, nonnegative_scalar, positive_scalar
 from .exceptions import InputError
 from .friction import PowerLawPressure, moment_ratio
-from .grasp import GRAVITY, FingertipMotion
+from .grasp import GRAVITY, FingerLaw, FingerSet, FingertipMotion
 from .solids import Solid
 
 __all__ = ["SpatialFinger", "SpatialGrasp", "SpatialSupport"]
@@ -31,7 +31,7 @@ _ON_SURFACE = 0.01  # a given contact may lie this fraction of the solid's size 
 
 
 @dataclass(frozen=True, eq=False)
-class SpatialFinger:
+class SpatialFinger(FingerLaw):
     """One soft finger on a spatial object.
 
     Args:
@@ -59,28 +59,7 @@ class SpatialFinger:
         if c.shape != (3,):
             raise InputError("contact", f"array of shape {c.shape}", "(x, y, z) in m")
         object.__setattr__(self, "contact", c)
-        object.__setattr__(self, "mu", nonnegative_scalar("mu", self.mu))
-        object.__setattr__(self, "fn", positive_scalar("fn", self.fn))
-        if not isinstance(self.motion, FingertipMotion):
-            raise InputError("motion", type(self.motion).__name__, "a FingertipMotion")
-        if (self.lam is None) == (self.pressure is None):
-            raise InputError("lam", self.lam, "either lam [m] or a pressure model, not both")
-        if self.lam is not None:
-            object.__setattr__(self, "lam", nonnegative_scalar("lam", self.lam))
-        elif not isinstance(self.pressure, PowerLawPressure):
-            raise InputError("pressure", type(self.pressure).__name__, "a PowerLawPressure")
-        elif not math.isclose(self.pressure.mu, self.mu, rel_tol=1e-12):
-            raise InputError(
-                "pressure", f"mu = {self.pressure.mu:g}", f"the finger's own mu = {self.mu:g}"
-            )
-
-    def lam_at(self, fn: float | None = None) -> float:
-        """λ [m] at normal force ``fn`` [N] (default: the finger's own)."""
-        force = self.fn if fn is None else positive_scalar("fn", fn)
-        if self.pressure is not None:
-            return float(self.pressure.lam(force))
-        assert self.lam is not None
-        return self.lam
+        self._check_law()
 
 
 @dataclass(frozen=True, eq=False)
@@ -126,7 +105,7 @@ class SpatialSupport:
 
 
 @dataclass(frozen=True, eq=False)
-class SpatialGrasp:
+class SpatialGrasp(FingerSet):
     """A spatial object, the fingers on it and what it stands on.
 
     Args:
@@ -213,35 +192,6 @@ class SpatialGrasp:
         return on
 
     @property
-    def n_fingers(self) -> int:
-        """Number of fingers."""
-        return len(self.fingers)
-
-    @property
-    def contacts(self) -> NDArray[np.float64]:
-        """``(n, 3)`` initial contact points on the surface, object frame [m]."""
-        return np.stack([f.contact for f in self.fingers])
-
-    @property
-    def mu(self) -> NDArray[np.float64]:
-        """``(n,)`` friction coefficients [-]."""
-        return np.array([f.mu for f in self.fingers])
-
-    @property
-    def fn(self) -> NDArray[np.float64]:
-        """``(n,)`` normal forces [N]."""
-        return np.array([f.fn for f in self.fingers])
-
-    @property
-    def lam(self) -> NDArray[np.float64]:
-        """``(n,)`` λ at each finger's normal force [m]."""
-        return np.array([f.lam_at() for f in self.fingers])
-
-    @property
     def weight(self) -> float:
         """The object's weight [N]."""
         return float(self.mass * GRAVITY)
-
-    def fingertip_twists(self, t: float) -> NDArray[np.float64]:
-        """``(n, 3)`` fingertip twists ``(u_l [m/s], u_m [m/s], ω_n [rad/s])`` at ``t`` [s]."""
-        return np.stack([f.motion(t) for f in self.fingers])
