@@ -134,33 +134,19 @@ def _sizes(repeats: int) -> list[list[float]]:
             support=SpatialSupport(0.3, 0.01),
             mass=0.2,
         )
-        for dim, run, module, name in (
-            (
-                2,
-                lambda g=planar: simulate_grasp(g, 2.0, rtol=1e-8),
-                quasistatic,
-                "solve_instant_twist",
-            ),
-            (3, lambda g=spatial: simulate_spatial_grasp_(g), simulate_spatial, "solve_instant"),
-        ):
-            original = getattr(module, name)
-            calls = [0]
-
-            def counted(*args: Any, _f: Any = original, _n: list[int] = calls, **kw: Any) -> Any:
-                _n[0] += 1
-                return _f(*args, **kw)
-
+        cases = (
+            (2, lambda g=planar: simulate_grasp(g, 2.0, rtol=1e-8), quasistatic),
+            (3, lambda g=spatial: simulate_spatial_grasp_(g), simulate_spatial),
+        )
+        for dim, run, module in cases:
             run()  # warm
-            times, evaluations = [], 0
+            times = []
             for _ in range(repeats):
-                setattr(module, name, counted)
-                calls[0] = 0
                 t0 = time.perf_counter()
                 traj = run()
                 times.append(time.perf_counter() - t0)
-                setattr(module, name, original)
-                evaluations = calls[0]
             wall = float(np.median(times))
+            evaluations = _count_solves(run, module)
             samples = len(traj.t)
             rows.append(
                 [
@@ -178,6 +164,29 @@ def _sizes(repeats: int) -> list[list[float]]:
                 file=sys.stderr,
             )
     return rows
+
+
+def _count_solves(run: Any, module: Any) -> int:
+    """The instant solves (``solve_instant`` and ``solve_instant_twist``, as ``module``
+    looks them up) of one more run, counted apart from the timed runs."""
+    calls = [0]
+    originals = {name: getattr(module, name) for name in ("solve_instant", "solve_instant_twist")}
+
+    def counting(f: Any) -> Any:
+        def counted(*args: Any, **kw: Any) -> Any:
+            calls[0] += 1
+            return f(*args, **kw)
+
+        return counted
+
+    try:
+        for name, f in originals.items():
+            setattr(module, name, counting(f))
+        run()
+    finally:
+        for name, f in originals.items():
+            setattr(module, name, f)
+    return calls[0]
 
 
 def simulate_spatial_grasp_(grasp: Any) -> Any:
@@ -247,11 +256,11 @@ def main() -> None:
         "(uniform patch, μ_s = 0.3, R = 10 mm), fingers at seeded random places sliding "
         "tangentially; spatial: a 30 mm sphere of 0.2 kg on such a table, fingers equally "
         "spaced at 10 mm height (so that their normal forces balance) sliding along l. "
-        "μ = 0.5, f_n = 1 N, λ = 3 mm, 3 mm/s; 2 s simulated at rtol 1e-8. A planar solve "
-        "is one instant of an integrator stage (the C kernel's Newton); a spatial one is one "
-        "`solve_instant` call, several per stage while the support force is found. "
-        "'µs per solve' is the whole simulation's wall time over that count (samples' full "
-        "solves and the integrator included).",
+        "μ = 0.5, f_n = 1 N, λ = 3 mm, 3 mm/s; 2 s simulated at rtol 1e-8. 'Solves' counts "
+        "the instant solves of one more run (`solve_instant` and `solve_instant_twist`, "
+        "stages and samples; a spatial stage takes several while its support force is "
+        "found); 'µs per solve' is the timed run's wall time over that count, everything "
+        "included.",
         "",
         "| dim | fingers | ms per simulated s | solves | µs per solve | samples | max residual |",
         "|---|---|---|---|---|---|---|",

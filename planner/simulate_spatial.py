@@ -16,7 +16,7 @@ from __future__ import annotations
 import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,15 +31,14 @@ from .exceptions import (
     UnknownNameError,
 )
 from .friction import EllipticLimitSurface
-from .kinematics import contact_frame, spatial_grasp_jacobian
-from .quasistatic import InstantSolution, MotionInstant, solve_instant
+from .quasistatic import InstantSolution, MotionInstant, solve_instant, solve_instant_twist
 from .spatial import _quat_mul, _rotate
+from .spatial_geometry import GraspGeometry
 from .spatial_grasp import SpatialGrasp
 
 __all__ = ["SpatialGraspTrajectory", "simulate_spatial_grasp"]
 
 MODES = ("converged", "thesis")
-_SUPPORT_FRAME = contact_frame(np.array([[0.0, 0.0, -1.0]]))  # its normal: the object's −z
 
 
 @dataclass(frozen=True)
@@ -166,9 +165,9 @@ def simulate_spatial_grasp(
     instant = _InstantMaker(grasp)
     last: list[NDArray[np.float64] | None] = [None]
 
-    def solve(t: float, y: NDArray[np.float64]) -> tuple[InstantSolution, float, Any]:
+    def solve(t: float, y: NDArray[np.float64], stage: bool = False) -> tuple[Any, float, Any]:
         try:
-            sol, fb, frames = instant.solve(t, y, last[0])
+            sol, fb, frames = instant.solve(t, y, last[0], stage)
         except LoadNotHeldError as exc:
             raise exc.at(t) from exc
         last[0] = sol.object_twist
@@ -180,7 +179,7 @@ def simulate_spatial_grasp(
         if not np.all(np.isfinite(y)):
             return np.full(y.size, np.nan)  # a rejected trial step's stage
         try:
-            sol, _, frames = solve(t, y)
+            sol, _, frames = solve(t, y, stage=True)
         except (LoadNotHeldError, SolverError) as exc:
             if mode != "converged":
                 raise
@@ -258,39 +257,16 @@ class _InstantMaker:
         self.fn = grasp.fn
         self.lam = np.r_[grasp.lam, [s.lam] if s else []]
         self.extra = extra
-        self.fb_last = max(grasp.weight + float(grasp.fn.sum()), 1e-3)
+        self.fb_scale = max(grasp.weight + float(grasp.fn.sum()), 1e-3)
+        self.fb_last = self.fb_scale
         self.slope_last = -1.0
-
-    def frames(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``(n, 3, 3)`` contact frames ``[l m n]`` at contact points, object frame."""
-        return np.asarray(contact_frame(self.grasp.solid.normal(points)))
+        self.shape = GraspGeometry(grasp)
 
     def geometry(self, y: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
         """The state's contact frames, grasp Jacobian and load without the support's normal
-        force: what the support force's secant steps share (made once per state)."""
-        g, n = self.grasp, self.n
-        points = y[7:].reshape(n, 3)
-        frames = self.frames(points)
-        q = y[3:7] / np.linalg.norm(y[3:7])
-        q_inv = q * np.array([1.0, -1.0, -1.0, -1.0])
-        load = np.zeros(6)
-        push = -self.fn[:, None] * frames[:, :, 2]  # each finger presses along −n
-        load[:3] = push.sum(axis=0)
-        load[3:] = np.cross(points, push).sum(axis=0)
-        if g.mass:
-            weight = _rotate(q_inv, np.array([0.0, 0.0, -g.weight]))
-            load += np.r_[weight, np.cross(g.center_of_mass, weight)]
-        if g.external_wrench.any():
-            w = g.external_wrench
-            load += np.r_[_rotate(q_inv, w[:3]), _rotate(q_inv, w[3:])]
-        if g.support is not None:
-            assert g.support.point is not None  # placed by SpatialGrasp
-            J = spatial_grasp_jacobian(
-                np.vstack([points, g.support.point]), np.concatenate([frames, _SUPPORT_FRAME])
-            )
-        else:
-            J = spatial_grasp_jacobian(points, frames)
-        return frames, J, load
+        force (:class:`~planner.spatial_geometry.GraspGeometry`): what the support force's
+        secant steps share (made once per state)."""
+        return self.shape(y[7:].reshape(self.n, 3), y[3:7])
 
     def make(self, t: float, geometry: tuple[NDArray[np.float64], ...], fb: float) -> MotionInstant:
         """The instant at time ``t`` [s] on a state's ``geometry``, support force ``fb`` [N]."""
@@ -315,33 +291,47 @@ class _InstantMaker:
         )
 
     def solve(
-        self, t: float, y: NDArray[np.float64], guess: NDArray[np.float64] | None
-    ) -> tuple[InstantSolution, float, NDArray[np.float64]]:
+        self,
+        t: float,
+        y: NDArray[np.float64],
+        guess: NDArray[np.float64] | None,
+        stage: bool = False,
+    ) -> tuple[Any, float, NDArray[np.float64]]:
         """The instant's solution, the support force [N] (0 without a support) and the
-        contact frames."""
+        contact frames. ``stage``: an integrator stage, which needs the twist, slips and
+        reaction only (:class:`_Stage`, from the fast path where every contact slides)."""
         geometry = self.geometry(y)
-        if self.grasp.support is None:
-            sol = solve_instant(self.make(t, geometry, 0.0), initial_twist=guess)
-            return sol, 0.0, geometry[0]
         start = [guess]
 
-        def attempt(fb: float) -> InstantSolution:
-            sol = solve_instant(self.make(t, geometry, fb), initial_twist=start[0])
+        def attempt(fb: float) -> Any:
+            inst = self.make(t, geometry, fb)
+            sol: Any = _stage(inst, start[0]) if stage and start[0] is not None else None
+            if sol is None:
+                sol = solve_instant(inst, initial_twist=start[0])
             start[0] = sol.object_twist
             return sol
 
-        # F_b is a root of the vertical reaction: secant steps, the first along the last
-        # instant's slope (neighbouring instants' slopes are close).
+        if self.grasp.support is None:
+            return attempt(0.0), 0.0, geometry[0]
+        # F_b is a root of the vertical reaction r(F_b), which falls as F_b grows: secant
+        # steps, the first along the last instant's slope (neighbouring slopes are close).
+        floor = 1e-9 * self.fb_scale
         fb = self.fb_last
         sol = attempt(fb)
         prev_fb, prev_r = fb, float(sol.reaction[2])
         fb = fb - prev_r / self.slope_last
-        for _ in range(40):
-            if fb <= 0:
-                raise LoadNotHeldError(
-                    "the object lifts off its support: the fingers carry more than its load"
-                )
-            sol = attempt(fb)
+        for _ in range(60):
+            if fb <= floor:
+                # The secant points below zero: it lifts off only if the least support
+                # force is still too much.
+                fb = floor
+                sol = attempt(fb)
+                if float(sol.reaction[2]) < 0:
+                    raise LoadNotHeldError(
+                        "the object lifts off its support: the fingers carry more than its load"
+                    )
+            else:
+                sol = attempt(fb)
             r = float(sol.reaction[2])
             if abs(r) <= 1e-12 * max(1.0, fb):
                 self.fb_last = fb
@@ -349,11 +339,36 @@ class _InstantMaker:
             slope = (r - prev_r) / (fb - prev_fb) if fb != prev_fb else -1.0
             if slope < 0:
                 self.slope_last = slope
+            else:
+                slope = self.slope_last  # not falling here: a step along the last slope
             prev_fb, prev_r = fb, r
-            fb = fb - r / slope if slope != 0 else fb + r
+            fb = fb - r / slope
         raise SolverError(
             "support force", "not converged", f"vertical equilibrium off by {sol.reaction[2]:.3g} N"
         )
+
+
+class _Stage(NamedTuple):
+    """What an integrator stage needs of an instant (every contact sliding)."""
+
+    object_twist: NDArray[np.float64]
+    slips: NDArray[np.float64]
+    reaction: NDArray[np.float64]
+
+
+def _stage(inst: MotionInstant, guess: NDArray[np.float64]) -> _Stage | None:
+    """The instant by the simulator's fast path (:func:`~planner.quasistatic.solve_instant_twist`)
+    with its reaction from the flow rule's wrenches, or ``None`` where a contact sticks (its
+    wrench does not follow from its slip)."""
+    V, s = solve_instant_twist(inst, guess)
+    scale = np.max(np.abs(inst.fingertip_twists)) + 1e-300
+    size = np.hypot(np.hypot(s[:, 0], s[:, 1]), inst.lam * s[:, 2])
+    if np.any((size <= 1e-9 * scale) & (inst.force > 0)):
+        return None
+    w = inst.surfaces.wrench_from_slip(s)
+    reaction = -(inst.jacobian.T @ w.reshape(-1) + inst.external_wrench)
+    reaction[inst.free] = 0.0
+    return _Stage(V, s, reaction)
 
 
 def _euler(

@@ -434,3 +434,42 @@ def test_the_spatial_summary_figure_draws_the_object_and_every_contact():
     assert np.ptp(np.hypot(*outline.T)) > 0.005  # a rounded box, not a circle
     assert max(np.hypot(*outline.T)) == pytest.approx(np.hypot(*ring.T).max(), rel=1e-9)
     assert fig.axes[-1].get_ylabel() == "support normal force [N]"
+
+
+def test_the_generated_geometry_is_the_kinematics_modules():
+    from planner.kinematics import contact_frame, spatial_grasp_jacobian
+    from planner.spatial_geometry import GraspGeometry
+
+    solid = Superellipsoid(0.03, 0.025, 0.04, p=4)
+    rng = np.random.default_rng(7)
+    points = solid.surface_point(rng.normal(size=(5, 3)))
+    points[0] = solid.surface_point(np.array([0.0, 0.0, 1.0]))  # the pole: n vertical
+    still = FingertipMotion.constant((0.0, 0.0))
+    fingers = [SpatialFinger(c, 0.5, 1.0 + i, still, lam=0.003) for i, c in enumerate(points)]
+    grasp = SpatialGrasp(
+        solid,
+        fingers,
+        support=SpatialSupport(0.3, 0.01),
+        mass=0.2,
+        center_of_mass=np.array([0.001, 0.0, -0.004]),
+        external_wrench=np.r_[0.1, -0.2, 0.3, 1e-3, 0, 2e-3],
+    )
+    q = np.array([math.cos(0.3), 0.0, 0.0, math.sin(0.3)])
+    frames, J, load = GraspGeometry(grasp)(grasp.contacts, q)
+    expected = contact_frame(solid.normal(grasp.contacts))
+    np.testing.assert_allclose(frames, expected, atol=1e-14)
+    base = contact_frame(np.array([[0.0, 0.0, -1.0]]))
+    J_ref = spatial_grasp_jacobian(
+        np.vstack([grasp.contacts, grasp.support.point]), np.concatenate([expected, base])
+    )
+    np.testing.assert_allclose(J, J_ref, atol=1e-14)
+    # The load: pushes −f_n n with their moments, the weight and the external wrench in the
+    # object frame (the object turned 0.6 rad about z).
+    c, s = math.cos(0.6), math.sin(0.6)
+    Rt = np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]])
+    push = -grasp.fn[:, None] * expected[:, :, 2]
+    weight = Rt @ np.array([0.0, 0.0, -grasp.weight])
+    force = push.sum(0) + weight + Rt @ grasp.external_wrench[:3]
+    moment = np.cross(grasp.contacts, push).sum(0) + np.cross(grasp.center_of_mass, weight)
+    moment += Rt @ grasp.external_wrench[3:]
+    np.testing.assert_allclose(load, np.r_[force, moment], atol=1e-14)
