@@ -19,8 +19,12 @@ Per contact, with slip ``s = (s_x, s_y, s_ω)`` (finger relative to object), wre
 Compatibility ``u = J V + s`` (fingertip twist = object material twist + slip) and
 equilibrium ``Jᵀ w + w_ext = 0`` use the grasp Jacobian of :mod:`planner.kinematics`.
 The dissipation ``D(s) = F·sqrt(|s_t|² + λ² s_ω²)`` is the support function of the
-surface; its smoothed form ``F·sqrt(|s_t|² + λ² s_ω² + ε²)`` is what the
-minimum-dissipation solver minimises.
+surface (the largest :func:`power` ``wᵀs`` of a wrench inside it); its smoothed form
+``F·sqrt(|s_t|² + λ² s_ω² + ε²)`` is what the minimum-dissipation solver minimises. The
+conditions above are also the KKT conditions of the dual, *maximum-power* problem: maximise
+``Σ w_iᵀ s_i`` at the prescribed twist over wrenches inside their limit surfaces and in
+equilibrium, the object twist being the equilibrium's multiplier and ``κ_i`` the limit
+surfaces' (what the complementarity solver solves).
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ __all__ = [
     "flow_wrench",
     "hard_finger_moment",
     "limit_margin",
+    "power",
     "slip_from_compatibility",
 ]
 
@@ -91,6 +96,12 @@ def flow_wrench(s: Expr, force: Expr, lam: Expr, eps: Expr = 0.0) -> Expr:
     sx, sy, sw = _t(s)
     norm = ca.sqrt(sx**2 + sy**2 + lam**2 * sw**2 + eps**2)
     return force * ca.vertcat(sx, sy, lam**2 * sw) / norm
+
+
+def power(s: Expr, w: Expr) -> Expr:
+    """``wᵀ s`` [W]: the power of the wrench ``w`` on the slip ``s``; its maximum over the
+    limit surface is the dissipation ``D(s)`` (the principle of maximum dissipation)."""
+    return ca.dot(w, s)
 
 
 def slip_from_compatibility(u: Expr, jacobian: Expr, twist: Expr) -> Expr:

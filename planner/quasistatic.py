@@ -13,8 +13,14 @@ Two solvers, which agree (sticking contacts included):
   solved by damped Newton on its smoothed form with the smoothing driven to zero. Its
   optimality conditions are exactly the contact conditions. Unbounded below means the load
   cannot be held, reported as :class:`~planner.exceptions.LoadNotHeldError`.
-- ``"complementarity"``: the contact conditions themselves (limit surface, flow rule,
-  complementarity relaxed and driven to zero, equilibrium) as a CasADi NLP solved by IPOPT.
+- ``"complementarity"``: the contact conditions themselves, from the force side, as a
+  cross-check: they are the KKT conditions of the *maximum-power* problem (the contact
+  wrenches maximise their power ``Σ w_iᵀ s_i`` on the fingertips' motion over their limit
+  surfaces, in equilibrium), the dual of minimum dissipation. IPOPT (through CasADi) solves
+  it for the wrenches; the object twist is the multiplier of equilibrium, ``κ`` those of the
+  limit surfaces (flow rule and compatibility are its stationarity), and complementarity is
+  IPOPT's complementary slackness. Where IPOPT fails, the minimum-dissipation problem
+  decides whether the load is held (:class:`~planner.exceptions.LoadNotHeldError`).
 
 Both work in normalised units (lengths by the grasp's size, speeds by the fingertips',
 forces by the largest ``μ f_n``) so that the solvers see numbers of order one.
@@ -1164,79 +1170,131 @@ def _residual_fn(n: int) -> ca.Function:
 
 
 def _complementarity(sc: _Scaled, tol: float) -> InstantSolution:
+    """The contact conditions as the KKT conditions of the maximum-power problem, in IPOPT.
+
+    Unknowns: each contact's wrench in its unit ball, ``w_i = F_i (b_l, b_m, λ_i b_ω)`` with
+    ``|b_i| <= 1`` (``(b_l, b_m)`` on a hard finger, whose moment is no unknown). IPOPT
+    maximises ``Σ w_iᵀ s_i(v0)`` (:func:`planner.physics.power` at the prescribed twist)
+    subject to the free equilibrium rows and the limit surfaces
+    (:func:`planner.physics.limit_margin` ``/ F_i² >= 0``). Its KKT conditions are the contact
+    conditions: the equilibrium rows' multipliers are the free twist ``z`` (stationarity in
+    ``w_i`` reads ``s_i(v0 + E z) = κ_i ∇(−g_i)/2``, the flow rule with compatibility), the
+    limit surfaces' give ``κ_i``, and IPOPT's complementary slackness is ``κ_i g_i = 0``,
+    driven to zero by its barrier.
+
+    Written instead as constraints on ``(z, w, κ)`` (the NLP this replaced), the conditions
+    lose the independence of their active constraints (LICQ) wherever a contact sticks: its
+    slip rows ``s_i = 0`` overdetermine the twist (3 per soft finger against 3 twist
+    components: rank 10 of 19 active rows with 4 fingers stuck), and a stuck hard finger's
+    spin row ``−κ m = 0`` has no gradient at all. IPOPT failed there on 46% of a seeded
+    sweep's instants (73% of those with a hard finger, 72% of the all-stick ones). Here the
+    constraints are linear and one convex quadratic per contact, ``w = 0`` strictly
+    feasible when nothing is loaded.
+    """
     inst = sc.instant
     n = inst.n_contacts
-    kf = sc.E.shape[1]
-    z = ca.SX.sym("z", kf)
-    w = ca.SX.sym("w", 3 * n)
-    kap = ca.SX.sym("kappa", n)
-    tau = ca.SX.sym("tau")
-    V = sc.v0_hat + ca.mtimes(ca.DM(sc.E), z)
-    s = physics.slip_from_compatibility(ca.DM(sc.u_hat), ca.DM(sc.J_hat), V)
-    g_eq, g_ineq = [], []
-    for i in range(n):
-        si, wi = s[3 * i : 3 * i + 3], w[3 * i : 3 * i + 3]
-        g_eq.append(physics.flow_residual(si, wi, kap[i], sc.lam_hat[i]))
-        margin = physics.limit_margin(wi, sc.force_hat[i], float(sc.lam_hat[i]))
-        g_ineq.append(margin)
-        g_ineq.append(tau - kap[i] * margin)
-        if sc.lam_hat[i] == 0:
-            g_eq.append(physics.hard_finger_moment(wi))
-    eq = physics.equilibrium_residual(ca.DM(sc.J_hat), w, ca.DM(sc.wext_hat))
-    g_eq.append(eq[np.flatnonzero(inst.free).tolist()])
-    g = ca.vertcat(*g_eq, *g_ineq)
-    n_eq = int(ca.vertcat(*g_eq).numel())
-    x = ca.vertcat(z, w, kap)
-    # Sticking contacts leave internal forces undetermined; a small penalty on the wrenches
-    # picks the least internal load and gives IPOPT a well-posed problem.
-    objective = 1e-3 * ca.sumsqr(w)
+    force, lam = sc.force_hat, sc.lam_hat
+    soft = lam > 0
+    sizes = np.where(soft, 3, 2)
+    b = ca.SX.sym("b", int(sizes.sum()))
+    # W: wrenches from the unit-ball unknowns, w = W b (the hard fingers' moment rows zero).
+    W = np.zeros((3 * n, b.numel()))
+    starts = np.r_[0, np.cumsum(sizes)[:-1]]
+    for i, at in enumerate(starts):
+        W[3 * i, at] = W[3 * i + 1, at + 1] = force[i]
+        if soft[i]:
+            W[3 * i + 2, at + 2] = force[i] * lam[i]
+    w = ca.mtimes(ca.DM(W), b)
+    margins = [
+        physics.limit_margin(w[3 * i : 3 * i + 3], force[i], float(lam[i])) / force[i] ** 2
+        for i in range(n)
+    ]
+    free = np.flatnonzero(inst.free).tolist()
+    balance = physics.equilibrium_residual(ca.DM(sc.J_hat), w, ca.DM(sc.wext_hat))[free]
+    # Rows of equilibrium no wrench reaches (one hard finger: no moment about its contact)
+    # would be dependent constraints: keep an orthonormal basis Q of the reachable ones. The
+    # twist along the others is then undetermined (the dissipation is flat there).
+    A = sc.J_hat.T[free] @ W
+    U, sv, _ = np.linalg.svd(A, full_matrices=False)
+    Q = U[:, sv > 1e-10 * max(float(sv.max(initial=0.0)), 1e-300)]
+    load = sc.wext_hat[free]
+    unreachable = float(np.abs(load - Q @ (Q.T @ load)).max(initial=0.0))
+    s0 = physics.slip_from_compatibility(ca.DM(sc.u_hat), ca.DM(sc.J_hat), ca.DM(sc.v0_hat))
+    power = sum(physics.power(s0[3 * i : 3 * i + 3], w[3 * i : 3 * i + 3]) for i in range(n))
     solver = ca.nlpsol(
         "complementarity",
         "ipopt",
-        {"x": x, "p": tau, "f": objective, "g": g},
+        {"x": b, "f": -power, "g": ca.vertcat(ca.mtimes(ca.DM(Q.T), balance), *margins)},
         {
             "ipopt.print_level": 0,
             "print_time": 0,
             "ipopt.sb": "yes",
             "ipopt.tol": min(tol, 1e-10) * 1e-2,
-            "ipopt.max_iter": 3000,
+            "ipopt.max_iter": 200,
             "ipopt.bound_relax_factor": 0.0,
         },
     )
-    lbx = np.r_[-np.inf * np.ones(kf + 3 * n), np.zeros(n)]
-    lbg = np.r_[np.zeros(n_eq), np.zeros(2 * n)]
-    ubg = np.r_[np.zeros(n_eq), np.full(2 * n, np.inf)]
-    x0 = np.zeros(kf + 4 * n)
-    relaxations = (1e-2, 1e-4, 1e-6, 1e-8, 1e-10, 1e-12, 1e-14, 1e-16)
-    for stage, relax in enumerate(relaxations):
-        sol = solver(x0=x0, p=relax, lbx=lbx, ubx=np.inf, lbg=lbg, ubg=ubg)
-        stats = solver.stats()
-        if not stats["success"] and stage >= 5:
-            break  # the last relaxations only polish; keep the previous point (checked below)
-        if not stats["success"] and "Infeasible" in str(stats["return_status"]):
-            # A local NLP's "infeasible" is no proof: the convex problem decides (it raises
-            # LoadNotHeldError itself when the load really cannot be held).
-            _min_dissipation(sc, tol)
-            raise SolverError(
-                "ipopt",
-                stats["return_status"],
-                "the complementarity NLP failed on an instant the minimum-"
-                "dissipation problem solves; use method='min-dissipation'",
-            )
-        if not stats["success"]:
-            raise SolverError(
-                "ipopt",
-                stats["return_status"],
-                f"complementarity relaxation {relax:g} did not converge",
-            )
-        x0 = np.asarray(sol["x"], dtype=float).reshape(-1)
-    zs, ws = x0[:kf], x0[kf : kf + 3 * n]
-    V_hat = sc.twist(zs)
+    r = Q.shape[1]
+    sol = solver(x0=np.zeros(b.numel()), lbg=np.zeros(r + n), ubg=np.r_[np.zeros(r), [np.inf] * n])
+    stats = solver.stats()
+    if unreachable > 1e-12 * (1.0 + float(np.abs(load).max())) or not stats["success"]:
+        # Where no wrench inside the limit surfaces balances the load, IPOPT reports it
+        # infeasible or runs out of iterations. The convex minimum-dissipation problem
+        # decides: it names the contacts that give way (LoadNotHeldError), or finds a
+        # minimum and the failure is IPOPT's.
+        _min_dissipation(sc, tol)
+        raise SolverError(
+            "ipopt",
+            stats["return_status"],
+            "the complementarity NLP failed on an instant the minimum-dissipation problem "
+            "solves; use method='min-dissipation'",
+        )
+    answer = _stick_slide_answer(sc, sol, Q, W)
+    # IPOPT's barrier leaves κ g = μ at the end: a contact slipping at ρ stays μ/ρ inside
+    # its limit surface, and one slipping at 1e-6 of the speed put the twist 1e-6 off. So
+    # the contacts that end near their surfaces are held on them (margin = 0, an equality:
+    # no barrier) and IPOPT solves again from there. Held ones whose multiplier says they
+    # would have to slip against their wrench (κ < 0) stick instead, one at a time.
+    x = np.asarray(sol["x"], dtype=float).reshape(-1)
+    on = np.add.reduceat(x**2, starts) > 1.0 - 1e-3  # |b_i|² near 1
+    for _ in range(n):
+        if not on.any():
+            break
+        ubg = np.r_[np.zeros(r), np.where(on, 0.0, np.inf)]
+        held = solver(x0=x, lbg=np.zeros(r + n), ubg=ubg)
+        if not solver.stats()["success"]:
+            break
+        # A margin row's multiplier is −κ F²/2 = −ρ F/2 (ρ = κ F the slip size): ρ < 0 is
+        # slip against the wrench.
+        rho = -2.0 * np.asarray(held["lam_g"], dtype=float).reshape(-1)[r:] / force
+        wrong = np.where(on, -rho, 0.0)
+        if wrong.max() > 1e-12:
+            on[int(np.argmax(wrong))] = False
+            continue
+        # Kept where it meets the contact conditions no worse (in the sweeps: always).
+        exact = _stick_slide_answer(sc, held, Q, W)
+        first = _residuals(sc, answer.object_twist, answer.slips, answer.wrenches, answer.kappa)
+        second = _residuals(sc, exact.object_twist, exact.slips, exact.wrenches, exact.kappa)
+        if max(second.values()) <= max(first.values()):
+            answer = exact
+        break
+    return answer
+
+
+def _stick_slide_answer(
+    sc: _Scaled, sol: dict[str, Any], Q: NDArray[np.float64], W: NDArray[np.float64]
+) -> InstantSolution:
+    """The solution from IPOPT's answer ``sol`` to :func:`_complementarity`'s NLP (``Q``,
+    ``W`` as there): the free twist from the equilibrium rows' multipliers, the wrenches
+    ``W b``; contacts whose slip is below :data:`_STICK_TOL` stick (slip zeroed)."""
+    lam = sc.lam_hat
+    z = Q @ np.asarray(sol["lam_g"], dtype=float).reshape(-1)[: Q.shape[1]]
+    wrenches = (W @ np.asarray(sol["x"], dtype=float).reshape(-1)).reshape(-1, 3)
+    V_hat = sc.twist(z)
     s_hat = (sc.u_hat - sc.J_hat @ V_hat).reshape(-1, 3)
-    norm = np.sqrt(s_hat[:, 0] ** 2 + s_hat[:, 1] ** 2 + (sc.lam_hat * s_hat[:, 2]) ** 2)
-    sliding = norm > _STICK_TOL
+    norm = np.sqrt(s_hat[:, 0] ** 2 + s_hat[:, 1] ** 2 + (lam * s_hat[:, 2]) ** 2)
+    # As solution_from_twist: a soft finger with a small λ may spin with a small λ|s_ω|.
+    sliding = np.maximum(norm, np.where(lam > 0, np.abs(s_hat[:, 2]), 0.0)) > _STICK_TOL
     s_hat[~sliding, :2] = 0.0
-    s_hat[~sliding & (sc.lam_hat > 0), 2] = 0.0
-    wrenches = ws.reshape(-1, 3).copy()
-    wrenches[sc.lam_hat == 0, 2] = 0.0  # constrained to zero; drop IPOPT's rounding
+    s_hat[~sliding & (lam > 0), 2] = 0.0
     return sc._finish(V_hat, s_hat, wrenches, sliding, "complementarity")

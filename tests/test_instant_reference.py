@@ -35,10 +35,16 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from planner.exceptions import InputError, LoadNotHeldError, SolverError
+from planner.exceptions import InputError, LoadNotHeldError
 from planner.friction import ContactState, EllipticLimitSurface
 from planner.kinematics import planar_grasp_jacobian
-from planner.quasistatic import MotionInstant, instant_residuals, solve_instant, solve_instant_twist
+from planner.quasistatic import (
+    METHODS,
+    MotionInstant,
+    instant_residuals,
+    solve_instant,
+    solve_instant_twist,
+)
 
 clarabel = pytest.importorskip("clarabel")
 
@@ -376,13 +382,13 @@ def twist_error(d: Draw, V: np.ndarray, V_ref: np.ndarray) -> float:
 
 
 def _sweep(rng, count: int, **kw) -> dict[str, float]:
-    """Solve ``count`` random instants and check each against the reference; the counts of
-    what was covered, and the worst twist error."""
+    """Solve ``count`` random instants with both methods and check each answer against the
+    reference; the counts of what was covered, and each method's worst twist error."""
     stats = dict.fromkeys(
         ("instants", "compared", "not_unique", "no_friction", "not_held", "hard", "frictionless",
          "sticking"), 0,
     )  # fmt: skip
-    worst = 0.0
+    worst = dict.fromkeys(METHODS, 0.0)
     for _ in range(count):
         d = draw(rng, **kw)
         ref = reference(d)
@@ -393,30 +399,31 @@ def _sweep(rng, count: int, **kw) -> dict[str, float]:
             stats["no_friction"] += 1
             error = LoadNotHeldError if np.any(d.wext[[j not in d.prescribed for j in range(3)]])\
                 else InputError  # fmt: skip
-            if len(d.prescribed) < 3:
+            for method in METHODS if len(d.prescribed) < 3 else ():
                 with pytest.raises(error, match="no contact transmits friction"):
-                    solve_instant(d.instant())
+                    solve_instant(d.instant(), method)
             continue
         if ref.status == "DualInfeasible":  # unbounded below: the load cannot be held
             stats["not_held"] += 1
-            with pytest.raises(LoadNotHeldError):
-                solve_instant(d.instant())
+            for method in METHODS:
+                with pytest.raises(LoadNotHeldError):
+                    solve_instant(d.instant(), method)
             continue
         assert ref.status == "Solved", ref.status
-        sol = solve_instant(d.instant())
-        check_physics(d, sol)
         stats["sticking"] += len(ref.sticking)
+        stats["not_unique"] += int(not ref.unique)
+        stats["compared"] += int(ref.unique)
         p = _Normalised(d)
-        value = p.objective(sol.object_twist / p.ts)
-        assert value <= ref.value + 1e-12 * (1 + abs(ref.value))  # a minimiser, always
-        if not ref.unique:
-            stats["not_unique"] += 1
-            continue
-        stats["compared"] += 1
-        error = twist_error(d, sol.object_twist, ref.V)
-        assert error <= TWIST_RTOL, (error, d)
-        worst = max(worst, error)
-    stats["worst"] = worst
+        for method in METHODS:
+            sol = solve_instant(d.instant(), method)
+            check_physics(d, sol)
+            value = p.objective(sol.object_twist / p.ts)
+            assert value <= ref.value + 1e-12 * (1 + abs(ref.value))  # a minimiser, always
+            if ref.unique:
+                error = twist_error(d, sol.object_twist, ref.V)
+                assert error <= TWIST_RTOL, (method, error, d)
+                worst[method] = max(worst[method], error)
+    stats.update({f"worst {method}": value for method, value in worst.items()})
     return stats
 
 
@@ -425,7 +432,6 @@ def test_unloaded_planar_instants_match_the_socp_reference(rng):
     # The sweep must have covered what it claims: hard, frictionless and sticking fingers.
     assert stats["compared"] > 250
     assert min(stats["hard"], stats["frictionless"], stats["sticking"], stats["no_friction"]) > 0
-    assert stats["worst"] <= TWIST_RTOL
 
 
 def test_loaded_and_prescribed_planar_instants_match_the_socp_reference(rng):
@@ -434,25 +440,10 @@ def test_loaded_and_prescribed_planar_instants_match_the_socp_reference(rng):
     assert stats["not_held"] > 0  # some loads are beyond the contacts: LoadNotHeldError
 
 
-def test_complementarity_matches_the_reference_on_soft_fingers(rng):
-    # Soft fingers only: with hard ones IPOPT fails on about half the random instants (see
-    # test_complementarity_solves_a_sticking_hard_finger_beside_a_sliding_soft_one).
-    worst = 0.0
-    for _ in range(25):
-        d = draw(rng, hard=False)
-        ref = reference(d)
-        if ref.status != "Solved":
-            continue
-        sol = solve_instant(d.instant(), "complementarity")
-        assert sol.max_residual() < 1e-6
-        if ref.unique:
-            worst = max(worst, twist_error(d, sol.object_twist, ref.V))
-    # IPOPT's answer is as exact as its relaxed complementarity: 1e-6, not 1e-8.
-    assert worst < 1e-6
-
-
 def _hard_and_soft() -> Draw:
-    """Two fingers, a hard one that sticks and a soft one that slides: IPOPT fails on it."""
+    """Two fingers, a hard one that sticks and a soft one that slides: the complementarity
+    NLP written on (twist, wrenches, κ) failed on it (Maximum_Iterations_Exceeded): the
+    stuck hard finger's spin row ``−κ m = 0`` has no gradient there."""
     return Draw(
         np.array([[0.0204, 0.0252], [0.0166, -0.0138]]),
         np.array([1.55, 1.06]),
@@ -465,13 +456,6 @@ def _hard_and_soft() -> Draw:
     )
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=SolverError,
-    reason="complementarity NLP: IPOPT fails (Maximum_Iterations_Exceeded, Restoration_Failed) "
-    "on about half of the random instants with a hard finger (λ = 0); min-dissipation solves "
-    "them",
-)
 def test_complementarity_solves_a_sticking_hard_finger_beside_a_sliding_soft_one():
     d = _hard_and_soft()
     ref = reference(d)
@@ -479,7 +463,40 @@ def test_complementarity_solves_a_sticking_hard_finger_beside_a_sliding_soft_one
     assert ref.unique
     assert ref.sticking == (0,)
     sol = solve_instant(d.instant(), "complementarity")
-    assert twist_error(d, sol.object_twist, ref.V) < 1e-6
+    check_physics(d, sol)
+    assert sol.states.tolist() == [ContactState.STICK, ContactState.SLIDE]
+    assert twist_error(d, sol.object_twist, ref.V) <= TWIST_RTOL
+
+
+def _all_stick(rng) -> Draw:
+    """3–6 fingers whose fingertips move with one rigid twist (hard ones spinning as they
+    like: their spin is free), with or without a load the weakest finger could hold alone."""
+    n = int(rng.integers(3, 7))
+    points, angles = rng.uniform(-0.03, 0.03, (n, 2)), rng.uniform(-np.pi, np.pi, n)
+    mu, fn = rng.uniform(0.2, 1.0, n), rng.uniform(0.5, 5.0, n)
+    lam = np.where(rng.random(n) < 0.3, 0.0, rng.uniform(0.0, 0.02, n))
+    u = planar_grasp_jacobian(points, angles) @ np.r_[rng.normal(0, 3e-3, 2), rng.normal(0, 0.1)]
+    u[2::3] += np.where(lam == 0, rng.normal(0, 0.1, n), 0.0)
+    F = float((mu * fn).min())
+    wext = np.r_[rng.normal(0, 0.1 * F, 2), rng.normal(0, 0.1 * F * 0.01)] * rng.integers(0, 2)
+    return Draw(points, angles, mu, fn, lam, u, wext, {})
+
+
+def test_fingers_moving_rigidly_stick_under_both_methods(rng):
+    # The rigid twist is the answer (every contact sticks, dissipating nothing); the old
+    # complementarity NLP failed on 72% of these: the stuck contacts' slip rows s_i = 0
+    # overdetermine the twist, and its constraints lose their qualification.
+    for _ in range(30):
+        d = _all_stick(rng)
+        ref = reference(d)
+        assert ref.status == "Solved"
+        assert ref.unique
+        assert ref.sticking == tuple(range(d.mu.size))
+        for method in METHODS:
+            sol = solve_instant(d.instant(), method)
+            check_physics(d, sol)
+            assert np.all(sol.states == ContactState.STICK)
+            assert twist_error(d, sol.object_twist, ref.V) <= TWIST_RTOL
 
 
 def test_min_dissipation_solves_the_hard_and_soft_reproducer():
@@ -523,6 +540,13 @@ def test_a_finger_slipping_slowly_is_solved_exactly(slow, rng):
             assert max(residuals.values()) < 1e-8
         V, _ = solve_instant_twist(d.instant(), sol.object_twist * (1 + 1e-3))
         assert twist_error(d, V, sol.object_twist) <= TWIST_RTOL
+        # IPOPT's barrier leaves a slow slider μ/ρ inside its surface: the complementarity
+        # solver must hold it on the surface to be as exact.
+        slowly = solve_instant(d.instant(), "complementarity")
+        assert twist_error(d, slowly.object_twist, sol.object_twist) <= TWIST_RTOL
+        residuals = slowly.residuals()
+        assert residuals.pop("compatibility") <= 2e-7
+        assert max(residuals.values()) < 1e-8
         done += 1
 
 
@@ -545,15 +569,14 @@ def _with_frictionless(d: Draw, rng, count: int) -> Draw:
 def test_a_frictionless_finger_changes_nothing_and_slides_freely(method, rng):
     done = 0
     while done < 6:
-        d = draw(rng, frictionless=False, hard=method == "min-dissipation")
+        d = draw(rng, frictionless=False)
         ref = reference(d)
         if not ref.unique or ref.status != "Solved":
             continue
         more = _with_frictionless(d, rng, int(rng.integers(1, 3)))
         sol = solve_instant(more.instant(), method)
         n = d.mu.size
-        tol = TWIST_RTOL if method == "min-dissipation" else 1e-6
-        assert twist_error(d, sol.object_twist, ref.V) <= tol
+        assert twist_error(d, sol.object_twist, ref.V) <= TWIST_RTOL
         rigid = (more.u - more.J @ sol.object_twist).reshape(-1, 3)
         np.testing.assert_array_equal(sol.wrenches[n:], 0.0)
         np.testing.assert_array_equal(sol.kappa[n:], 0.0)
@@ -561,9 +584,9 @@ def test_a_frictionless_finger_changes_nothing_and_slides_freely(method, rng):
         np.testing.assert_allclose(sol.slips[n:], rigid[n:], rtol=0, atol=1e-15)
         residuals = sol.residuals()
         assert all(np.isfinite(v) for v in residuals.values())
-        assert max(residuals.values()) < (1e-9 if method == "min-dissipation" else 1e-6)
+        assert max(residuals.values()) < 1e-9
+        check_physics(more, sol)
         if method == "min-dissipation":
-            check_physics(more, sol)
             for guess in (None, sol.object_twist * (1 + 1e-3)):
                 V, slips = solve_instant_twist(more.instant(), guess)
                 assert twist_error(d, V, ref.V) <= TWIST_RTOL

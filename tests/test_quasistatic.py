@@ -399,3 +399,38 @@ def test_fingers_slipping_slowly_converge_from_a_neighbour(monkeypatch):
     np.testing.assert_allclose(sol.object_twist, reference.object_twist, rtol=1e-8, atol=1e-13)
     assert sol.states.tolist() == [ContactState.SLIDE] * 2
     assert sol.max_residual() < 1e-10
+
+
+def test_power_is_largest_at_the_flow_rule_wrench(rng):
+    # Maximum dissipation, which the complementarity solver's NLP rests on: over the limit
+    # surface, the power wᵀs of a wrench on a slip is largest, and equal to D(s), at the
+    # wrench the flow rule gives (soft fingers and a hard one, whose spin does no work).
+    from planner import physics
+
+    for lam in (0.0065, 0.0):
+        surface = EllipticLimitSurface(MU, FN, lam)
+        for _ in range(20):
+            s = np.r_[rng.normal(0, 3e-3, 2), rng.normal(0, 0.1)]
+            best = float(physics.power(s, physics.flow_wrench(s, MU * FN, lam)))
+            assert best == pytest.approx(float(physics.dissipation(s, MU * FN, lam)), rel=1e-12)
+            w = rng.normal(size=(200, 3)) * [MU * FN, MU * FN, MU * FN * max(lam, 1e-3)]
+            w[:, 2] *= lam > 0
+            w /= np.maximum(surface.gauge(w), 1.0)[:, None]  # inside or on the surface
+            assert np.all(w @ s <= best * (1 + 1e-12))
+
+
+def test_a_lone_hard_finger_holds_no_moment_and_leaves_the_turn_free():
+    # One hard finger transmits a force but no moment: a moment load cannot be held, and
+    # without one the object follows the fingertip at the contact, turning at any rate (the
+    # dissipation does not depend on it), so only the contact point's motion is determined.
+    J = planar_grasp_jacobian([[0.01, 0.004]], [0.3])
+    surfaces = EllipticLimitSurface([MU], [FN], [0.0])
+    u = np.array([2e-3, -1e-3, 0.05])
+    for method in METHODS:
+        with pytest.raises(LoadNotHeldError):
+            solve_instant(MotionInstant(J, u, surfaces, external_wrench=[0, 0, 1e-4]), method)
+        sol = solve_instant(MotionInstant(J, u, surfaces), method)
+        np.testing.assert_allclose((J @ sol.object_twist)[:2], u[:2], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(sol.wrenches, 0.0, rtol=0, atol=1e-12 * MU * FN)
+        assert sol.states.tolist() == [ContactState.STICK]
+        assert sol.max_residual() < 1e-9
