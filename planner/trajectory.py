@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 from ._validation import positive_array
 from .decomposition import project_batch
 from .exceptions import InputError, UnknownNameError
-from .friction import EllipticLimitSurface
+from .friction import ContactState, EllipticLimitSurface
 from .io import atomic_write_text, write_csv
 from .kinematics import (
     contact_weights,
@@ -30,7 +30,7 @@ from .kinematics import (
 from .nlp import OBJECTIVES
 from .quasistatic import MotionInstant, instant_residuals
 
-__all__ = ["FORMAT", "PlanarTrajectory"]
+__all__ = ["FORMAT", "ContactSwitch", "PlanarTrajectory"]
 
 FORMAT = "planner.trajectory/1"
 
@@ -45,6 +45,84 @@ _ARRAYS = (
     "states",
     "external_wrench",
 )
+
+
+@dataclass(frozen=True)
+class ContactSwitch:
+    """One contact's change between sticking and sliding during a motion.
+
+    Attributes:
+        time: When the contact switches [s]. Converged simulations locate it as an event
+            (the root of a continuous stick/slip indicator); thesis (Euler) ones give the
+            time of the first sample in the new state.
+        contact: 0-based index of the finger contact; the table (``support``) is numbered
+            after the fingers, ``n``, which indexes none of the per-finger arrays.
+        from_state, to_state: :class:`~planner.friction.ContactState` names, ``"STICK"``
+            or ``"SLIDE"``.
+        support: The contact is the table under the object, not a finger.
+    """
+
+    time: float
+    contact: int
+    from_state: str
+    to_state: str
+    support: bool = False
+
+    def __post_init__(self) -> None:
+        if (
+            isinstance(self.time, bool)
+            or not isinstance(self.time, (int, float, np.floating, np.integer))
+            or not np.isfinite(self.time)
+        ):
+            raise InputError("time", self.time, "a finite time [s]")
+        if (
+            isinstance(self.contact, bool)
+            or not isinstance(self.contact, (int, np.integer))
+            or self.contact < 0
+        ):
+            raise InputError("contact", self.contact, "a contact index >= 0")
+        for name in ("from_state", "to_state"):
+            value = getattr(self, name)
+            if value not in ContactState.__members__:
+                raise InputError(
+                    name, value, f"a ContactState name {list(ContactState.__members__)}"
+                )
+        if self.from_state == self.to_state:
+            raise InputError("to_state", self.to_state, f"a state other than {self.from_state}")
+        if not isinstance(self.support, (bool, np.bool_)):
+            raise InputError("support", self.support, "True or False")
+        object.__setattr__(self, "time", float(self.time))
+        object.__setattr__(self, "contact", int(self.contact))
+        object.__setattr__(self, "support", bool(self.support))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The record as JSON takes it: ``time`` [s], ``contact``, ``from``, ``to``, ``support``."""
+        return {
+            "time": self.time,
+            "contact": self.contact,
+            "from": self.from_state,
+            "to": self.to_state,
+            "support": self.support,
+        }
+
+    @classmethod
+    def from_dict(cls, raw: Any, where: str) -> ContactSwitch:
+        """A record from :meth:`to_dict`'s form.
+
+        Raises:
+            InputError: A field missing or of the wrong kind, named with ``where``.
+        """
+        keys = {"time", "contact", "from", "to", "support"}
+        if not isinstance(raw, dict) or not {"time", "contact", "from", "to"} <= set(raw):
+            raise InputError(where, raw, "an object with time, contact, from, to (and support)")
+        if not set(raw) <= keys:
+            raise InputError(where, sorted(set(raw) - keys), f"only the fields {sorted(keys)}")
+        try:
+            return cls(
+                raw["time"], raw["contact"], raw["from"], raw["to"], raw.get("support", False)
+            )
+        except InputError as exc:
+            raise InputError(f"{where}: {exc.argument}", exc.value, exc.allowed) from None
 
 
 @dataclass(frozen=True)
@@ -67,6 +145,10 @@ class PlanarTrajectory:
         external_wrench: ``(N, 3)`` the external load on the object at each sample, at its
             origin in the object frame ``(f_x [N], f_y [N], m [N·m])``: what the equilibrium
             residual includes. Default (an empty array): no load, stored as zeros.
+        support, support_wrench, support_slip: The table's parameters and, per sample, its
+            wrench [N, N·m] and slip (empty without a table).
+        switches: The contacts' stick↔slide switches in time order
+            (:class:`ContactSwitch`; a list is stored as a tuple). Default: none.
     """
 
     t: NDArray[np.float64]
@@ -87,6 +169,7 @@ class PlanarTrajectory:
     support: dict[str, float] = field(default_factory=dict)
     support_wrench: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
     support_slip: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
+    switches: tuple[ContactSwitch, ...] = ()
 
     def __post_init__(self) -> None:
         N = int(np.shape(self.t)[0]) if np.ndim(self.t) else 0
@@ -109,6 +192,21 @@ class PlanarTrajectory:
                         f"array of shape {arr.shape}",
                         f"a finite array of shape ({N}, 3) when there is a support",
                     )
+        switches = tuple(self.switches)
+        n = int(np.shape(self.mu)[0]) if np.ndim(self.mu) else 0
+        for k, sw in enumerate(switches):
+            if not isinstance(sw, ContactSwitch):
+                raise InputError(f"switches[{k}]", type(sw).__name__, "a ContactSwitch")
+            # The table is numbered after the fingers, and only exists with a support.
+            if (sw.contact != n) if sw.support else (sw.contact >= n):
+                raise InputError(
+                    f"switches[{k}].contact",
+                    sw.contact,
+                    f"{n} (the table)" if sw.support else f"a finger index < {n}",
+                )
+            if sw.support and not self.support:
+                raise InputError(f"switches[{k}].support", True, "False without a support")
+        object.__setattr__(self, "switches", switches)
 
     @property
     def n_contacts(self) -> int:
@@ -274,9 +372,35 @@ class PlanarTrajectory:
         header, rows = self.csv_columns()
         return write_csv(path, header, rows)
 
+    def switch_columns(self) -> tuple[list[str], NDArray[np.float64]]:
+        """:attr:`switches` as a table: header ``t_s, contact, from_state, to_state,
+        support`` and one row per switch, the states as their codes (0 stick, 1 slide, as
+        the ``state`` columns of :meth:`csv_columns`) and ``support`` 1 for the table."""
+        header = ["t_s", "contact", "from_state", "to_state", "support"]
+        rows = np.array(
+            [
+                [
+                    sw.time,
+                    sw.contact,
+                    int(ContactState[sw.from_state]),
+                    int(ContactState[sw.to_state]),
+                    float(sw.support),
+                ]
+                for sw in self.switches
+            ],
+            dtype=float,
+        ).reshape(-1, len(header))
+        return header, rows
+
+    def switches_to_csv(self, path: str | Path) -> Path:
+        """Write :meth:`switch_columns` atomically (a header alone where nothing switched)."""
+        header, rows = self.switch_columns()
+        return write_csv(path, header, rows)
+
     def to_json(self, path: str | Path) -> Path:
         """Write every array and the metadata as JSON (``"format": "planner.trajectory/1"``;
-        ``external_wrench`` is optional on reading, files without it carry no load)."""
+        ``external_wrench`` and ``switches`` are optional on reading: files without them
+        carry no load and no switches)."""
         doc: dict[str, Any] = {
             "format": FORMAT,
             "problem": self.problem,
@@ -285,6 +409,7 @@ class PlanarTrajectory:
             "mu": self.mu.tolist(),
             "fn": self.fn.tolist(),
             "lam": self.lam.tolist(),
+            "switches": [sw.to_dict() for sw in self.switches],
         }
         for name in _ARRAYS:
             doc[name] = np.asarray(getattr(self, name)).tolist()
@@ -343,9 +468,18 @@ class PlanarTrajectory:
             extra = read_arrays(doc, path, ("support_wrench", "support_slip"))
             check_shapes(extra, {"support_wrench": (N, 3), "support_slip": (N, 3)}, path, True)
             arrays.update(extra)
+        # Files written before switches were recorded have none.
+        raw_switches = doc.get("switches", [])
+        if not isinstance(raw_switches, list):
+            raise InputError(f"{path}: switches", type(raw_switches).__name__, "a list")
+        switches = tuple(
+            ContactSwitch.from_dict(raw, f"{path}: switches[{k}]")
+            for k, raw in enumerate(raw_switches)
+        )
         return cls(
             **arrays,
             support=support,
+            switches=switches,
             problem=problem,
             mode=str(doc.get("mode", "")),
             termination=str(doc.get("termination", "")),
