@@ -289,7 +289,7 @@ def solve_instant(
             z, eps = _min_dissipation(scaled, tol, start)
             exact = _refined(scaled, z, eps) if eps > 0 else z
             solution = (
-                _polish(scaled, z, eps, method)
+                _held_set(scaled, z, eps, method)
                 if exact is None
                 else scaled.solution_from_twist(exact, method, 0.0)
             )
@@ -901,21 +901,84 @@ def _warm_active_set(
     return solution
 
 
-def _polish(sc: _Scaled, z: NDArray[np.float64], eps: float, method: str) -> InstantSolution:
+#: Largest slip [speed scale] at the smoothed optimum of a contact :func:`_held_set` tries
+#: holding: stuck a margin δ inside its surface, a contact slips there by about ε/√(2δ), so
+#: one slipping faster would be within δ = 5e-13 of its surface (at ε = 1e-8).
+_NEAR_STICK = 1e-2
+
+
+def _held_set(sc: _Scaled, z: NDArray[np.float64], eps: float, method: str) -> InstantSolution:
+    """The exact answer from the continuation's smoothed optimum ``z`` (smoothing ``eps``):
+    :func:`_polish` with the contacts that stick there held (slip below ``100 ε``), and where
+    that answer misses the contact conditions (residual above :data:`_WARM_RESIDUAL`), with
+    the slowest of the others held too, one more at a time while the residual falls.
+
+    A slip at the smoothed optimum does not tell a contact that sticks from one that slides:
+    stuck a margin δ inside its limit surface, it transmits its smoothed wrench
+    ``F ρ/√(ρ² + ε²) = (1 − δ) F`` at a slip ``ρ ≈ ε/√(2δ)``, as one sliding at ``ρ`` does (at
+    most about ``ε^(2/3)`` where the other contacts resist). Just after a switch into
+    sticking that is above ``100 ε`` (2e-6 at the pivot of tests/test_switch_events.py): the
+    contact was taken as sliding, transmitting ``F`` where it holds ``(1 − δ) F``, and the
+    equilibrium failed by ``δ`` plus what the others' slips changed (8e-6). The contact
+    conditions decide instead: they are the optimality conditions of the convex problem, so
+    the held set whose answer meets them gives the minimum.
+    """
+    norms = sc.slip_norms(z)
+    stick = norms < 100.0 * eps
+    best = _polish(sc, z, eps, method, stick)
+    worst = _worst_residual(sc, best)
+    near = [int(i) for i in np.argsort(norms) if not stick[i] and norms[i] < _NEAR_STICK]
+    while worst > _WARM_RESIDUAL and near:
+        trials = []
+        for i in near:
+            held = stick.copy()
+            held[i] = True
+            with np.errstate(all="ignore"):
+                try:
+                    solution = _polish(sc, z, eps, method, held)
+                except np.linalg.LinAlgError:
+                    continue
+            trials.append((_worst_residual(sc, solution), i, solution))
+        if not trials:
+            break
+        residual, i, solution = min(trials, key=lambda trial: trial[:2])
+        if not residual < worst:
+            break
+        best, worst, stick[i] = solution, residual, True
+        near.remove(i)
+    return best
+
+
+def _worst_residual(sc: _Scaled, solution: InstantSolution) -> float:
+    """The largest residual of ``solution`` (:func:`instant_residuals`); inf where it has a
+    NaN or inf (a held set whose Newton diverged)."""
+    worst = _residuals(sc, solution.object_twist, solution.slips, solution.wrenches, solution.kappa)
+    value = max(worst.values())
+    return value if np.isfinite(value) else np.inf
+
+
+def _polish(
+    sc: _Scaled,
+    z: NDArray[np.float64],
+    eps: float,
+    method: str,
+    stick: NDArray[np.bool_] | None = None,
+) -> InstantSolution:
     """Make a smoothed optimum exact: sliding contacts on the flow rule, sticking ones still.
 
     Unknowns: the free twist and the sticking contacts' wrenches (started at the smoothed
     optimum's, which lie inside their limit surfaces); equations: equilibrium with the exact
     flow-rule wrenches of the sliding contacts, and zero slip at the sticking ones (tangential
     only on a hard finger, whose spin is free). Newton with minimum-norm steps keeps the
-    internal forces near the smoothed ones.
+    internal forces near the smoothed ones. The sticking contacts are ``stick`` (a mask),
+    by default those slipping below ``100 eps`` at ``z``.
     """
     n = sc.instant.n_contacts
     JE = sc.JE_hat
     s = (sc.u_hat - sc.J_hat @ sc.twist(z)).reshape(-1, 3)
     lam2 = sc.lam_hat**2
     norm = np.sqrt(s[:, 0] ** 2 + s[:, 1] ** 2 + lam2 * s[:, 2] ** 2)
-    stick = norm < 100.0 * eps
+    stick = norm < 100.0 * eps if stick is None else stick
     if not stick.any():
         return sc.solution_from_twist(z, method, 0.0)
     smooth = np.sqrt(norm**2 + eps**2)
@@ -1257,11 +1320,15 @@ def _complementarity(sc: _Scaled, tol: float) -> InstantSolution:
     # would have to slip against their wrench (κ < 0) stick instead, one at a time.
     x = np.asarray(sol["x"], dtype=float).reshape(-1)
     on = np.add.reduceat(x**2, starts) > 1.0 - 1e-3  # |b_i|² near 1
-    for _ in range(n):
-        if not on.any():
+    # Those that stick are freed of their surfaces where equilibrium fixes their wrenches:
+    # a margin δ inside, the barrier's κ = μ/δ left them slipping, the twist 1e-6 off.
+    loose = np.zeros(n, dtype=bool)
+    for _ in range(n + 1):
+        if not (on | loose).any():
             break
+        lbg = np.r_[np.zeros(r), np.where(loose, -np.inf, 0.0)]
         ubg = np.r_[np.zeros(r), np.where(on, 0.0, np.inf)]
-        held = solver(x0=x, lbg=np.zeros(r + n), ubg=ubg)
+        held = solver(x0=x, lbg=lbg, ubg=ubg)
         if not solver.stats()["success"]:
             break
         # A margin row's multiplier is −κ F²/2 = −ρ F/2 (ρ = κ F the slip size): ρ < 0 is
@@ -1269,9 +1336,12 @@ def _complementarity(sc: _Scaled, tol: float) -> InstantSolution:
         rho = -2.0 * np.asarray(held["lam_g"], dtype=float).reshape(-1)[r:] / force
         wrong = np.where(on, -rho, 0.0)
         if wrong.max() > 1e-12:
-            on[int(np.argmax(wrong))] = False
+            i = int(np.argmax(wrong))
+            on[i] = False
+            loose[i] = _determined(A, starts, sizes, loose | (np.arange(n) == i))
             continue
-        # Kept where it meets the contact conditions no worse (in the sweeps: always).
+        # Kept where it meets the contact conditions no worse (in the sweeps: always); a
+        # freed contact that ends outside its surface fails the limit-surface condition.
         exact = _stick_slide_answer(sc, held, Q, W)
         first = _residuals(sc, answer.object_twist, answer.slips, answer.wrenches, answer.kappa)
         second = _residuals(sc, exact.object_twist, exact.slips, exact.wrenches, exact.kappa)
@@ -1279,6 +1349,23 @@ def _complementarity(sc: _Scaled, tol: float) -> InstantSolution:
             answer = exact
         break
     return answer
+
+
+def _determined(
+    A: NDArray[np.float64],
+    starts: NDArray[np.intp],
+    sizes: NDArray[np.intp],
+    contacts: NDArray[np.bool_],
+) -> bool:
+    """Whether the equilibrium rows ``A`` (free rows of ``Jᵀ W``, as in
+    :func:`_complementarity`) fix the unit-ball unknowns of ``contacts`` (a mask) once the
+    others' are known: their columns independent. Where they are not (two fingers stuck
+    together squeeze the object), freeing them of their limit surfaces leaves the internal
+    load unbounded."""
+    cols = [c for i in np.flatnonzero(contacts) for c in range(starts[i], starts[i] + sizes[i])]
+    block = A[:, cols]
+    sv = np.linalg.svd(block, compute_uv=False)
+    return bool(sv.size == len(cols) and sv.min() > 1e-10 * max(float(sv.max()), 1e-300))
 
 
 def _stick_slide_answer(

@@ -7,10 +7,9 @@ contacts move over the object at the slip velocity. Events end a motion: a conta
 the object's edge, the fingers align (the object stops turning), or the time limit.
 
 Under motion control a contact may switch between sticking and sliding. The converged
-simulator locates each switch as a (non-terminal) event of the integrator, the root of a
-per-contact indicator that is continuous across it (:func:`_switch_indicator`), and reports
-them in :attr:`planner.trajectory.PlanarTrajectory.switches`; thesis mode reports the steps
-at which a contact's state changes.
+simulator locates each switch as a (non-terminal) event of the integrator and reports them
+in :attr:`planner.trajectory.PlanarTrajectory.switches`; thesis mode reports the steps at
+which a contact's state changes (:mod:`planner.switch_events`).
 """
 
 from __future__ import annotations
@@ -21,11 +20,9 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.integrate import DOP853
-from scipy.optimize import brentq
 
 from ._validation import finite_array, nonnegative_scalar, positive_scalar
-from .exceptions import InputError, LoadNotHeldError, SolverError, UnknownNameError
+from .exceptions import InputError, LoadNotHeldError, UnknownNameError
 from .force_control import (
     ForceDirectionInstant,
     _unit_directions,
@@ -35,14 +32,14 @@ from .force_control import (
 from .friction import ContactState
 from .kinematics import rotation_2d
 from .shapes import PlanarShape, Rectangle
-from .trajectory import ContactSwitch, PlanarTrajectory
+from .switch_events import SwitchWatch, integrate_adaptive, located_switches, sampled_switches
+from .trajectory import PlanarTrajectory
 
 __all__ = ["MODES", "simulate_card", "simulate_force_direction", "simulate_planar_motion"]
 
 MODES = ("converged", "thesis")
 _MAX_EULER_STEPS = 1e7  # a motion-controlled motion runs its whole duration: more is a typo
 _ALIGNED = 1e-9  # |ω|·r0/v below this: the fingers have aligned, the object no longer turns
-_EPS4 = 4 * np.finfo(float).eps  # solve_ivp's root tolerance for the terminal events
 
 
 def simulate_force_direction(
@@ -132,7 +129,7 @@ def simulate_force_direction(
         events.insert(0, _edge_event(c0, Rectangle(2 * h[0], 2 * h[1])))
 
     if mode == "converged":
-        ts, ys, why, _ = _integrate_adaptive(rhs, y0, t_max, rtol, events, r0)
+        ts, ys, why, _ = integrate_adaptive(rhs, y0, t_max, rtol, events, r0)
     else:
         ts, ys, why = _integrate_euler(rhs, y0, t_max, dt, events)
     guess[0] = None
@@ -278,115 +275,6 @@ def _spin_schedule(value: Any, n: int) -> Callable[[float], NDArray[np.float64]]
     return checked
 
 
-def _integrate_adaptive(
-    rhs: Callable[..., NDArray[np.float64]],
-    y0: NDArray[np.float64],
-    t_max: float,
-    rtol: float,
-    events: list[Any],
-    length: float,
-    first_step: float | None = None,
-    indicator: Callable[[float, NDArray[np.float64]], NDArray[np.float64]] | None = None,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], str, list[tuple[float, int, bool]]]:
-    """DOP853 from 0 to ``t_max`` [s], stopped by the first root of a terminal ``events``
-    (falling through zero, as ``solve_ivp`` would: the same steps, roots and samples).
-
-    With ``indicator`` (a vector of per-contact values, > 0 sliding), every step also
-    compares its signs at the step's ends and locates each change on the dense output
-    (:func:`_switch_roots`); these change no step. ``solve_ivp``'s own events would find
-    them too, but to 4 ulp, one contact at a time: twice the instant solves at the
-    converging fingertips' switch, for a precision far below the instant solver's own.
-
-    Returns:
-        The sample times [s] and states, why it ended, and the switches ``(time [s],
-        contact, to sliding)`` in time order.
-    """
-    atol = np.r_[rtol * length, rtol * length, rtol, np.full(y0.size - 3, rtol * length)]
-    solver = DOP853(rhs, 0.0, y0, t_max, rtol=rtol, atol=atol, first_step=first_step)
-    ts, ys = [0.0], [np.asarray(y0, dtype=float)]
-    g = [float(ev(0.0, y0)) for ev in events]
-    s_old = None if indicator is None else indicator(0.0, y0)
-    switches: list[tuple[float, int, bool]] = []
-    why = "time limit"
-    while solver.status == "running":
-        message = solver.step()
-        if solver.status == "failed":
-            raise SolverError("scipy DOP853", -1, str(message))
-        t_old, t, y = solver.t_old, solver.t, solver.y
-        dense = None
-        g_new = [float(ev(t, y)) for ev in events]
-        # Terminal events fall through zero (direction -1), solve_ivp's test: g >= 0 >= g_new.
-        active = [k for k in range(len(events)) if g[k] >= 0 >= g_new[k]]
-        if active:
-            dense = solver.dense_output()
-            roots = [
-                brentq(
-                    lambda tau, k=k, y_of=dense: events[k](tau, y_of(tau)),
-                    t_old,
-                    t,
-                    xtol=_EPS4,
-                    rtol=_EPS4,
-                )
-                for k in active
-            ]
-            first = int(np.argmin(roots))
-            t, y = roots[first], dense(roots[first])
-            ev = events[active[first]]
-            why = "contact reached the edge" if ev.__name__ == "edge" else "fingers aligned"
-        g = g_new
-        if indicator is not None and s_old is not None:
-            s_new = indicator(t, y)
-            changed = np.flatnonzero((s_old > 0) != (s_new > 0))
-            if changed.size:
-                dense = solver.dense_output() if dense is None else dense
-                switches += _switch_roots(indicator, dense, t_old, s_old, t, s_new, changed)
-            s_old = s_new
-        ts.append(t)
-        ys.append(y)
-        if why != "time limit":
-            break
-    return np.asarray(ts), np.asarray(ys), why, switches
-
-
-def _switch_roots(
-    indicator: Callable[[float, NDArray[np.float64]], NDArray[np.float64]],
-    dense: Callable[[float], NDArray[np.float64]],
-    t0: float,
-    g0: NDArray[np.float64],
-    t1: float,
-    g1: NDArray[np.float64],
-    changed: NDArray[np.intp],
-) -> list[tuple[float, int, bool]]:
-    """Where in the step ``[t0, t1]`` [s] each ``changed`` contact's indicator changes sign:
-    ``(time [s], contact, to sliding)``, in time order.
-
-    Brent's method on the dense output to a millionth of a microstep (1e-10 of the step;
-    the instant solver resolves a switch to about 1e-7 of the slip's time scale), every
-    evaluation kept: one solve gives every contact's value, so a contact whose change is
-    already bracketed that closely by another's iterates (fingers that stick together)
-    costs no solve.
-    """
-    xtol = max(1e-10 * (t1 - t0), _EPS4 * abs(t1))
-    known: dict[float, NDArray[np.float64]] = {t0: g0, t1: g1}
-
-    def value(tau: float) -> NDArray[np.float64]:
-        if tau not in known:
-            known[tau] = indicator(tau, dense(tau))
-        return known[tau]
-
-    out = []
-    for i in changed:
-        # The tightest bracket of contact i's first change among the points known so far.
-        times = sorted(known)
-        sliding = [bool(known[tau][i] > 0) for tau in times]
-        k = next(j for j in range(1, len(times)) if sliding[j] != sliding[0])
-        a, b = times[k - 1], times[k]
-        if b - a > xtol:
-            b = brentq(lambda tau, i=i: float(value(tau)[i]), a, b, xtol=xtol, rtol=_EPS4)
-        out.append((float(b), int(i), not sliding[0]))
-    return sorted(out)
-
-
 def _integrate_euler(
     rhs: Callable[..., NDArray[np.float64]],
     y0: NDArray[np.float64],
@@ -473,11 +361,11 @@ def simulate_planar_motion(
     (:func:`planner.quasistatic.solve_instant`, minimum dissipation), sticking and sliding
     both allowed. The trajectory's ``switches`` list each contact's changes between the two
     (the table's too, numbered ``n``): in converged mode located as events of the
-    integrator (roots of :func:`_switch_indicator` on its dense output, to 1e-10 of the
-    step there, and within the instant solver's own resolution, about 1e-7 of the time a
-    slip takes to reach the fingertips' speed); in thesis mode at the first Euler sample in
-    the new state, to within ``dt`` plus Euler's own error. A contact that switches and
-    switches back within one step is not seen.
+    integrator (roots of :func:`planner.switch_events.switch_indicator` on its dense
+    output, to 1e-10 of the step there, and within the instant solver's own resolution,
+    about 1e-7 of the time a slip takes to reach the fingertips' speed); in thesis mode at
+    the first Euler sample in the new state, to within ``dt`` plus Euler's own error. A
+    contact that switches and switches back within one step is not seen.
 
     Args:
         contacts_body: ``(n, 2)`` initial contact points in the object frame [m].
@@ -533,7 +421,7 @@ def simulate_planar_motion(
     """
     from .friction import EllipticLimitSurface
     from .kinematics import _planar_jacobian
-    from .quasistatic import MotionInstant, solve_instant_twist
+    from .quasistatic import MotionInstant, solve_instant, solve_instant_twist
 
     if mode not in MODES:
         raise UnknownNameError("mode", mode, MODES)
@@ -663,20 +551,25 @@ def simulate_planar_motion(
             _planar_jacobian(c, 1.0, 0.0), u.reshape(-1), surfaces, load_body(R), force, lam_all
         )
 
-    def instant(t: float, y: NDArray[np.float64]) -> Any:
-        """The checked solution at a sample."""
+    def solved(t: float, y: NDArray[np.float64], guess: NDArray[np.float64] | None) -> Any:
+        """The checked solution at ``(t, y)`` from the warm start ``guess``."""
         try:
-            sol = _solve_near_switch(problem_at(t, y), last[0])
+            return solve_instant(problem_at(t, y), initial_twist=guess)
         except LoadNotHeldError as exc:
             raise exc.at(t) from exc
+
+    def instant(t: float, y: NDArray[np.float64]) -> Any:
+        """The checked solution at a sample."""
+        sol = solved(t, y, last[0])
         last[0] = sol.object_twist
         return sol
 
-    reached = [0.0]  # the end of the last step taken [s] (switch events on)
-    # The last stages' answers (t, y, V, slips): a step's last stage is its end (DOP853
-    # evaluates there, first same as last), where the switch events are evaluated next.
-    stages: list[tuple[float, NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]]
-    stages = []
+    length = float(max(np.linalg.norm(c0, axis=1).max(), 1e-3))
+    watch = (
+        SwitchWatch(problem_at, solved, lambda: last[0], length)
+        if mode == "converged" and switch_events
+        else None
+    )
 
     def rhs(t: float, y: NDArray[np.float64]) -> NDArray[np.float64]:
         # The integrator's stages need the rates alone; the samples are solved (and checked)
@@ -686,53 +579,20 @@ def simulate_planar_motion(
             V, slips = solve_instant_twist(problem, last[0])
         except LoadNotHeldError as exc:
             raise exc.at(t) from exc
-        except SolverError:
-            # At the brink of a switch the solver can miss a contact that sticks.
-            held = _one_contact_held(problem)
-            if held is None:
-                raise
-            V, slips = held.object_twist, held.slips
-        if t >= reached[0]:
-            # Not a dense-output stage inside a step already taken (at a switch): those
-            # would change the next step's warm start, and with it the steps, by rounding.
+        if watch is None or not watch.within_a_step(t):
+            # A solve inside a step already taken (at a switch) must not move the warm start.
             last[0] = V
         if first[0] is None:
             first[0] = V
-        if watching:
-            stages.append((t, y.copy(), V, slips))
-            del stages[:-2]
+        if watch is not None:
+            watch.record(t, y, V, slips)
         cos, sin = np.cos(y[2]), np.sin(y[2])
         velocity_world = (cos * V[0] - sin * V[1], sin * V[0] + cos * V[1], V[2])
         return np.concatenate([velocity_world, slips[:n, :2].reshape(-1)])
 
-    length = float(max(np.linalg.norm(c0, axis=1).max(), 1e-3))
-    watching = mode == "converged" and bool(switch_events)
-
-    def indicator(t: float, y: NDArray[np.float64]) -> NDArray[np.float64]:
-        """:func:`_switch_indicator` at ``(t, y)``: from the stage there where every contact
-        clearly slides, else from a solve started at its answer."""
-        reached[0] = max(reached[0], t)  # called at each step's end first, then inside it
-        g = None
-        guess = last[0]
-        for ts_, ys_, V, slips in reversed(stages):
-            if abs(ts_ - t) <= 1e-14 * max(1.0, abs(t)) and np.array_equal(ys_, y):
-                # Every contact clearly sliding: each is on its limit surface (gauge 1), and
-                # its indicator is its slip. Else the instant is solved in full below.
-                g = _sliding_indicator(problem_at(t, y), slips, length)
-                guess = V
-                break
-        if g is None:
-            try:
-                # The warm start only: the integrator's own chain of guesses is left alone.
-                sol = _solve_near_switch(problem_at(t, y), guess)
-            except LoadNotHeldError as exc:
-                raise exc.at(t) from exc
-            g = _switch_indicator(sol, length)
-        return g
-
     if mode == "converged":
-        ts, ys, why, roots = _integrate_adaptive(
-            rhs, y0, duration, rtol, events, length, first_step, indicator if watching else None
+        ts, ys, why, roots = integrate_adaptive(
+            rhs, y0, duration, rtol, events, length, first_step, watch
         )
         if why == "time limit":
             why = "end of the motion"
@@ -740,14 +600,15 @@ def simulate_planar_motion(
         ts, ys, why = _integrate_euler(rhs, y0, duration, dt, events)
         if why == "time limit":
             why = "end of the motion"
-    stages.clear()
+    if watch is not None:
+        watch.clear()
     last[0] = first[0]  # the samples solved again in order, from the start's answer
     sols = [instant(float(t), y) for t, y in zip(ts, ys, strict=True)]
     states = np.stack([s.states for s in sols])
-    if watching:
-        switches = _located_switches(roots, n)
+    if watch is not None:
+        switches = located_switches(roots, n)
     elif mode == "thesis":
-        switches = _sampled_switches(ts, states, n)
+        switches = sampled_switches(ts, states, n)
     else:
         switches = ()
     return PlanarTrajectory(
@@ -771,167 +632,3 @@ def simulate_planar_motion(
         support_slip=np.stack([s.slips[n] for s in sols]) if extra else np.zeros((0, 3)),
         switches=switches,
     )
-
-
-_CLEAR_SLIP = 1e-5  # slip (of the speed scale) above which a contact surely slides
-_ACCEPT = 1e-6  # the largest residual solve_instant accepts in an answer (its own check)
-
-
-def _solve_near_switch(instant: Any, guess: NDArray[np.float64] | None) -> Any:
-    """:func:`planner.quasistatic.solve_instant`, or where it fails (a contact at the brink
-    of a switch) the answer with one contact held (:func:`_one_contact_held`).
-
-    Raises:
-        SolverError: As :func:`~planner.quasistatic.solve_instant`, where no contact held
-            gives an answer either.
-    """
-    from .quasistatic import solve_instant
-
-    try:
-        return solve_instant(instant, initial_twist=guess)
-    except SolverError:
-        held = _one_contact_held(instant)
-        if held is None:
-            raise
-        return held
-
-
-def _one_contact_held(instant: Any) -> Any:
-    """The answer of a planar instant with exactly one soft contact sticking, if there is one
-    (else None): the answer solve_instant misses at the brink of a switch.
-
-    The minimum-dissipation problem is convex, so any twist that meets its optimality
-    conditions, the contact conditions, is its answer. A sticking soft contact (``λ > 0``)
-    fixes the planar twist by itself, ``J_i V = u_i`` (``J_i`` is invertible): the others
-    then slide with the flow-rule wrench of their slip, the held one transmits what
-    equilibrium leaves, and the candidate is the answer where that lies on or inside its
-    limit surface. Each candidate is checked as solve_instant checks its own answers
-    (:func:`planner.quasistatic.instant_residuals` within 1e-6). Near a switch on the sliding
-    side the held contact's gauge exceeds 1 by about its slip: the same tolerance takes it
-    there, where the twist differs from the sliding one by less than that slip.
-
-    What it catches (a fingertip at rest held, another pushing, up to ~2e-5 s past the
-    switch into sticking, gauge > 1 − 3e-5): the smoothing's last stage (ε = 1e-8) leaves
-    the sticking contact a slip of 1.7e-6, above the polish's threshold of ``100 ε``, so it
-    is polished as sliding, and equilibrium then fails by 8e-6.
-    """
-    from .quasistatic import InstantSolution, instant_residuals
-
-    J, u = instant.jacobian, instant.fingertip_twists
-    m = instant.n_contacts
-    if J.shape[1] != 3 or instant.prescribed:
-        return None
-    force, lam = instant.force, instant.lam
-    weights = np.column_stack([np.ones(m), np.ones(m), lam**2])
-    for i in np.flatnonzero((force > 0) & (lam > 0)):
-        rows = slice(3 * i, 3 * i + 3)
-        V = np.linalg.solve(J[rows], u[rows])
-        slips = (u - J @ V).reshape(m, 3)
-        slips[i] = 0.0
-        size = np.sqrt((slips**2 * weights).sum(axis=1))
-        others = np.arange(m) != i
-        if np.any(others & (force > 0) & (size <= _CLEAR_SLIP * max(size.max(), 1e-300))):
-            continue  # a second contact (nearly) sticking too: its load is not this one's
-        wrenches = np.zeros((m, 3))
-        sliding = others & (force > 0)
-        wrenches[sliding] = (force / np.where(size > 0, size, 1.0))[sliding, None] * (
-            slips * weights
-        )[sliding]
-        rest = J.T @ wrenches.reshape(-1) + instant.external_wrench
-        wrenches[i] = -np.linalg.solve(J[rows].T, rest)
-        kappa = np.where(sliding, size / np.where(force > 0, force, 1.0), 0.0)
-        if max(instant_residuals(instant, V, slips, wrenches, kappa).values()) > _ACCEPT:
-            continue
-        states = np.where(others, int(ContactState.SLIDE), int(ContactState.STICK))
-        return InstantSolution(
-            instant, V, slips, wrenches, kappa, states, np.zeros(3), "min-dissipation"
-        )
-    return None
-
-
-def _speed_scale(instant: Any, length: float) -> float:
-    """The instant's speed [m/s]: its largest fingertip speed, a spin counted at ``length``
-    [m] (1 where every fingertip is at rest: only the indicator's sign matters then)."""
-    u = instant.fingertip_twists.reshape(-1, 3)
-    speed = float(max(np.abs(u[:, :2]).max(), length * np.abs(u[:, 2]).max()))
-    return speed if speed > 0 else 1.0
-
-
-def _slip_sizes(instant: Any, slips: NDArray[np.float64], length: float) -> NDArray[np.float64]:
-    """``(m,)`` each contact's ``‖(s_x, s_y, λ s_ω)‖`` over the speed scale [-]."""
-    lam = instant.lam
-    size = np.sqrt(slips[:, 0] ** 2 + slips[:, 1] ** 2 + (lam * slips[:, 2]) ** 2)
-    return np.asarray(size / _speed_scale(instant, length))
-
-
-def _switch_indicator(sol: Any, length: float) -> NDArray[np.float64]:
-    """``(m,)`` the signed stick/slip indicator of each contact of a solved instant [-].
-
-    ``‖(s_x, s_y, λ s_ω)‖ / speed + gauge − 1`` with ``s = u − J V`` (the slip the twist
-    leaves, not zeroed where the solver reports sticking) and ``gauge`` the wrench's on its
-    limit surface: a sliding contact's wrench is on the surface (gauge 1), so its value is
-    its slip (> 0); a sticking one has no slip, so its value is ``−(1 − gauge)`` (< 0). Both
-    vanish at a switch, where slip and gauge change continuously: a root is a switch, and its
-    sign says which way. Using both terms throughout keeps it continuous through the band
-    of slips below the solver's stick tolerance (1e-7 of the speed), reported as sticking
-    though on the surface, wherever equilibrium alone fixes a sticking contact's wrench.
-    Where it does not (fingers that stick together squeeze the object by an internal load
-    the solver takes least), the reported wrench lies inside: the value jumps where the
-    solver's verdict flips, and the root is there, within that band of the exact switch
-    (the converging fingertips: 7.5e-8 s early), as is the simulated motion's own switch.
-    A frictionless contact (``μ f_n = 0``) slides freely at every instant: +1.
-    """
-    inst = sol.instant
-    m = inst.n_contacts
-    slips = inst.fingertip_twists.reshape(m, 3) - (inst.jacobian @ sol.object_twist).reshape(m, 3)
-    gauge = np.broadcast_to(inst.surfaces.gauge(sol.wrenches), (m,))
-    g = _slip_sizes(inst, slips, length) + gauge - 1.0
-    return np.asarray(np.where(inst.force > 0, g, 1.0))
-
-
-def _sliding_indicator(
-    instant: Any, slips: NDArray[np.float64], length: float
-) -> NDArray[np.float64] | None:
-    """:func:`_switch_indicator` from an integrator stage's slips ``(m, 3)`` where every
-    contact clearly slides (its gauge is then 1), else None: the instant must be solved."""
-    size = _slip_sizes(instant, slips, length)
-    friction = instant.force > 0
-    if not np.all(size[friction] > _CLEAR_SLIP):
-        return None
-    return np.asarray(np.where(friction, size, 1.0))
-
-
-def _located_switches(roots: list[tuple[float, int, bool]], n: int) -> tuple[ContactSwitch, ...]:
-    """The switch records of :func:`_switch_roots`' ``(time [s], contact, to sliding)``
-    (contact ``n`` is the table)."""
-    slide, stick = ContactState.SLIDE.name, ContactState.STICK.name
-    return tuple(
-        ContactSwitch(
-            t,
-            i,
-            stick if rising else slide,
-            slide if rising else stick,
-            support=i == n,
-        )
-        for t, i, rising in roots
-    )
-
-
-def _sampled_switches(
-    ts: NDArray[np.float64], states: NDArray[np.int_], n: int
-) -> tuple[ContactSwitch, ...]:
-    """The switches between samples: at the time [s] of the first sample whose state differs
-    from the one before (contact ``n``, if there is one, the table)."""
-    out = []
-    for k in np.flatnonzero(np.any(states[1:] != states[:-1], axis=1)) + 1:
-        for i in np.flatnonzero(states[k] != states[k - 1]):
-            out.append(
-                ContactSwitch(
-                    float(ts[k]),
-                    int(i),
-                    ContactState(int(states[k - 1, i])).name,
-                    ContactState(int(states[k, i])).name,
-                    support=int(i) == n,
-                )
-            )
-    return tuple(out)

@@ -632,3 +632,106 @@ def test_no_contact_that_transmits_friction_is_refused_or_evaluated():
     np.testing.assert_array_equal(sol.wrenches, 0.0)
     np.testing.assert_allclose(sol.reaction, [-0.1, 0, -0.001])
     assert sol.max_residual() == 0.0
+
+
+# --- near a stick ↔ slide switch -----------------------------------------------------------------
+#
+# A contact that has just stuck holds a wrench a margin δ inside its limit surface; the
+# switch's indicator (slip over speed plus gauge minus one) is continuous across it, so a
+# margin δ on the stick side mirrors a slip of δ times the speed on the slide side. The
+# smoothed optimum cannot tell the two apart: a contact stuck at a margin δ slips there by
+# about ε/√(2δ), as one sliding at that slip would.
+
+NEAR_SWITCH = [1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4]
+
+
+def _pivot_draw(gauge: float) -> Draw:
+    """The pivot of tests/test_switch_events.py at rest: finger 0 (μ f_n = 1 N) at rest at
+    (0, 10 mm), finger 1 (0.5 N) at (0, −10 mm) pushing at 2 mm/s in the direction φ that
+    puts finger 0's holding wrench at ``gauge`` of its limit surface. Finger 1 slides with
+    0.5 N along φ, moment 0; finger 0 holds it and its moment 0.02 m · 0.5 N · cos φ about
+    itself, so its gauge is √(1/4 + 25/4 cos²φ) (λ = 4 mm)."""
+    phi = float(np.arccos(np.sqrt((4.0 * gauge**2 - 1.0) / 25.0)))
+    u = np.array([0.0, 0.0, 0.0, 2e-3 * np.cos(phi), 2e-3 * np.sin(phi), 0.0])
+    return Draw(np.array([[0.0, 0.01], [0.0, -0.01]]), np.zeros(2), np.full(2, 0.5),
+                np.array([2.0, 1.0]), np.full(2, 4e-3), u, np.zeros(3), {})  # fmt: skip
+
+
+def _just_stuck(rng, margin: float) -> Draw:
+    """A random instant (2–6 fingers) whose finger 0 has just stuck: from one where every
+    finger slides, finger 0's fingertip moved with the object (its slip zero at the same
+    twist) and a load ``margin · J_0ᵀ w_0`` added, ``w_0`` its sliding wrench. The same
+    twist, with finger 0 holding ``(1 − margin) w_0`` and the rest sliding as before, then
+    meets every condition: it is the answer, finger 0 a margin inside its surface."""
+    while True:
+        d = draw(rng, frictionless=False)
+        if d.mu.size < 2 or d.lam[0] == 0.0:
+            continue
+        sol = solve_instant(d.instant())
+        if np.all(sol.states == ContactState.SLIDE):
+            break
+    d.u[:3] = d.J[:3] @ sol.object_twist
+    d.wext = margin * d.J[:3].T @ sol.wrenches[0]
+    return d
+
+
+@pytest.mark.parametrize("margin", NEAR_SWITCH)
+def test_a_contact_just_stuck_is_solved_exactly(margin, rng):
+    cases = [_pivot_draw(1.0 - margin)] + [_just_stuck(rng, margin) for _ in range(6)]
+    for d in cases:
+        ref = reference(d)
+        assert ref.status == "Solved"
+        assert ref.unique
+        assert 0 in ref.sticking
+        for method in METHODS:
+            for guess in (None, ref.V) if method == "min-dissipation" else (None,):
+                sol = solve_instant(d.instant(), method, initial_twist=guess)
+                check_physics(d, sol)
+                assert sol.states[0] == ContactState.STICK
+                assert twist_error(d, sol.object_twist, ref.V) <= TWIST_RTOL, (method, guess)
+
+
+def _pivot_just_stuck() -> list[tuple[float, Draw]]:
+    """The pivot of tests/test_switch_events.py within 3e-5 s after its finger 0 sticks
+    (about t = 1.2934659 s), from that file's fixed-step RK4 reference: ``(time since the
+    switch [s], the instant)``. While finger 0 sticks the object rests and finger 1's
+    contact moves over it at its fingertip's velocity, turned into the object's frame:
+    ``∫ v (cos τ, sin τ) dτ = v (sin τ, −cos τ)``, back from the reference's last state."""
+    from .test_switch_events import FN, LAM, MU, SPEED, TURN, _pivot_reference, turning
+
+    end = 1.2935
+    times, y = _pivot_reference(end, 1e-2)
+    assert len(times) == 1  # one switch: into sticking
+    assert times[0] < end
+    R = np.array([[np.cos(y[2]), -np.sin(y[2])], [np.sin(y[2]), np.cos(y[2])]])
+    out = []
+    for since in (1e-7, 1e-6, 4e-6, 1e-5, 2e-5, 3e-5):
+        t = times[0] + since
+        back = SPEED / TURN * np.array([np.sin(TURN * end) - np.sin(TURN * t),
+                                        np.cos(TURN * t) - np.cos(TURN * end)])  # fmt: skip
+        points = y[3:].reshape(2, 2).copy()
+        points[1] -= R.T @ back
+        u = np.zeros((2, 3))
+        u[:, :2] = turning(t) @ R  # world → object frame
+        out.append((since, Draw(points, np.zeros(2), MU, FN, LAM, u.reshape(-1), np.zeros(3), {})))
+    return out
+
+
+def test_the_pivot_just_after_it_sticks_is_solved_exactly():
+    # solve_instant failed here with both methods, warm or cold, 2e-5 s after the switch:
+    # min-dissipation on equilibrium (8e-6), complementarity on complementarity (6e-6).
+    for since, d in _pivot_just_stuck():
+        ref = reference(d)
+        assert ref.status == "Solved"
+        assert ref.unique
+        assert ref.sticking == (0,)
+        np.testing.assert_allclose(ref.V, 0.0, atol=1e-15)  # finger 0 is at rest
+        for method in METHODS:
+            for guess in (
+                (None, ref.V, np.r_[1e-6, -1e-6, 1e-4]) if method == "min-dissipation" else (None,)
+            ):
+                sol = solve_instant(d.instant(), method, initial_twist=guess)
+                check_physics(d, sol)
+                assert sol.states.tolist() == [ContactState.STICK, ContactState.SLIDE]
+                error = twist_error(d, sol.object_twist, ref.V)
+                assert error <= TWIST_RTOL, (since, method, guess, error)

@@ -4,7 +4,7 @@ The references are independent of the simulator: the converging fingertips switc
 their velocities meet (t = 1 s, by construction), and the pivot's switch times come from a
 fixed-step RK4 integration written here, with the instants solved by hand where one contact
 sticks and by the public :func:`planner.quasistatic.solve_instant` (or a Newton solve of the
-sliding conditions, where it stalls at the brink of the switch) where both slide.
+sliding conditions, should it fail at the brink of the switch) where both slide.
 """
 
 from __future__ import annotations
@@ -161,7 +161,7 @@ def _pivot_instant(
         instant = MotionInstant(J, u.reshape(-1), EllipticLimitSurface(MU, FN, LAM))
         V = solve_instant(instant, initial_twist=guess).object_twist
     except SolverError:
-        # The solver stalls within ~1e-5 s of the switch: solve the sliding conditions for
+        # Should the solver fail at the brink of the switch, solve the sliding conditions for
         # (V, κ_0): slip of finger 0 along its flow rule, its wrench on the limit surface.
         scale = np.array([speed, speed, speed / 0.01, speed / FORCE[0]])
 
