@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from . import motion_inputs as inputs
 from ._validation import finite_array, nonnegative_scalar, positive_scalar
 from .exceptions import InputError, LoadNotHeldError, UnknownNameError
 from .force_control import (
@@ -88,14 +89,16 @@ def simulate_force_direction(
     speed = positive_scalar("speed", speed)
     dt = positive_scalar("dt", dt)
     t_max = positive_scalar("t_max", t_max)
-    rtol = _tolerance(rtol)
-    c0 = _contacts(contacts_body)
+    rtol = inputs.tolerance(rtol)
+    c0 = inputs.contacts(contacts_body)
     n = c0.shape[0]
     e_world = _unit_directions("directions_world", directions_world, n)
-    mu_a, fn_a, lam_a = (_per_contact(k, v, n) for k, v in (("mu", mu), ("fn", fn), ("lam", lam)))
+    mu_a, fn_a, lam_a = (
+        inputs.per_contact(k, v, n) for k, v in (("mu", mu), ("fn", fn), ("lam", lam))
+    )
     force = mu_a * fn_a
-    y0 = np.concatenate([_pose(pose), c0.reshape(-1)])
-    h = _half_extent(half_extent)
+    y0 = np.concatenate([inputs.pose(pose), c0.reshape(-1)])
+    h = inputs.half_extent(half_extent)
     r0 = float(max(np.linalg.norm(c0, axis=1).max(), lam_a.max()))
     guess: list[NDArray[np.float64] | None] = [None]
 
@@ -126,7 +129,7 @@ def simulate_force_direction(
     aligned.direction = -1  # type: ignore[attr-defined]
     events: list[Callable[[float, NDArray[np.float64]], float]] = [aligned]
     if stop_edge:
-        events.insert(0, _edge_event(c0, Rectangle(2 * h[0], 2 * h[1])))
+        events.insert(0, inputs.edge_event(c0, Rectangle(2 * h[0], 2 * h[1])))
 
     if mode == "converged":
         ts, ys, why, _ = integrate_adaptive(rhs, y0, t_max, rtol, events, r0)
@@ -182,97 +185,6 @@ def simulate_card(
         rtol=rtol,
         problem={"name": "card", "parameters": asdict(card)},
     )
-
-
-def _contacts(value: Any) -> NDArray[np.float64]:
-    c = finite_array("contacts_body", value, ndim=2, last_dim=2)
-    if c.shape[0] == 0:
-        raise InputError("contacts_body", "no contacts", "shape (n, 2) with n >= 1")
-    return c
-
-
-def _per_contact(name: str, value: Any, n: int, *, allow_zero: bool = False) -> NDArray[np.float64]:
-    arr = finite_array(name, value)
-    if arr.shape != (n,):
-        raise InputError(name, f"array of shape {arr.shape}", f"shape ({n},): one per contact")
-    if np.any(arr < 0) or (not allow_zero and np.any(arr == 0)):
-        raise InputError(name, arr.tolist(), "entries >= 0" if allow_zero else "entries > 0")
-    return arr
-
-
-def _pose(value: Any) -> NDArray[np.float64]:
-    p = finite_array("pose", value)
-    if p.shape != (3,):
-        raise InputError("pose", f"array of shape {p.shape}", "shape (3,): (x [m], y [m], θ [rad])")
-    return p
-
-
-def _tolerance(rtol: Any) -> float:
-    out = positive_scalar("rtol", rtol)
-    if out >= 1.0:
-        raise InputError("rtol", rtol, "a relative tolerance in (0, 1)")
-    return out
-
-
-def _half_extent(value: Any) -> NDArray[np.float64]:
-    h = finite_array("half_extent", value)
-    if h.shape != (2,) or np.any(h <= 0):
-        raise InputError("half_extent", value, "two numbers > 0 (half the size along x, y)")
-    return h
-
-
-def _edge_event(
-    c0: NDArray[np.float64], shape: PlanarShape
-) -> Callable[[float, NDArray[np.float64]], float]:
-    """The terminal event "a contact reaches the edge" of ``shape`` (its smallest margin
-    over the contacts, :meth:`~planner.shapes.PlanarShape.margin`), shared by both control
-    schemes.
-
-    Raises:
-        InputError: A contact starts outside the shape (``contacts_body``).
-    """
-    outside = np.flatnonzero(shape.margin(c0) < 0.0)
-    if outside.size:
-        raise InputError(
-            "contacts_body",
-            f"contact(s) {outside.tolist()} outside the object",
-            f"contacts inside the {shape.kind} {shape.to_dict()} at the start",
-        )
-    n = c0.shape[0]
-    margin = shape.margin_map(n)
-
-    def edge(_t: float, y: NDArray[np.float64]) -> float:
-        return float(margin(y[3:].reshape(n, 2).T).full().min())
-
-    edge.terminal = True  # type: ignore[attr-defined]
-    edge.direction = -1  # type: ignore[attr-defined]
-    return edge
-
-
-def _spin_schedule(value: Any, n: int) -> Callable[[float], NDArray[np.float64]]:
-    """The fingertip spins ``(n,)`` [rad/s] as a checked function of time."""
-    if value is None:
-        zero = np.zeros(n)
-        return lambda _t: zero
-    if not callable(value):
-        spin = finite_array("fingertip_spin", value)
-        if spin.shape != (n,):
-            raise InputError("fingertip_spin", f"array of shape {spin.shape}", f"shape ({n},)")
-        return lambda _t: spin
-
-    def checked(t: float) -> NDArray[np.float64]:
-        try:
-            w = np.asarray(value(t), dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise InputError("fingertip_spin", f"non-numeric at t = {t:.6g} s", "reals") from exc
-        if w.shape != (n,) or not np.all(np.isfinite(w)):
-            raise InputError(
-                "fingertip_spin", f"shape {w.shape} or NaN at t = {t:.6g} s", f"({n},) finite"
-            )
-        return w
-
-    checked(0.0)
-    return checked
 
 
 def _integrate_euler(
@@ -436,11 +348,11 @@ def simulate_planar_motion(
             f"a step covering duration = {duration:g} s in at most {_MAX_EULER_STEPS:.0e} "
             "Euler steps",
         )
-    rtol = _tolerance(rtol)
-    c0 = _contacts(contacts_body)
+    rtol = inputs.tolerance(rtol)
+    c0 = inputs.contacts(contacts_body)
     n = c0.shape[0]
-    mu_a, fn_a = _per_contact("mu", mu, n, allow_zero=True), _per_contact("fn", fn, n)
-    lam_a = _per_contact("lam", lam, n, allow_zero=True)
+    mu_a, fn_a = inputs.per_contact("mu", mu, n, allow_zero=True), inputs.per_contact("fn", fn, n)
+    lam_a = inputs.per_contact("lam", lam, n, allow_zero=True)
     if support is None:
         support_params: dict[str, float] = {}
         surfaces = EllipticLimitSurface(mu_a, fn_a, lam_a)
@@ -467,7 +379,7 @@ def simulate_planar_motion(
             np.r_[lam_a, support_params["lam"]],
         )
     extra = 1 if support is not None else 0
-    spin_at = _spin_schedule(fingertip_spin, n)
+    spin_at = inputs.spin_schedule(fingertip_spin, n)
     if external_wrench_world is None:
         wext = np.zeros(3)
     else:
@@ -476,13 +388,13 @@ def simulate_planar_motion(
             raise InputError(
                 "external_wrench_world", f"array of shape {wext.shape}", "shape (3,): (f_x, f_y, m)"
             )
-    y0 = np.concatenate([_pose(pose), c0.reshape(-1)])
+    y0 = np.concatenate([inputs.pose(pose), c0.reshape(-1)])
     if half_extent is not None:
         if shape is not None:
             raise InputError("half_extent", half_extent, "None when shape is given")
-        h = _half_extent(half_extent)
+        h = inputs.half_extent(half_extent)
         shape = Rectangle(2 * h[0], 2 * h[1])
-    events: list[Any] = [] if shape is None else [_edge_event(c0, shape)]
+    events: list[Any] = [] if shape is None else [inputs.edge_event(c0, shape)]
     if callable(fingertip_velocity):
         given = fingertip_velocity
     else:
