@@ -113,8 +113,9 @@ def _parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="NAME=VALUE",
-        help="theta=-60deg (or rad), contact1=X,Y, contact2=X,Y (card frame, m), "
-        "x=0.002 and y=-0.001 (the card's final centre, world frame, m or mm: x=2mm)",
+        help="theta=-60deg (an angle needs its unit: deg or rad), contact1=X,Y, contact2=X,Y "
+        "(card frame: 0.005,0.012 in m, or 5mm,12mm), x=2mm and y=-1mm (the card's final "
+        "centre, world frame; a length without a unit is in m)",
     )
     sub.add_argument("--knots", type=int, default=25, help="number of intervals (default 25)")
     sub.add_argument(
@@ -136,9 +137,9 @@ def _parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="NAME=VALUE",
-        help="yaw=-30deg (or rad: the object's final turn about the vertical, counter-clockwise "
-        "seen from above), heights=0.02 or heights=0.03,0.02,0.025 (the contacts' final "
-        "heights on the surface, m, or cm: heights=2cm)",
+        help="yaw=-30deg (the object's final turn about the vertical, counter-clockwise seen "
+        "from above; an angle needs its unit: deg or rad), heights=2cm or "
+        "heights=3cm,2cm,2.5cm (the contacts' final heights on the surface; without a unit, m)",
     )
     sub.add_argument("--knots", type=int, default=25, help="number of intervals (default 25)")
     sub.add_argument(
@@ -413,18 +414,14 @@ def parse_goal(pairs: Sequence[str]) -> tuple[float, Any, Any]:
         if not sep:
             raise InputError("--goal", pair, "NAME=VALUE")
         if name == "theta":
-            theta = _number(name, text, {"deg": np.pi / 180, "rad": 1.0}, "an angle: -60deg")
+            theta = _number(name, text, "angle")
         elif name in ("x", "y"):
-            position["xy".index(name)] = _number(
-                name, text, {"mm": 1e-3, "m": 1.0}, "a position in m, or in mm: 2mm"
-            )
+            position["xy".index(name)] = _number(name, text, "length")
         elif name in ("contact1", "contact2"):
-            try:
-                xy = [float(v) for v in text.split(",")]
-            except ValueError:
-                xy = []
-            if len(xy) != 2 or not all(np.isfinite(xy)):
-                raise InputError(f"--goal {name}", text, "X,Y in the card's frame [m]")
+            parts = text.split(",")
+            if len(parts) != 2:
+                raise InputError(f"--goal {name}", text, "X,Y in the card's frame (m, or 5mm,10mm)")
+            xy = [_number(name, v.strip(), "length") for v in parts]
             contacts[int(name[-1]) - 1] = xy
         else:
             raise UnknownNameError("--goal", name, ["contact1", "contact2", "theta", "x", "y"])
@@ -443,17 +440,12 @@ def parse_goal(pairs: Sequence[str]) -> tuple[float, Any, Any]:
     )
 
 
-def _number(name: str, text: str, units: Mapping[str, float], allowed: str) -> float:
-    """``"2mm"`` → 0.002 with ``units={"mm": 1e-3, "m": 1}`` (the first unit that ends the
-    text; none: the base unit); a finite number or :class:`InputError` naming ``--goal NAME``."""
-    unit = next((u for u in units if text.endswith(u)), "")
-    try:
-        value = float(text.removesuffix(unit)) * units.get(unit, 1.0)
-    except ValueError:
-        raise InputError(f"--goal {name}", text, allowed) from None
-    if not np.isfinite(value):
-        raise InputError(f"--goal {name}", text, allowed)
-    return value
+def _number(name: str, text: str, kind: str) -> float:
+    """``"2mm"`` → 0.002: a ``--goal NAME`` quantity of ``kind`` in SI (:func:`planner.units.
+    quantity`: a length may carry m, cm, mm; an angle must carry deg or rad)."""
+    from .units import quantity
+
+    return quantity(f"--goal {name}", text, kind)
 
 
 def _run_plan_card(args: argparse.Namespace) -> int:
@@ -502,10 +494,9 @@ def parse_hemi_goal(pairs: Sequence[str]) -> tuple[float, list[float]]:
         if not sep:
             raise InputError("--goal", pair, "NAME=VALUE")
         if name == "yaw":
-            yaw = _number(name, text, {"deg": np.pi / 180, "rad": 1.0}, "an angle: -30deg")
+            yaw = _number(name, text, "angle")
         elif name == "heights":
-            allowed = "heights in m (or cm: 2cm), one or one per finger: 0.03,0.02,0.025"
-            heights = [_number(name, v, {"cm": 1e-2, "m": 1.0}, allowed) for v in text.split(",")]
+            heights = [_number(name, v.strip(), "length") for v in text.split(",")]
         else:
             raise UnknownNameError("--goal", name, ["heights", "yaw"])
     if yaw is None:

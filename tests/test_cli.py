@@ -239,6 +239,25 @@ def test_plan_and_verify_a_card_goal(tmp_path, capsys):
     ("argv", "message"),
     [
         (["plan", "card", "--goal", "theta=abc", "--out", "p.json"], "theta"),
+        # an angle without its unit is never read as radians
+        (["plan", "card", "--goal", "theta=-60", "--out", "p.json"], "'1.5deg'"),
+        (
+            [
+                "plan",
+                "hemi-ellipsoid",
+                "--goal",
+                "yaw=-30",
+                "--goal",
+                "heights=2cm",
+                "--out",
+                "p.json",
+            ],
+            "'1.5deg'",
+        ),
+        (
+            ["plan", "card", "--goal", "theta=-60deg", "--goal", "contact1=5mm", "--out", "p.json"],
+            "contact1",
+        ),
         (
             [
                 "plan",
@@ -255,10 +274,10 @@ def test_plan_and_verify_a_card_goal(tmp_path, capsys):
         (["plan", "card", "--goal", "speed=2", "--out", "p.json"], "contact1"),
         (["plan", "card", "--goal", "theta=-10deg", "--out", "p.txt"], "--out"),
         (["plan", "card", "--goal", "theta=-10deg", "--goal", "x=abc", "--out", "p.json"], "x"),
-        (["plan", "card", "--goal", "theta=0", "--goal", "y=nanmm", "--out", "p.json"], "y"),
-        (["plan", "card", "--goal", "theta=0", "--plot", "p.jpg", "--out", "p.json"], "--plot"),
+        (["plan", "card", "--goal", "theta=0deg", "--goal", "y=nanmm", "--out", "p.json"], "y"),
+        (["plan", "card", "--goal", "theta=0deg", "--plot", "p.jpg", "--out", "p.json"], "--plot"),
         (
-            ["plan", "card", "--goal", "theta=0", "--animate", "no/p.gif", "--out", "p.json"],
+            ["plan", "card", "--goal", "theta=0deg", "--animate", "no/p.gif", "--out", "p.json"],
             "--animate",
         ),
         (["verify", "missing.json"], "readable"),
@@ -297,8 +316,21 @@ def test_goal_positions_in_metres_or_millimetres():
     assert theta == pytest.approx(-np.pi / 2)
     assert contacts is None
     assert position == pytest.approx([0.002, -0.001])
-    assert parse_goal(["theta=0", "y=0.5mm"])[2] == pytest.approx([0.0, 0.0005])
-    assert parse_goal(["theta=0"])[2] is None
+    assert parse_goal(["theta=0deg", "y=0.5mm"])[2] == pytest.approx([0.0, 0.0005])
+    assert parse_goal(["theta=0deg"])[2] is None
+
+
+def test_goals_take_units_on_every_quantity():
+    from planner.cli import parse_goal, parse_hemi_goal
+
+    theta, contacts, _ = parse_goal(
+        ["theta=-0.5rad", "contact1=5mm,12mm", "contact2=-0.004, -1.2cm"]
+    )
+    assert theta == -0.5
+    np.testing.assert_allclose(contacts, [[0.005, 0.012], [-0.004, -0.012]], rtol=1e-15)
+    yaw, heights = parse_hemi_goal(["yaw=30deg", "heights=3cm,20mm,0.025"])
+    assert yaw == pytest.approx(np.pi / 6)
+    assert heights == pytest.approx([0.03, 0.02, 0.025])
 
 
 def test_plan_and_verify_a_hemi_ellipsoid_goal(tmp_path, capsys):
