@@ -384,6 +384,10 @@ class CardPlanner:
     def _goal(self, theta: float, contacts: ArrayLike | None, position: ArrayLike | None) -> _Goal:
         """Check a goal against what this planner's NLP was built for."""
         theta = finite_scalar("theta", theta)
+        if abs(theta) > 2 * np.pi:  # a turn in degrees passed as radians, most likely
+            raise InputError(
+                "theta", theta, "a rotation in radians, |θ| <= 2π (degrees: np.radians(θ))"
+            )
         goal_contacts = _goal_array(
             "contacts", contacts, self.nlp.contact_goal, (2, 2), "contact_goal=True"
         )

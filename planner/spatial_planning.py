@@ -114,6 +114,8 @@ class HemiEllipsoidPlanner:
             PlanningError: The solver failed or the plan failed its verification.
         """
         yaw = finite_scalar("yaw", yaw)
+        if abs(yaw) > 2 * np.pi:  # a turn in degrees passed as radians, most likely
+            raise InputError("yaw", yaw, "a turn in radians, |yaw| <= 2π (degrees: np.radians)")
         if duration is not None:
             duration = positive_scalar("duration", duration)
         n = self.problem.n_contacts

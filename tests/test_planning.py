@@ -139,6 +139,8 @@ def test_an_unreachable_goal_raises_with_the_solver_status():
 def test_bad_goals_are_refused(rotation_planner):
     with pytest.raises(InputError, match="theta"):
         rotation_planner.plan(float("nan"))
+    with pytest.raises(InputError, match=r"radians, \|θ\| <= 2π"):
+        rotation_planner.plan(-45)  # degrees meant: never planned as -45 rad
     with pytest.raises(InputError, match="contacts"):
         rotation_planner.plan(-0.5, [[0.0, 0.01], [0.0, -0.01]])
 

@@ -265,6 +265,8 @@ def test_an_unreachable_goal_raises_with_the_solver_status():
 def test_bad_goals_and_options_are_refused(planner):
     with pytest.raises(InputError, match="yaw"):
         planner.plan(float("nan"), 0.02)
+    with pytest.raises(InputError, match=r"radians, \|yaw\| <= 2π"):
+        planner.plan(-30, 0.02)  # degrees meant: never planned as -30 rad
     with pytest.raises(InputError, match="heights"):
         planner.plan(-0.3, [0.02, 0.02])
     with pytest.raises(InputError, match="heights_goal"):
