@@ -31,14 +31,14 @@ from .exceptions import (
     UnknownNameError,
 )
 from .friction import EllipticLimitSurface
+from .motion_inputs import tolerance
 from .quasistatic import InstantSolution, MotionInstant, solve_instant, solve_instant_twist
+from .simulate import MODES
 from .spatial import _quat_mul, _rotate
 from .spatial_geometry import GraspGeometry
 from .spatial_grasp import SpatialGrasp
 
 __all__ = ["SpatialGraspTrajectory", "simulate_spatial_grasp"]
-
-MODES = ("converged", "thesis")
 
 
 @dataclass(frozen=True)
@@ -156,9 +156,7 @@ def simulate_spatial_grasp(
         raise UnknownNameError("mode", mode, MODES)
     duration = positive_scalar("duration", duration)
     dt = positive_scalar("dt", dt)
-    rtol = positive_scalar("rtol", rtol)
-    if rtol >= 1.0:
-        raise InputError("rtol", rtol, "a relative tolerance in (0, 1)")
+    rtol = tolerance(rtol)
     if mode == "thesis" and duration / dt > 1e7:
         raise InputError("dt", dt, f"a step covering {duration:g} s in at most 1e7 steps")
     n = grasp.n_fingers
