@@ -1,7 +1,7 @@
 """The plan NLP: the library's planners (IPOPT), CasADi's sqpmethod and fatrop, and a
 straightforward baseline transcription, timed and judged by re-simulation side by side.
 
-    python benchmarks/nlp_benchmark.py [--settings default|quick] [--out DIR]
+    python benchmarks/nlp_benchmark.py [--settings default|quick] [-o DIR]
 
 writes ``DIR/nlp_benchmark.{csv,md}`` (default ``benchmarks/results/``); a progress bar goes
 to standard error. The work is done by :func:`planner.bench.nlp.run_nlp_benchmark`.
@@ -25,7 +25,15 @@ from planner.exceptions import PlannerError
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--settings", choices=sorted(SETTINGS), default="default")
-    parser.add_argument("--out", type=Path, default=RESULTS, help="folder for the results")
+    parser.add_argument(
+        "-o",
+        "--output",
+        "--out",
+        dest="out",
+        type=Path,
+        default=RESULTS,
+        help="folder for the results",
+    )
     args = parser.parse_args(argv)
     try:
         result = run_nlp_benchmark(args.settings, args.out, progress=progress_bar)

@@ -1,7 +1,7 @@
 """The per-step RB/NRB QP: every installed backend, a persistent OSQP workspace, CasADi's
 ``conic`` through a function buffer, and the closed forms, timed and judged side by side.
 
-    python benchmarks/qp_benchmark.py [--settings default|quick] [--out DIR]
+    python benchmarks/qp_benchmark.py [--settings default|quick] [-o DIR]
 
 writes ``DIR/qp_benchmark.{csv,md}`` (default ``benchmarks/results/``); a progress bar goes
 to standard error. The work is done by :func:`planner.bench.qp.run_qp_benchmark`.
@@ -32,7 +32,15 @@ def progress_bar(done: int, total: int, width: int = 40) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--settings", choices=sorted(SETTINGS), default="default")
-    parser.add_argument("--out", type=Path, default=RESULTS, help="folder for the results")
+    parser.add_argument(
+        "-o",
+        "--output",
+        "--out",
+        dest="out",
+        type=Path,
+        default=RESULTS,
+        help="folder for the results",
+    )
     args = parser.parse_args(argv)
     try:
         result = run_qp_benchmark(args.settings, args.out, progress=progress_bar)

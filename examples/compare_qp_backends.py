@@ -1,6 +1,6 @@
 """Solve one RB/NRB decomposition QP with every installed QP backend: answers and timings.
 
-    python examples/compare_qp_backends.py [--quick] [--out DIR]
+    python examples/compare_qp_backends.py [--quick] [-o DIR]
 
 Writes DIR/qp_backends.png: each backend's time per solve, and how far its object twist is
 from the closed form (:func:`planner.project`).
@@ -19,7 +19,15 @@ import planner
 from planner.plotting import save_figure
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-parser.add_argument("--out", type=Path, default=Path("."), help="folder for the figure")
+parser.add_argument(
+    "-o",
+    "--output",
+    "--out",
+    dest="out",
+    type=Path,
+    default=Path("."),
+    help="folder for the figure",
+)
 parser.add_argument("--quick", action="store_true", help="20 timed solves each, not 200")
 args = parser.parse_args()
 matplotlib.use("Agg")  # write files, never open a window

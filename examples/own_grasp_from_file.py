@@ -1,6 +1,6 @@
 """Describe a grasp of your own in a file (examples/my_grasp.toml), load it and simulate it.
 
-    python examples/own_grasp_from_file.py [GRASP.toml] [--out DIR]
+    python examples/own_grasp_from_file.py [GRASP.toml] [-o DIR]
 
 Writes DIR/my_grasp_summary.png (the object and fingertip paths, its angular speed, the RB/NRB
 split and the contact wrenches on their limit surfaces) and DIR/my_grasp.csv (every sample).
@@ -24,7 +24,15 @@ from planner.simulate_grasp import simulate_grasp
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 here = Path(__file__).resolve().parent
 parser.add_argument("grasp", type=Path, nargs="?", default=here / "my_grasp.toml")
-parser.add_argument("--out", type=Path, default=Path("."), help="folder for the outputs")
+parser.add_argument(
+    "-o",
+    "--output",
+    "--out",
+    dest="out",
+    type=Path,
+    default=Path("."),
+    help="folder for the outputs",
+)
 # Every example takes --quick so that CI runs them all alike; this one is quick already.
 parser.add_argument("--quick", action="store_true", help="(no effect: about a second)")
 args = parser.parse_args()

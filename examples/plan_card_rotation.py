@@ -1,7 +1,7 @@
 """Plan fingertip motions for the thesis' card: a rotation, then a rotation that also moves
 the contacts to chosen points on the card (a contact relocation).
 
-    python examples/plan_card_rotation.py [--quick] [--out DIR]
+    python examples/plan_card_rotation.py [--quick] [-o DIR]
 
 Writes DIR/plan_rotation.png and DIR/plan_relocation.png: the card and fingertip paths, each
 finger's wrench on its limit surface, and the RB/NRB split of the planned fingertip motion.
@@ -17,7 +17,15 @@ from planner.planning import CardPlanner
 from planner.plotting import plot_plan, save_figure
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-parser.add_argument("--out", type=Path, default=Path("."), help="folder for the figures")
+parser.add_argument(
+    "-o",
+    "--output",
+    "--out",
+    dest="out",
+    type=Path,
+    default=Path("."),
+    help="folder for the figures",
+)
 parser.add_argument("--quick", action="store_true", help="10 knots instead of 25")
 args = parser.parse_args()
 matplotlib.use("Agg")  # write files, never open a window

@@ -1,7 +1,7 @@
 """Plan a card rotation and replay it in MuJoCo, an independent physics engine.
 
     pip install "planner[mujoco]"
-    python examples/replay_in_mujoco.py [--quick] [--out DIR]
+    python examples/replay_in_mujoco.py [--quick] [-o DIR]
 
 Writes DIR/mujoco_replay.png: the card's rotation as planned and as MuJoCo replays it, the
 contacts on the card, and each contact's wrench against its limit surface (1: sliding).
@@ -20,7 +20,15 @@ from planner.planning import CardPlanner
 from planner.plotting import plot_replay, save_figure
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-parser.add_argument("--out", type=Path, default=Path("."), help="folder for the figure")
+parser.add_argument(
+    "-o",
+    "--output",
+    "--out",
+    dest="out",
+    type=Path,
+    default=Path("."),
+    help="folder for the figure",
+)
 parser.add_argument("--quick", action="store_true", help="a 30 deg turn over 10 knots")
 args = parser.parse_args()
 # MuJoCo is an optional extra: say so before spending time on the plan.

@@ -1,6 +1,6 @@
 """Simulate the thesis' card (Xue 1994, ch. 2) turned by two soft fingers, and plot it.
 
-    python examples/simulate_card.py [--out DIR]
+    python examples/simulate_card.py [-o DIR]
 
 Writes DIR/card_summary.png: the fingertip paths with the card's outline, its angular speed,
 the RB/NRB split of the fingertip motion and the contact wrenches on their limit surfaces.
@@ -17,7 +17,15 @@ from planner.problems import card
 from planner.simulate import simulate_card
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-parser.add_argument("--out", type=Path, default=Path("."), help="folder for the figure")
+parser.add_argument(
+    "-o",
+    "--output",
+    "--out",
+    dest="out",
+    type=Path,
+    default=Path("."),
+    help="folder for the figure",
+)
 # Every example takes --quick so that CI runs them all alike; this one is quick already.
 parser.add_argument("--quick", action="store_true", help="(no effect: already under a second)")
 args = parser.parse_args()

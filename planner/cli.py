@@ -140,10 +140,9 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "-o", "--output", dest="folder", metavar="DIR", default=".", help="folder for the results"
     )
-    # The old spelling, without a notice until .ci/run and tests/test_bench_cli.py use -o.
     from .cli_common import deprecated
 
-    deprecated(bench, "--out", "folder", "-o/--output DIR", notice=False, metavar="DIR")
+    deprecated(bench, "--out", "folder", "-o/--output DIR", metavar="DIR")
     bench.add_argument(
         "--jobs",
         type=int,

@@ -96,42 +96,39 @@ def add_verbosity(parser: argparse.ArgumentParser, *, top: bool = False) -> None
     )
 
 
-def _note(namespace: argparse.Namespace, old: str, use: str, notice: bool) -> None:
-    if notice:
-        message = f"{old} is deprecated and goes in the next release: use {use}"
-        namespace._deprecated = [*getattr(namespace, "_deprecated", []), message]
+def _note(namespace: argparse.Namespace, old: str, use: str) -> None:
+    message = f"{old} is deprecated and goes in the next release: use {use}"
+    namespace._deprecated = [*getattr(namespace, "_deprecated", []), message]
 
 
 class _Output(argparse.Action):
     """Appends ``(path, format or None, spelling)`` to ``dest``."""
 
-    def __init__(
-        self, *args: Any, fmt: str | None = None, use: str = "", notice: bool = True, **kw: Any
-    ) -> None:
+    def __init__(self, *args: Any, fmt: str | None = None, use: str = "", **kw: Any) -> None:
         super().__init__(*args, **kw)
-        self.fmt, self.use, self.notice = fmt, use, notice
+        self.fmt, self.use = fmt, use
 
     def __call__(self, parser: Any, namespace: Any, values: Any, option: Any = None) -> None:
         entries = list(getattr(namespace, self.dest, None) or [])
         entries.append((str(values), self.fmt, option or self.dest))
         setattr(namespace, self.dest, entries)
         if self.use:
-            _note(namespace, str(option), self.use, self.notice)
+            _note(namespace, str(option), self.use)
 
 
 class _Deprecated(argparse.Action):
     """An old spelling of another option: stores to its ``dest`` and notes the spelling."""
 
-    def __init__(self, *args: Any, use: str, notice: bool = True, **kw: Any) -> None:
+    def __init__(self, *args: Any, use: str, **kw: Any) -> None:
         super().__init__(*args, **kw)
-        self.use, self.notice = use, notice
+        self.use = use
 
     def __call__(self, parser: Any, namespace: Any, values: Any, option: Any = None) -> None:
         setattr(namespace, self.dest, values)
         spelled = dict(getattr(namespace, "_spelling", {}))
         spelled[self.dest] = str(option)
         namespace._spelling = spelled
-        _note(namespace, str(option), self.use, self.notice)
+        _note(namespace, str(option), self.use)
 
 
 def deprecated(
@@ -139,14 +136,10 @@ def deprecated(
     old: str,
     dest: str,
     use: str,
-    *,
-    notice: bool = True,
     **kw: Any,
 ) -> None:
     """``old``, an undocumented old spelling of the option whose value goes to ``dest``."""
-    parser.add_argument(
-        old, dest=dest, action=_Deprecated, use=use, notice=notice, help=argparse.SUPPRESS, **kw
-    )
+    parser.add_argument(old, dest=dest, action=_Deprecated, use=use, help=argparse.SUPPRESS, **kw)
 
 
 def add_outputs(

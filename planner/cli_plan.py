@@ -302,7 +302,6 @@ def _run_verify(args: argparse.Namespace) -> int:
 
     plan = load_plan(args.file)
     if isinstance(plan, SpatialPlan):
-        log.info("re-simulating the plan ...")
         spatial = plan.verify()
         print(
             f"{args.file}: {'holds' if spatial.ok else 'FAILS'}: final yaw off by "

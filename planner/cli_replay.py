@@ -120,8 +120,8 @@ def _run_replay(args: argparse.Namespace) -> int:
 
 def _card_replay_columns(plan: Any, replay: Any) -> tuple[list[str], list[Any]]:
     n = plan.velocity.shape[1]
-    header = ["t", "theta_plan", "theta_replay", "x_replay", "y_replay"]
-    header += [f"{a}{i + 1}_{w}" for i in range(n) for w in ("plan", "replay") for a in "xy"]
+    header = ["t_s", "theta_plan_rad", "theta_replay_rad", "x_replay_m", "y_replay_m"]
+    header += [f"{a}{i + 1}_{w}_m" for i in range(n) for w in ("plan", "replay") for a in "xy"]
     header += [f"gauge{i + 1}" for i in range(n)]
     cols = [plan.t, plan.pose[:, 2], replay.pose[:, 2], replay.pose[:, 0], replay.pose[:, 1]]
     for i in range(n):
@@ -140,7 +140,8 @@ def _hemi_replay_columns(plan: Any, replay: Any) -> tuple[list[str], list[Any]]:
     def padded(x: Any) -> Any:
         return np.concatenate([x, [np.nan]])
 
-    header = ["t", "yaw_plan", "yaw_replay", "x_replay", "y_replay", "base_plan", "base_replay"]
+    header = ["t_s", "yaw_plan_rad", "yaw_replay_rad", "x_replay_m", "y_replay_m"]
+    header += ["base_plan_m", "base_replay_m"]
     cols = [
         plan.t,
         plan.pose[:, 2],
@@ -151,13 +152,14 @@ def _hemi_replay_columns(plan: Any, replay: Any) -> tuple[list[str], list[Any]]:
         replay.base_height,
     ]
     for i in range(n):
-        header += [f"z{i + 1}_plan", f"z{i + 1}_replay", f"psi{i + 1}_plan", f"psi{i + 1}_replay"]
+        header += [f"z{i + 1}_plan_m", f"z{i + 1}_replay_m"]
+        header += [f"psi{i + 1}_plan_rad", f"psi{i + 1}_replay_rad"]
         cols += [plan.heights[:, i], replay.heights[:, i]]
         cols += [plan.azimuths[:, i], replay.azimuths[:, i]]
     for i in range(n):
-        header += [f"gauge{i + 1}", f"fn{i + 1}"]
+        header += [f"gauge{i + 1}", f"fn{i + 1}_N"]
         cols += [padded(replay.gauge[:, i]), padded(replay.normal_force[:, i])]
-    header += ["support_gauge", "support_force_plan", "support_force_replay"]
+    header += ["support_gauge", "support_force_plan_N", "support_force_replay_N"]
     cols += [
         padded(replay.support_gauge),
         padded(plan.support_force),

@@ -176,11 +176,11 @@ def _run_card(args: argparse.Namespace) -> int:
     files = outputs(args, {".csv": "csv"})
     params = parse_settings(args.set, thesis_card_parameters())
     result = card_program(**params, rate=args.rate, slip=args.slip)
-    header, rows = list(result.CSV_COLUMNS), result.as_table()
-    turned = -np.radians(rows[-1, header.index("rotation_deg")])
+    header, rows = list(result.CSV_HEADER), result.as_table()
+    turned = -np.radians(result.rotation_deg[-1])
     print(
         f"Card, App. C.1 ({args.rate} rate): {result.n_steps} steps, rotation {deg(turned, 4)} "
-        "(counter-clockwise positive; the table's rotation_deg is the thesis' clockwise angle)"
+        "(counter-clockwise positive; the table's rotation_cw_deg is the thesis' clockwise angle)"
     )
     print(format_table(header, rows))
     for path, _ in files:
@@ -194,7 +194,7 @@ def _run_hemi_ellipsoid(args: argparse.Namespace) -> int:
     files = outputs(args, {".csv": "csv"})
     params = parse_settings(args.set, thesis_hemi_parameters())
     result = hemi_ellipsoid_program(**params, d_sign=args.d_sign)
-    header, rows = list(result.CSV_COLUMNS), result.as_table()
+    header, rows = list(result.CSV_HEADER), result.as_table()
     print(
         f"Hemi-ellipsoid, App. C.2 (the thesis' cm and s; D as in {args.d_sign}): "
         f"{result.n_steps} steps"

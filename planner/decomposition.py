@@ -31,16 +31,18 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import qpsolvers
 from numpy.typing import ArrayLike, NDArray
 
 from . import batch_kernel
 from ._validation import finite_array, finite_scalar, positive_scalar
 from .exceptions import InputError
 from .qp import DEFAULT_QP_SOLVER, solve_qp_problem
+
+if TYPE_CHECKING:
+    import qpsolvers
 
 __all__ = [
     "Decomposition",
@@ -210,6 +212,8 @@ def build_decomposition_qp(
         # The objective is flat along null(J); a proximal term there makes P positive definite
         # and picks the minimum-norm v_h without changing the RB part J v_h.
         P = P + float(np.max(np.abs(np.diag(P)), initial=1.0)) * (null @ null.T)
+    import qpsolvers  # on first use: it loads slowly
+
     return qpsolvers.Problem(P, q, Gm, hv, Am, bv, lbv, ubv)
 
 

@@ -72,6 +72,7 @@ from .mujoco_replay import (
     option_xml,
     soft_pair_xml,
 )
+from .progress import step
 
 __all__ = [
     "HEMI_FINGERTIP_RADIUS",
@@ -494,6 +495,7 @@ def replay_hemi_plan_in_mujoco(
         _, _, sink, angle = contacts()
         deepest, worst_normal = max(deepest, sink), max(worst_normal, angle)
         knot()
+        step("replaying the plan's intervals in MuJoCo", k + 1, plan.knots)
     seconds = time.perf_counter() - start
     pose_a = np.asarray(poses)
     z_a, psi_a = np.asarray(heights), np.asarray(azimuths)

@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 from .exceptions import InputError
 from .io import atomic_write_bytes
 from .plan import Plan
+from .progress import step
 from .shapes import PlanarShape
 from .spatial import SpatialTrajectory
 from .spatial_plan import SpatialPlan
@@ -553,7 +554,11 @@ def _write_gif(fig: Figure, draw: Any, frames: Any, path: str | Path, fps: int) 
     anim = FuncAnimation(fig, draw, frames=frames, blit=False)
     with tempfile.TemporaryDirectory() as tmp:
         scratch = Path(tmp) / "animation.gif"
-        anim.save(str(scratch), writer=PillowWriter(fps=fps))
+        anim.save(
+            str(scratch),
+            writer=PillowWriter(fps=fps),
+            progress_callback=lambda done, total: step("rendering frames", done + 1, total),
+        )
         plt.close(fig)
         return atomic_write_bytes(path, scratch.read_bytes())
 

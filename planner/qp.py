@@ -13,17 +13,24 @@ import os
 import sys
 import warnings
 from collections.abc import Iterator
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import qpsolvers
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from ._validation import positive_scalar
 from .exceptions import InputError, SolverError, UnknownNameError
 
-__all__ = ["DEFAULT_QP_SOLVER", "TIGHT_QP_SETTINGS", "available_qp_solvers", "solve_qp_problem"]
+if TYPE_CHECKING:
+    import qpsolvers
+
+__all__ = [
+    "DEFAULT_QP_SOLVER",
+    "TIGHT_QP_SETTINGS",
+    "available_qp_solvers",
+    "solve_qp_problem",
+    "sparse_backends",
+]
 
 DEFAULT_QP_SOLVER = "osqp"
 """Backend used when none is named."""
@@ -47,12 +54,19 @@ TIGHT_QP_SETTINGS: dict[str, dict[str, Any]] = {
     "daqp": {"primal_tol": 1e-12},
 }
 
-_SPARSE_BACKENDS = frozenset(qpsolvers.sparse_solvers) - frozenset(qpsolvers.dense_solvers)
-
 
 def available_qp_solvers() -> list[str]:
     """Names of the qpsolvers backends installed here, sorted."""
+    import qpsolvers  # on first use: qpsolvers and SciPy's sparse matrices load slowly
+
     return sorted(qpsolvers.available_solvers)
+
+
+def sparse_backends() -> frozenset[str]:
+    """The qpsolvers backends that take only sparse (CSC) matrices."""
+    import qpsolvers
+
+    return frozenset(qpsolvers.sparse_solvers) - frozenset(qpsolvers.dense_solvers)
 
 
 def solve_qp_problem(
@@ -77,6 +91,8 @@ def solve_qp_problem(
         UnknownNameError: If ``solver`` is not installed (the message lists those that are).
         SolverError: If the backend fails, with its status, or returns a non-finite point.
     """
+    import qpsolvers
+
     installed = available_qp_solvers()
     if not isinstance(solver, str) or solver not in installed:
         raise UnknownNameError("solver", str(solver), installed)
@@ -98,7 +114,7 @@ def solve_qp_problem(
         # may call a positive-definite problem unbounded; one vacuous row (0·x <= 1) keeps
         # the solve in Clarabel.
         problem = qpsolvers.Problem(problem.P, problem.q, np.zeros((1, problem.q.size)), np.ones(1))
-    if solver in _SPARSE_BACKENDS:
+    if solver in sparse_backends():
         problem = _as_sparse(problem)
     with warnings.catch_warnings(record=True) as caught, _quiet_stdout():
         warnings.simplefilter("always")
@@ -135,6 +151,9 @@ def _scale(problem: qpsolvers.Problem) -> float:
 
 
 def _as_sparse(problem: qpsolvers.Problem) -> qpsolvers.Problem:
+    import qpsolvers
+    import scipy.sparse as sp
+
     def csc(m: Any) -> Any:
         return None if m is None else sp.csc_matrix(m)
 

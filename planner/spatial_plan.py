@@ -23,6 +23,7 @@ friction wrench in its frame); ``"goal"``: ``"yaw"`` [rad] and ``"heights"`` [m]
 from __future__ import annotations
 
 import json
+import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -34,6 +35,8 @@ from ._validation import positive_scalar
 from .exceptions import InputError, LoadNotHeldError, SolverError
 from .io import atomic_write_text
 from .plan import FORMAT
+
+log = logging.getLogger(__name__)
 
 __all__ = ["SpatialPlan", "SpatialVerification", "load_spatial_plan", "spatial_plan_from_dict"]
 
@@ -154,6 +157,7 @@ class SpatialPlan:
             raise InputError("rtol", rtol, "a relative tolerance in (0, 1)")
         problem, setup = self.problem_and_setup()
         schedule = FingertipSchedule(self.t, self.velocity, self.spin)
+        log.info("re-simulating the plan with the converged simulator ...")
         try:
             tr = simulate_hemi_ellipsoid(problem, setup, rtol=rtol, schedule=schedule)
         except (LoadNotHeldError, SolverError) as exc:  # the replay itself says no

@@ -251,6 +251,18 @@ class CardProgramResult:
         "ft",
         "mn",
     )
+    #: The CSV header: :attr:`CSV_COLUMNS` with each unit (the angles clockwise positive).
+    CSV_HEADER: ClassVar[tuple[str, ...]] = (
+        "tau_s",
+        "w_cw_rad_s",
+        "q_deg",
+        "rotation_cw_deg",
+        "x_m",
+        "y_m",
+        "r_m",
+        "ft_N",
+        "mn_N_m",
+    )
 
     tau: _FloatArray
     w: _FloatArray
@@ -608,6 +620,19 @@ class HemiEllipsoidProgramResult:
         "mn",
         "vs",
         "wn",
+    )
+    #: The CSV header: :attr:`CSV_COLUMNS` with each unit, the thesis' cm and f_n's unit.
+    CSV_HEADER: ClassVar[tuple[str, ...]] = (
+        "t_s",
+        "x_cm",
+        "y_cm",
+        "z_cm",
+        "alpha_deg",
+        "beta_deg",
+        "ft_fn",
+        "mn_fn_cm",
+        "vs_cm_s",
+        "wn_rad_s",
     )
     _STEP_COLUMNS: ClassVar[tuple[str, ...]] = ("alpha_deg", "beta_deg", "ft", "mn", "vs", "wn")
 

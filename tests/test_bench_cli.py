@@ -39,7 +39,7 @@ def run(capsys, *argv: str) -> tuple[int, str, str]:
 
 @pytest.mark.extras
 def test_bench_qp_writes_its_files(tmp_path, capsys):
-    code, out, err = run(capsys, "bench", "qp", "--settings", "quick", "--out", str(tmp_path))
+    code, out, err = run(capsys, "bench", "qp", "--settings", "quick", "-o", str(tmp_path))
     assert code == 0
     assert (tmp_path / "qp_benchmark.csv").is_file()
     assert (tmp_path / "qp_benchmark.md").read_text().startswith("# The per-step")
@@ -55,9 +55,12 @@ def test_bench_qp_writes_its_files(tmp_path, capsys):
         assert len(left_out) == 3  # all three bounded sets, none of which can be made
 
 
-def test_bench_all_writes_both(tmp_path, capsys):
-    code, out, _ = run(capsys, "bench", "all", "--settings", "quick", "--out", str(tmp_path))
+def test_bench_all_writes_both_and_the_old_out_spelling_says_it_is_deprecated(tmp_path, capsys):
+    code, out, err = run(capsys, "bench", "all", "--settings", "quick", "--out", str(tmp_path))
     assert code == 0
+    assert err.splitlines()[-1] == (
+        "planner: warning: --out is deprecated and goes in the next release: use -o/--output DIR"
+    )
     for name in ("qp_benchmark", "nlp_benchmark"):
         assert (tmp_path / f"{name}.csv").is_file()
         assert (tmp_path / f"{name}.md").is_file()
@@ -67,12 +70,12 @@ def test_bench_all_writes_both(tmp_path, capsys):
 def test_bench_into_a_file_is_an_error_with_one_line(tmp_path, capsys):
     target = tmp_path / "file"
     target.write_text("")
-    code, out, err = run(capsys, "bench", "nlp", "--settings", "quick", "--out", str(target))
+    code, out, err = run(capsys, "bench", "nlp", "--settings", "quick", "-o", str(target))
     assert code == 2
     assert out == ""
     assert err.count("\n") == 1
     assert err.startswith("planner: error:")
-    assert "--out" in err
+    assert "-o/--output" in err
 
 
 def test_bench_unknown_benchmark_or_preset_is_a_usage_error(capsys):
@@ -85,7 +88,7 @@ def test_bench_unknown_benchmark_or_preset_is_a_usage_error(capsys):
 
 def test_bench_nlp_in_worker_processes(tmp_path, capsys):
     code, out, _ = run(
-        capsys, "bench", "nlp", "--settings", "quick", "--jobs", "2", "--out", str(tmp_path)
+        capsys, "bench", "nlp", "--settings", "quick", "--jobs", "2", "-o", str(tmp_path)
     )
     assert code == 0
     assert "nlp default_correct_rate: 1" in out

@@ -33,7 +33,17 @@ def test_card_table_and_csv(tmp_path, capsys):
     assert err == f"wrote {target}\n"
     assert "39 steps" in out
     header, rows = read_csv(target)
-    assert header == ["tau", "w", "q_deg", "rotation_deg", "x", "y", "r", "ft", "mn"]
+    assert header == [
+        "tau_s",
+        "w_cw_rad_s",
+        "q_deg",
+        "rotation_cw_deg",
+        "x_m",
+        "y_m",
+        "r_m",
+        "ft_N",
+        "mn_N_m",
+    ]
     assert len(rows) == 40
     # App. C.1: the first rate (docs/physics.md §4) and the program's final rotation (§5).
     assert rows[0][1] == pytest.approx(0.16838, abs=5e-6)
@@ -46,7 +56,18 @@ def test_hemi_ellipsoid_csv_and_printed_table_beside(tmp_path, capsys):
     assert code == 0
     assert "X_4.1" in out
     header, rows = read_csv(target)
-    assert header == ["t", "x", "y", "z", "alpha_deg", "beta_deg", "ft", "mn", "vs", "wn"]
+    assert header == [
+        "t_s",
+        "x_cm",
+        "y_cm",
+        "z_cm",
+        "alpha_deg",
+        "beta_deg",
+        "ft_fn",
+        "mn_fn_cm",
+        "vs_cm_s",
+        "wn_rad_s",
+    ]
     assert len(rows) == len(TABLE_4_1)
     for row, printed in zip(rows, TABLE_4_1, strict=True):
         assert row[0] == printed[0]

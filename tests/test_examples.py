@@ -17,7 +17,7 @@ import pytest
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 PNG = b"\x89PNG\r\n\x1a\n"
 
-#: Each script and the files it writes into --out (figures first).
+#: Each script and the files it writes into -o (figures first).
 WRITES = {
     "simulate_card.py": ["card_summary.png"],
     "plan_card_rotation.py": ["plan_rotation.png", "plan_relocation.png"],
@@ -29,9 +29,9 @@ NEEDS_MUJOCO = {"replay_in_mujoco.py"}
 
 
 def run_example(script: str, out: Path, *args: str) -> subprocess.CompletedProcess[str]:
-    """``python examples/SCRIPT --quick --out OUT ARGS``, from inside ``out`` (so that nothing
+    """``python examples/SCRIPT --quick -o OUT ARGS``, from inside ``out`` (so that nothing
     lands in the checkout even where a script ignored ``--out``)."""
-    command = [sys.executable, str(EXAMPLES / script), "--quick", "--out", str(out), *args]
+    command = [sys.executable, str(EXAMPLES / script), "--quick", "-o", str(out), *args]
     return subprocess.run(command, cwd=out, capture_output=True, text=True, timeout=300)
 
 

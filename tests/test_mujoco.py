@@ -93,12 +93,15 @@ def test_replay_and_export_on_the_command_line(card_plan, tmp_path, capsys):
 
     plan_file = card_plan.save(tmp_path / "plan.json")
     csv, png = tmp_path / "replay.csv", tmp_path / "replay.png"
-    assert main(["replay", str(plan_file), "--out", str(csv), "--plot", str(png)]) == 0
+    assert main(["replay", str(plan_file), "-o", str(csv), "--plot", str(png)]) == 0
     assert png.read_bytes().startswith(b"\x89PNG")
     out = capsys.readouterr().out
     assert "MuJoCo agrees" in out
     rows = csv.read_text().splitlines()
     assert len(rows) == card_plan.knots + 2  # header + N+1 knots
+    header = rows[0].split(",")
+    assert header[:5] == ["t_s", "theta_plan_rad", "theta_replay_rad", "x_replay_m", "y_replay_m"]
+    assert all(name.endswith("_m") for name in header[5:-2])  # contacts [m], then gauges [-]
     assert main(["export-mjcf", str(plan_file), str(tmp_path / "model.xml")]) == 0
     mujoco.MjModel.from_xml_path(str(tmp_path / "model.xml"))
     assert main(["export-mjcf", str(plan_file), str(tmp_path / "model.txt")]) == 2

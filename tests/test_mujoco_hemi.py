@@ -143,7 +143,7 @@ def test_replay_export_and_video_on_the_command_line(plan, tmp_path, capsys):
     short = _short(plan)
     path = short.save(tmp_path / "hemi.json")
     csv, png, gif = tmp_path / "r.csv", tmp_path / "r.png", tmp_path / "r.gif"
-    code = main(["replay", str(path), "--out", str(csv), "--plot", str(png), "--video", str(gif)])
+    code = main(["replay", str(path), "-o", str(csv), "--plot", str(png), "--animate", str(gif)])
     out, err = capsys.readouterr()
     if code == 2 and "rendering needs" in err:
         pytest.skip(f"no offscreen OpenGL context here: {err.strip()}")
@@ -151,7 +151,10 @@ def test_replay_export_and_video_on_the_command_line(plan, tmp_path, capsys):
     assert "MuJoCo agrees" in out
     assert "final yaw" in out
     assert png.read_bytes().startswith(b"\x89PNG")
-    assert len(csv.read_text().splitlines()) == short.knots + 2
+    rows = csv.read_text().splitlines()
+    assert len(rows) == short.knots + 2
+    assert rows[0].startswith("t_s,yaw_plan_rad,yaw_replay_rad,x_replay_m,y_replay_m,base_plan_m")
+    assert rows[0].endswith("support_gauge,support_force_plan_N,support_force_replay_N")
     from PIL import Image
 
     with Image.open(gif) as im:

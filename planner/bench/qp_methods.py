@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from .. import batch_kernel
 from ..decomposition import project, project_batch
 from ..decomposition import solve_decomposition as _solve_decomposition
-from ..qp import _SPARSE_BACKENDS, TIGHT_QP_SETTINGS, _as_sparse, available_qp_solvers
+from ..qp import TIGHT_QP_SETTINGS, _as_sparse, available_qp_solvers, sparse_backends
 from .qp_sets import QPSet
 
 __all__ = ["CASADI_PLUGINS", "Prepared", "QPMethod", "default_methods", "probe_casadi"]
@@ -183,7 +183,7 @@ def _qpsolvers_method(solver: str, options: dict[str, Any]) -> Callable[[QPSet],
             p = inst.problem
             if solver == "clarabel" and all(m is None for m in (p.G, p.A, p.lb, p.ub)):
                 p = qpsolvers.Problem(p.P, p.q, np.zeros((1, p.q.size)), np.ones(1))
-            problems.append(_as_sparse(p) if solver in _SPARSE_BACKENDS else p)
+            problems.append(_as_sparse(p) if solver in sparse_backends() else p)
         opts = dict(options)
         if solver == "osqp" and not qpset.bounded and "polish" in opts:
             opts["polish"] = False  # nothing to polish against (as planner.qp does)
