@@ -1,13 +1,12 @@
-"""Describe a grasp of your own in a file (examples/my_grasp.toml), load it and simulate it.
+"""Describe a grasp of your own in a file (examples/my_grasp.toml), simulate it, plan it.
 
     python examples/own_grasp_from_file.py [GRASP.toml] [-o DIR]
 
 Writes DIR/my_grasp_summary.png (the object and fingertip paths, its angular speed, the RB/NRB
-split and the contact wrenches on their limit surfaces) and DIR/my_grasp.csv (every sample).
-
-Planning a motion to a goal for a grasp of your own is not in planner yet (only the thesis'
-card and hemi-ellipsoid have planners, see plan_card_rotation.py): this example predicts what
-the object does under the fingertip motions the file prescribes.
+split and the contact wrenches on their limit surfaces), DIR/my_grasp.csv (every sample) and
+DIR/my_grasp_plan.json: the least-sliding fingertip motion (the NRB objective) that brings
+the object to where the file's own motion took it, verified by re-simulation
+(``planner verify DIR/my_grasp_plan.json`` checks it again).
 """
 
 import argparse
@@ -16,6 +15,7 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 
+from planner import Goal, Planner
 from planner.grasp import PlanarGrasp
 from planner.grasp_file import load_grasp
 from planner.plotting import plot_summary, save_figure
@@ -33,8 +33,7 @@ parser.add_argument(
     default=Path("."),
     help="folder for the outputs",
 )
-# Every example takes --quick so that CI runs them all alike; this one is quick already.
-parser.add_argument("--quick", action="store_true", help="(no effect: about a second)")
+parser.add_argument("--quick", action="store_true", help="plan over 10 intervals, not 20")
 args = parser.parse_args()
 matplotlib.use("Agg")  # write files, never open a window
 args.out.mkdir(parents=True, exist_ok=True)
@@ -56,4 +55,17 @@ print(
     f"{grasp.name or args.grasp.name}: turned {np.degrees(trajectory.rotation[-1]):.2f} deg "
     f"(counter-clockwise positive) in {trajectory.t[-1]:.2f} s; {trajectory.termination}"
 )
-print(f"wrote {figure} and {table}")
+
+# Plan to the same final pose (reachable: the file's motion got there) with least sliding;
+# plan() returns only a plan that its re-simulation confirms.
+goal = Goal(rotation=float(trajectory.pose[-1, 2]), position=trajectory.pose[-1, :2])
+plan = Planner(grasp, knots=10 if args.quick else 20).plan(goal, duration=trajectory.t[-1])
+plan_file = plan.save(args.out / "my_grasp_plan.json")
+check = plan.verification
+print(
+    f"planned: final rotation off by {np.degrees(check.rotation_error):.2e} deg and position "
+    f"by {check.position_error * 1e3:.2e} mm on re-simulation; NRB norm "
+    f"{check.objective:.4g} mm²/s (re-simulated) against the file's motion's "
+    f"{trajectory.objective_integral('nrb') * 1e6:.4g}"
+)
+print(f"wrote {figure}, {table} and {plan_file}")

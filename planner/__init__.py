@@ -13,7 +13,9 @@ What a user needs is here, at the top level (SI units throughout: m, N, N·m, s,
   :func:`simulate_planar_motion`, :func:`simulate_hemi_ellipsoid`); one instant by
   :func:`solve_instant` of a :class:`MotionInstant`; the results :class:`PlanarTrajectory`
   and :class:`SpatialGraspTrajectory`.
-- **Planning**: :class:`CardPlanner` and :class:`HemiEllipsoidPlanner` return a verified
+- **Planning**: :class:`Planner` plans any planar grasp to a :class:`Goal` (refusing an
+  unreachable one with :class:`UnreachableGoalError`); :class:`CardPlanner` and
+  :class:`HemiEllipsoidPlanner` plan the thesis' set-ups. Each returns a verified
   :class:`Plan` or :class:`SpatialPlan`; :func:`load_plan` reads either back.
 - **The pieces**: soft-finger limit surfaces (:class:`EllipticLimitSurface`,
   :class:`PowerLawPressure`), contact kinematics (:func:`planar_grasp_jacobian`,
@@ -48,10 +50,12 @@ from .exceptions import (
     SolverError,
     UnitWarning,
     UnknownNameError,
+    UnreachableGoalError,
 )
 from .friction import ContactState, EllipticLimitSurface, LimitSurface, PowerLawPressure
 from .grasp import Finger, FingertipMotion, PlanarGrasp, Support
 from .grasp_file import load_grasp, save_grasp
+from .grasp_planner import Goal, Planner
 from .kinematics import (
     contact_frame,
     contact_weights,
@@ -92,6 +96,7 @@ __all__ = [
     "EllipticLimitSurface",
     "Finger",
     "FingertipMotion",
+    "Goal",
     "HemiEllipsoidPlanner",
     "ImplicitSolid",
     "InputError",
@@ -102,6 +107,7 @@ __all__ = [
     "Plan",
     "PlanarGrasp",
     "PlanarTrajectory",
+    "Planner",
     "PlannerError",
     "PlanningError",
     "PowerLawPressure",
@@ -118,6 +124,7 @@ __all__ = [
     "Support",
     "UnitWarning",
     "UnknownNameError",
+    "UnreachableGoalError",
     "__version__",
     "available_qp_solvers",
     "build_decomposition_qp",

@@ -19,6 +19,7 @@ __all__ = [
     "SolverError",
     "UnitWarning",
     "UnknownNameError",
+    "UnreachableGoalError",
 ]
 
 
@@ -142,6 +143,20 @@ class PlanningError(PlannerError):
             f"{message} (solver status: {status}; worst violation "
             f"{worst_violation:.3g} in {worst_constraint})"
         )
+
+
+class UnreachableGoalError(PlanningError):
+    """A goal no motion of the grasp can reach, refused before any solve.
+
+    Attributes:
+        reason: Why, with the number that shows it.
+        remedy: What would make such a goal reachable.
+    """
+
+    def __init__(self, reason: str, remedy: str) -> None:
+        self.reason, self.remedy = reason, remedy
+        self.status, self.worst_violation, self.worst_constraint = "not solved", 0.0, ""
+        PlannerError.__init__(self, f"the goal cannot be reached: {reason}; {remedy}")
 
 
 class RenderingUnavailableError(PlannerError):

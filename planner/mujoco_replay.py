@@ -331,6 +331,18 @@ SPIN_STIFFNESS = 25.0  # [N·m/rad]
 FINGERTIP_INERTIA = 1e-5  # [kg·m²]
 
 
+def _thesis_only(plan: Any) -> None:
+    """Refuse a plan made for a user's grasp: its MuJoCo model (outline, support, load) is
+    not built yet, and the card's would replay another problem."""
+    if isinstance(plan.problem, dict) and "grasp" in plan.problem:
+        raise InputError(
+            "plan",
+            f"a plan for the grasp {plan.problem.get('name')!r}",
+            "a plan of the thesis' card or hemi-ellipsoid: MuJoCo models of other grasps are "
+            "not built yet (planner verify re-simulates this plan on its grasp)",
+        )
+
+
 def plan_mjcf(plan: Any, settings: MujocoSettings | None = None) -> str:
     """The MJCF model of a planar plan (:class:`planner.plan.Plan`): the card free in the
     plane (the frictionless table), one spherical fingertip per finger on x/y slides and a
@@ -349,6 +361,7 @@ def plan_mjcf(plan: Any, settings: MujocoSettings | None = None) -> str:
         from .mujoco_hemi import hemi_plan_mjcf
 
         return hemi_plan_mjcf(plan, settings)
+    _thesis_only(plan)
     s = MujocoSettings() if settings is None else settings
     params = plan.problem.get("parameters", {}) if isinstance(plan.problem, dict) else {}
     half = (float(params.get("width", 0.036)) / 2, float(params.get("height", 0.048)) / 2)
@@ -463,6 +476,7 @@ def replay_plan_in_mujoco(plan: Any, settings: MujocoSettings | None = None) -> 
         return replay_hemi_plan_in_mujoco(plan, settings)
     if not isinstance(plan, Plan):
         raise InputError("plan", type(plan).__name__, "a Plan or a SpatialPlan")
+    _thesis_only(plan)
     mujoco = _mujoco()
     s = MujocoSettings() if settings is None else settings
     start_time = time.perf_counter()

@@ -49,10 +49,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import physics
-from ._validation import finite_array, finite_scalar, positive_scalar
+from ._validation import finite_scalar, positive_scalar
 from .exceptions import InputError, SolverError, UnknownNameError
 from .interval_derivatives import compiled_values, interval_columns, interval_derivatives
 from .kinematics import nrb_characteristic_length
+from .plan_problem import PlanarPlanProblem
 from .stage_order import StageOrder, StageOrderedSolver, stage_order, stage_ordered_nlp
 from .transcription import (
     WARM_START_OPTIONS,
@@ -128,124 +129,6 @@ FATROP_WARM_OPTIONS: dict[str, Any] = {
 }
 
 
-@dataclass(frozen=True)
-class PlanarPlanProblem:
-    """A planar object, its fingers and their limits, for planning (SI).
-
-    Attributes:
-        contacts_body: ``(n, 2)`` initial contact points in the object frame [m].
-        mu, fn, lam: ``(n,)`` friction coefficient [-], normal force [N], λ [m].
-        half_extent: Half the object's size along its own x and y axes [m].
-        pose: Initial world pose ``(x [m], y [m], θ [rad])``.
-        margin: Contacts stay this far inside the object's edge [m].
-        max_speed: Largest fingertip speed [m/s].
-        allow_spin: Whether fingertips may spin (then their spin rate is a control).
-        max_spin: Largest fingertip spin rate [rad/s] when allowed.
-        fn_bounds: ``(lo, hi)`` [N], ``0 < lo <= hi``: the normal forces become controls
-            within these bounds, one per finger and interval (``λ`` stays fixed, so
-            ``m_max = λ μ f_n`` scales with the force); ``None`` (default): ``fn`` is fixed.
-            Without an external load only the forces' ratios change the motion (equilibrium
-            is homogeneous in ``F``), so their common scale is the solver's choice.
-        name: Problem name recorded in plans.
-        parameters: Problem parameters recorded in plans.
-    """
-
-    contacts_body: NDArray[np.float64]
-    mu: NDArray[np.float64]
-    fn: NDArray[np.float64]
-    lam: NDArray[np.float64]
-    half_extent: tuple[float, float]
-    pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    margin: float = 0.5e-3
-    max_speed: float = 0.01
-    allow_spin: bool = False
-    max_spin: float = 1.0
-    fn_bounds: tuple[float, float] | None = None
-    name: str = "planar"
-    parameters: dict[str, Any] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        # Every field checked here, once: the NLP would otherwise carry a NaN or a wrong
-        # shape into CasADi, which fails far from the cause.
-        pts = finite_array("contacts_body", self.contacts_body)
-        if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 1:
-            raise InputError("contacts_body", f"array of shape {pts.shape}", "shape (n, 2), n >= 1")
-        n = pts.shape[0]
-        set_ = object.__setattr__
-        set_(self, "contacts_body", pts)
-        for name, allow_zero in (("mu", False), ("fn", False), ("lam", True)):
-            arr = finite_array(name, getattr(self, name))
-            if arr.shape != (n,):
-                raise InputError(name, f"array of shape {arr.shape}", f"shape ({n},)")
-            if np.any(arr < 0.0) or (not allow_zero and np.any(arr == 0.0)):
-                raise InputError(name, arr.tolist(), "values >= 0" if allow_zero else "values > 0")
-            set_(self, name, arr)
-        half = finite_array("half_extent", self.half_extent)
-        if half.shape != (2,) or np.any(half <= 0.0):
-            raise InputError("half_extent", self.half_extent, "two lengths > 0 [m]")
-        set_(self, "half_extent", (float(half[0]), float(half[1])))
-        pose = finite_array("pose", self.pose)
-        if pose.shape != (3,):
-            raise InputError("pose", self.pose, "(x [m], y [m], θ [rad])")
-        set_(self, "pose", (float(pose[0]), float(pose[1]), float(pose[2])))
-        margin = finite_scalar("margin", self.margin)
-        if not 0.0 <= margin < float(half.min()):
-            raise InputError("margin", margin, f"0 <= margin < {half.min():g} m (half the size)")
-        set_(self, "margin", margin)
-        if np.any(np.abs(pts) > half - margin):
-            raise InputError(
-                "contacts_body",
-                pts.tolist(),
-                f"points on the object, |x| <= {half[0] - margin:g} m, |y| <= "
-                f"{half[1] - margin:g} m (its half size less the margin)",
-            )
-        for name in ("max_speed", "max_spin"):
-            value = positive_scalar(name, getattr(self, name))
-            if value > _MAX_RATE:
-                raise InputError(name, value, f"a rate <= {_MAX_RATE:g} (SI)")
-            set_(self, name, value)
-        if not isinstance(self.allow_spin, (bool, np.bool_)):
-            raise InputError("allow_spin", self.allow_spin, "True or False")
-        set_(self, "allow_spin", bool(self.allow_spin))
-        if self.fn_bounds is not None:
-            set_(self, "fn_bounds", _fn_bounds(self.fn_bounds))
-        if not isinstance(self.name, str):
-            raise InputError("name", self.name, "a string")
-        if not isinstance(self.parameters, dict):
-            raise InputError("parameters", self.parameters, "a dict")
-
-    @property
-    def n_contacts(self) -> int:
-        """Number of fingers."""
-        return int(np.asarray(self.contacts_body).shape[0])
-
-    @property
-    def n_spin(self) -> int:
-        """Number of spin controls per interval (``n`` if fingertips may spin, else 0)."""
-        return self.n_contacts if self.allow_spin else 0
-
-    @property
-    def n_fn(self) -> int:
-        """Number of normal-force controls per interval (``n`` with ``fn_bounds``, else 0)."""
-        return self.n_contacts if self.fn_bounds is not None else 0
-
-
-#: Largest speed [m/s] or spin rate [rad/s] a plan may allow: far above any fingertip's, and
-#: small enough that the NLP's scaled rows stay finite.
-_MAX_RATE = 1e6
-
-
-def _fn_bounds(bounds: Any) -> tuple[float, float]:
-    """``(lo, hi)`` [N] as floats with ``0 < lo <= hi``, both finite, or :class:`InputError`."""
-    try:
-        lo, hi = (float(b) for b in bounds)
-    except (TypeError, ValueError):
-        raise InputError("fn_bounds", bounds, "(lo, hi) normal forces [N]") from None
-    if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 < lo <= hi):
-        raise InputError("fn_bounds", bounds, "finite (lo, hi) [N] with 0 < lo <= hi")
-    return lo, hi
-
-
 @dataclass
 class PlanNLP:
     """A built plan-to-goal NLP (see :func:`build_plan_nlp`); call :meth:`solve`."""
@@ -259,6 +142,14 @@ class PlanNLP:
     build_time_s: float
     contact_goal: bool
     translation_goal: bool = False
+    #: Whether the final rotation is a goal (constraint ``goal_rotation``).
+    rotation_goal: bool = True
+    #: The fingers whose final contact points are goals (all of them with ``contact_goal``).
+    goal_fingers: tuple[int, ...] = ()
+    #: ``(x, u, v, eps) → (n + s, 3)`` each contact's wrench on the object, object frame,
+    #: ``(f_x [N], f_y [N], m [N·mm])``, fingers then the support (``s`` = 0 or 1), at a
+    #: state, control, twist and smoothing (scaled units): the NLP's own physics.
+    contact_wrenches: Any = None
     solves: int = 0
     #: IPOPT's derivative functions (``grad_f``, ``jac_g``, ``hess_lag``; see
     #: :func:`planner.interval_derivatives.interval_derivatives`), for the Newton re-solve.
@@ -400,8 +291,9 @@ def build_plan_nlp(
     knots: int = 25,
     *,
     objective: str = "nrb",
-    contact_goal: bool = False,
+    contact_goal: bool | tuple[int, ...] = False,
     translation_goal: bool = False,
+    rotation_goal: bool = True,
     solver: str = "ipopt",
     solver_options: dict[str, Any] | None = None,
 ) -> PlanNLP:
@@ -413,9 +305,11 @@ def build_plan_nlp(
         objective: ``"nrb"`` (the weighted NRB norm of the fingertip motion, summed over the
             motion: the least wasted sliding; default), ``"slip"`` (total slip distance),
             ``"effort"`` (squared fingertip speeds), ``"time"`` (minimum duration).
-        contact_goal: Whether the final contact points are constrained (a goal parameter).
+        contact_goal: Whether the final contact points are constrained (a goal parameter),
+            or the indices of the fingers whose are (the others end where they may).
         translation_goal: Whether the final object position ``(x, y)`` [m, world] is
             constrained (a goal parameter; constraint ``goal_translation``).
+        rotation_goal: Whether the final rotation is constrained (``goal_rotation``).
         solver: A CasADi NLP solver (``"ipopt"`` by default; ``"sqpmethod"`` etc.).
         solver_options: Options passed to the solver.
     """
@@ -429,6 +323,9 @@ def build_plan_nlp(
     t_build = time.perf_counter()
     p = problem
     n = p.n_contacts
+    goal_fingers = _goal_fingers(contact_goal, n)
+    if not isinstance(rotation_goal, (bool, np.bool_)):
+        raise InputError("rotation_goal", rotation_goal, "True or False")
     N = knots
     nx = 3 + 2 * n
     nu = 2 * n + p.n_spin + p.n_fn
@@ -453,9 +350,13 @@ def build_plan_nlp(
     eps = ca.SX.sym("eps")
     th = xs[2]
     c, s_ = ca.cos(th), ca.sin(th)
-    resid, slip_cost = ca.SX.zeros(3), 0
+    slip_cost = 0
+    # The constant load, world → object frame, its moment in N·mm.
+    fe = np.asarray(p.external_wrench, dtype=float)
+    resid = ca.vertcat(c * fe[0] + s_ * fe[1], -s_ * fe[0] + c * fe[1], fe[2] * MM)
     trans = ca.vertcat(c * vs[0] - s_ * vs[1], s_ * vs[0] + c * vs[1])
-    slips = []
+    slips, wrenches = [], []
+    fn_all: list[Any] = []
     for i in range(n):
         cx, cy = xs[3 + 2 * i], xs[4 + 2 * i]
         uw = us[2 * i : 2 * i + 2]
@@ -467,9 +368,21 @@ def build_plan_nlp(
         wi = physics.flow_wrench(si, mu[i] * fn_i, lam[i], eps)
         resid = resid + ca.mtimes(Ji.T, wi)
         slips.append(si)
+        wrenches.append(wi)
+        fn_all.append(fn_i)
         slip_cost = slip_cost + physics.dissipation(si, 1.0, lam[i], eps)  # [mm/s]
+    if p.support is not None:
+        # The table does not move; its patch is fixed on the object and carries the weight
+        # and the fingers' normal forces.
+        sx, sy = (float(v) * MM for v in p.support.center)
+        Js = ca.DM([[1, 0, -sy], [0, 1, sx], [0, 0, 1]])
+        load = p.support.mu * (p.weight + sum(fn_all))
+        ws = physics.flow_wrench(-ca.mtimes(Js, vs), load, p.support.lam * MM, eps)
+        resid = resid + ca.mtimes(Js.T, ws)
+        wrenches.append(ws)
     rate = ca.vertcat(trans, vs[2], *[sl[:2] for sl in slips])
     physics_fn = ca.Function("physics", [xs, us, vs, eps], [rate, resid, slip_cost])
+    wrench_fn = ca.Function("contact_wrenches", [xs, us, vs, eps], [ca.horzcat(*wrenches).T])
 
     # NRB norm of the fingertip twists at a state for a helper twist h: minimised over h it is
     # the W-weighted distance of the fingertip motion from a rigid one.
@@ -503,8 +416,16 @@ def build_plan_nlp(
     k4, e4, _ = physics_fn(xk + hsym * k3, uk, v4[:, 3], eps)
     step = xk + hsym / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     speed2 = ca.vertcat(*[uk[2 * i] ** 2 + uk[2 * i + 1] ** 2 for i in range(n)])
-    # Per interval, in order: its equilibrium, its continuity, its fingertips' speeds.
-    local_g = ca.vertcat(e1, e2, e3, e4, x_next - step, speed2)
+    # The outline's rows at the interval's end (a rectangle is the contacts' box bounds).
+    inside = [
+        p.shape.inside_expr(x_next[3 + 2 * i : 5 + 2 * i] / MM, p.margin) * MM
+        for i in range(n)
+        if p.shape is not None
+    ]
+    n_inside = int(inside[0].numel()) if inside else 0
+    # Per interval, in order: its equilibrium, its continuity, its fingertips' speeds, the
+    # contacts inside the outline.
+    local_g = ca.vertcat(e1, e2, e3, e4, x_next - step, speed2, *inside)
     m = int(local_g.numel())
     if objective == "nrb":
         local_f = hsym * nrb_fn(xk, uk, hk)
@@ -530,12 +451,15 @@ def build_plan_nlp(
             ("equilibrium[{k}]", 12, 0.0, 0.0),
             ("continuity[{k}]", nx, 0.0, 0.0),
             *[(f"speed[{{k}},{i}]", 1, -np.inf, (p.max_speed * MM) ** 2) for i in range(n)],
+            *[(f"inside[{{k}},{i}]", n_inside, 0.0, np.inf) for i in range(n) if n_inside],
         ],
     )
     cost: Any = T if timed else ca.sum2(F)
-    add("goal_rotation", X[2, N] - theta_goal, 0, 0)
-    if contact_goal:
-        add("goal_contacts", X[3:, N] - cg, 0, 0)
+    if rotation_goal:
+        add("goal_rotation", X[2, N] - theta_goal, 0, 0)
+    if goal_fingers:
+        rows = [r for i in goal_fingers for r in (2 * i, 2 * i + 1)]
+        add("goal_contacts", X[[3 + r for r in rows], N] - cg[rows], 0, 0)
     if translation_goal:
         add("goal_translation", X[:2, N] - position_goal, 0, 0)
 
@@ -636,9 +560,25 @@ def build_plan_nlp(
         variables=var,
         constraints=con,
         build_time_s=time.perf_counter() - t_build,
-        contact_goal=contact_goal,
+        contact_goal=bool(goal_fingers),
         translation_goal=translation_goal,
+        rotation_goal=bool(rotation_goal),
+        goal_fingers=goal_fingers,
+        contact_wrenches=wrench_fn,
         derivatives=derivatives,
         _variants=built,
         _pending=pending,
     )
+
+
+def _goal_fingers(contact_goal: Any, n: int) -> tuple[int, ...]:
+    """The fingers whose final contacts are goals: all (``True``), none, or those listed."""
+    if isinstance(contact_goal, (bool, np.bool_)):
+        return tuple(range(n)) if contact_goal else ()
+    try:
+        fingers = tuple(int(i) for i in contact_goal)
+    except (TypeError, ValueError):
+        raise InputError("contact_goal", contact_goal, "True, False or finger indices") from None
+    if len(set(fingers)) != len(fingers) or not all(0 <= i < n for i in fingers):
+        raise InputError("contact_goal", list(fingers), f"distinct finger indices in 0..{n - 1}")
+    return tuple(sorted(fingers))

@@ -179,6 +179,16 @@ class Plan:
             ("position_tol", position_tol),
         ):
             positive_scalar(name, tol)
+        if "grasp" in self.problem:  # a user's grasp: re-simulated on the grasp itself
+            from .grasp_plan_check import verify_grasp_plan
+
+            return verify_grasp_plan(
+                self,
+                rotation_tol=rotation_tol,
+                contact_tol=contact_tol,
+                position_tol=position_tol,
+                rtol=rtol,
+            )
         from .nlp import MM
 
         pose = self.pose[0].copy()
@@ -252,10 +262,13 @@ class Plan:
                     "contact_body": self.contacts_body[:, i].tolist(),
                 }
             )
-        goal: dict[str, Any] = {"theta": float(self.goal["theta"])}
+        theta = self.goal.get("theta")
+        goal: dict[str, Any] = {"theta": None if theta is None else float(theta)}
         for key in ("contacts", "position"):
             value = self.goal.get(key)
             goal[key] = None if value is None else np.asarray(value, dtype=float).tolist()
+        if goal["contacts"] is not None:  # a finger without a contact goal: null
+            goal["contacts"] = [None if np.isnan(c).any() else c for c in goal["contacts"]]
         return {
             "format": FORMAT,
             "problem": self.problem,
@@ -360,8 +373,23 @@ def load_plan(path: str | Path) -> Plan | SpatialPlan:
             R = rotation_2d(pose[:, 2])
             cols["contact"].append(np.einsum("kji,kj->ki", R, position - pose[:, :2]))
     goal = need(doc, "goal", "")
-    theta = float(array(need(goal, "theta", "goal."), "goal.theta", ()))
+    problem = doc.get("problem", {}) if isinstance(doc.get("problem"), dict) else {}
+    of_grasp = "grasp" in problem  # a user's grasp: any combination of goals
+    theta: float | None = None
+    if not (of_grasp and goal.get("theta") is None):
+        theta = float(array(need(goal, "theta", "goal."), "goal.theta", ()))
     contacts, position = goal.get("contacts"), goal.get("position")
+    goal_contacts: NDArray[np.float64] | None = None
+    if contacts is not None and of_grasp and isinstance(contacts, list):
+        # null: a finger without a contact goal
+        if len(contacts) != len(fingers):
+            raise InputError(f"{path}: goal.contacts", len(contacts), f"{len(fingers)} entries")
+        goal_contacts = np.full((len(fingers), 2), np.nan)
+        for i, c in enumerate(contacts):
+            if c is not None:
+                goal_contacts[i] = array(c, f"goal.contacts[{i}]", (2,))
+    elif contacts is not None:
+        goal_contacts = array(contacts, "goal.contacts", (len(fingers), 2))
     return Plan(
         t=t,
         pose=pose,
@@ -376,12 +404,10 @@ def load_plan(path: str | Path) -> Plan | SpatialPlan:
         lam=np.asarray(cols["lam"]),
         goal={
             "theta": theta,
-            "contacts": None
-            if contacts is None
-            else array(contacts, "goal.contacts", (len(fingers), 2)),
+            "contacts": goal_contacts,
             "position": None if position is None else array(position, "goal.position", (2,)),
         },
-        problem=doc.get("problem", {}) if isinstance(doc.get("problem"), dict) else {},
+        problem=problem,
         objective=doc.get("objective", {}) if isinstance(doc.get("objective"), dict) else {},
         solver=doc.get("solver", {}) if isinstance(doc.get("solver"), dict) else {},
     )

@@ -35,6 +35,12 @@ class PlanarShape(ABC):
         """The margin ``g(p)`` [m] of a CasADi point ``(2,)``: > 0 inside, 0 on the edge."""
 
     @abstractmethod
+    def inside_expr(self, point: ca.SX, margin: float) -> ca.SX:
+        """Smooth rows, each ``>= 0`` exactly where ``g(p) >= margin`` holds for all of them
+        together: the margin's level set as constraints a solver can differentiate [m]
+        (a planner's "contacts kept ``margin`` inside")."""
+
+    @abstractmethod
     def outline(self, samples: int = 128) -> NDArray[np.float64]:
         """``(m, 2)`` points along the edge, counter-clockwise, first = last [m]."""
 
@@ -79,6 +85,14 @@ def _margin_map(shape: PlanarShape, n: int) -> ca.Function:
     return _MAPS[key]
 
 
+def _least(rows: ca.SX) -> ca.SX:
+    """The smallest of a column's rows (a polygon's margin: its nearest edge's distance)."""
+    out = rows[0]
+    for i in range(1, rows.numel()):
+        out = ca.fmin(out, rows[i])
+    return out
+
+
 def _length(name: str, value: Any) -> float:
     return positive_scalar(name, value)
 
@@ -101,7 +115,11 @@ class Rectangle(PlanarShape):
         object.__setattr__(self, "height", _length("height", self.height))
 
     def margin_expr(self, point: ca.SX) -> ca.SX:
-        return ca.fmin(self.width / 2 - ca.fabs(point[0]), self.height / 2 - ca.fabs(point[1]))
+        return _least(self.inside_expr(point, 0.0))
+
+    def inside_expr(self, point: ca.SX, margin: float) -> ca.SX:
+        hx, hy = self.width / 2 - margin, self.height / 2 - margin
+        return ca.vertcat(hx - point[0], hx + point[0], hy - point[1], hy + point[1])
 
     def outline(self, samples: int = 128) -> NDArray[np.float64]:
         hx, hy = self.width / 2, self.height / 2
@@ -131,6 +149,11 @@ class Disc(PlanarShape):
 
     def margin_expr(self, point: ca.SX) -> ca.SX:
         return self.radius - ca.sqrt(point[0] ** 2 + point[1] ** 2)
+
+    def inside_expr(self, point: ca.SX, margin: float) -> ca.SX:
+        # |p|² <= (R − m)², over 2(R − m): the distance inside near the edge, smooth at 0.
+        r = self.radius - margin
+        return (r**2 - point[0] ** 2 - point[1] ** 2) / (2.0 * r)
 
     def outline(self, samples: int = 128) -> NDArray[np.float64]:
         a = np.linspace(0.0, 2 * np.pi, samples + 1)
@@ -164,6 +187,13 @@ class Ellipse(PlanarShape):
     def margin_expr(self, point: ca.SX) -> ca.SX:
         rho = ca.sqrt((point[0] / self.a) ** 2 + (point[1] / self.b) ** 2)
         return min(self.a, self.b) * (1.0 - rho)
+
+    def inside_expr(self, point: ca.SX, margin: float) -> ca.SX:
+        # ρ² <= k², k = 1 − m / min(a, b): the margin's level set, smooth at the centre.
+        short = min(self.a, self.b)
+        k = 1.0 - margin / short
+        rho2 = (point[0] / self.a) ** 2 + (point[1] / self.b) ** 2
+        return short * (k**2 - rho2) / (2.0 * k)
 
     def outline(self, samples: int = 128) -> NDArray[np.float64]:
         t = np.linspace(0.0, 2 * np.pi, samples + 1)
@@ -220,15 +250,16 @@ class ConvexPolygon(PlanarShape):
         return n, np.sum(n * v, axis=1)
 
     def margin_expr(self, point: ca.SX) -> ca.SX:
+        return _least(self.inside_expr(point, 0.0))
+
+    def inside_expr(self, point: ca.SX, margin: float) -> ca.SX:
         normals, offsets = self._inward
-        dist = [
-            normals[i, 0] * point[0] + normals[i, 1] * point[1] - offsets[i]
-            for i in range(len(offsets))
-        ]
-        out = dist[0]
-        for d in dist[1:]:
-            out = ca.fmin(out, d)
-        return out
+        return ca.vertcat(
+            *[
+                normals[i, 0] * point[0] + normals[i, 1] * point[1] - offsets[i] - margin
+                for i in range(len(offsets))
+            ]
+        )
 
     def outline(self, samples: int = 128) -> NDArray[np.float64]:
         return np.vstack([self.vertices, self.vertices[:1]])

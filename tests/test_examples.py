@@ -21,7 +21,7 @@ PNG = b"\x89PNG\r\n\x1a\n"
 WRITES = {
     "simulate_card.py": ["card_summary.png"],
     "plan_card_rotation.py": ["plan_rotation.png", "plan_relocation.png"],
-    "own_grasp_from_file.py": ["my_grasp_summary.png", "my_grasp.csv"],
+    "own_grasp_from_file.py": ["my_grasp_summary.png", "my_grasp.csv", "my_grasp_plan.json"],
     "compare_qp_backends.py": ["qp_backends.png"],
     "replay_in_mujoco.py": ["mujoco_replay.png"],
 }

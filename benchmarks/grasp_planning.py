@@ -1,0 +1,210 @@
+"""Time to a verified plan for user grasps, with the card's own planner as the baseline.
+
+    python benchmarks/grasp_planning.py [--goals 4] [--knots 20]
+
+writes ``benchmarks/results/grasp_planning.{csv,md}``.
+
+1. **Reachable goals.** Three grasps (a 60 × 40 mm rectangle under three unequal fingers,
+   a hexagon under four on a table with a constant load, a disc under two), each simulated
+   under seeded random constant fingertip velocities for 1 s; the final state is the goal,
+   so it is reachable. Four goal kinds per motion: rotation, rotation + position, rotation
+   + finger 0's contact, and contacts only (rotation free). ``Planner(grasp).plan`` must
+   return a plan whose re-simulation (``plan.verification``) reaches every goal; the time
+   is the wall time of ``plan()`` (guess, solves, verification), one process, after a first
+   plan that builds and compiles the NLP.
+2. **Baseline, same run.** The thesis' card turned by −20°, −40°, −60°, −78.52°: by
+   ``CardPlanner`` (its own tuned routes) and by ``Planner`` on the card written as a grasp.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _report import stamp, write
+
+from planner import (
+    CardPlanner,
+    ConvexPolygon,
+    Disc,
+    Finger,
+    FingertipMotion,
+    Goal,
+    PlanarGrasp,
+    Planner,
+    PlannerError,
+    Rectangle,
+    Support,
+    simulate_grasp,
+)
+
+KINDS = ("rotation", "rotation+position", "rotation+contact", "contacts")
+
+
+def _grasps() -> dict[str, PlanarGrasp]:
+    still = FingertipMotion.constant([0.0, 0.0])
+    a = np.arange(6) * np.pi / 3
+
+    def finger(c: Any, mu: float, fn: float, lam: float) -> Finger:
+        return Finger(contact=c, mu=mu, fn=fn, lam=lam, motion=still)
+
+    return {
+        "rectangle, 3 fingers": PlanarGrasp(
+            shape=Rectangle(0.06, 0.04),
+            fingers=(
+                finger([0.0, 0.015], 0.8, 1.0, 3e-3),
+                finger([-0.02, -0.012], 0.6, 1.5, 2e-3),
+                finger([0.022, -0.01], 0.7, 0.8, 4e-3),
+            ),
+        ),
+        "hexagon on a table, 4 fingers": PlanarGrasp(
+            shape=ConvexPolygon(0.03 * np.stack([np.cos(a), np.sin(a)], -1)),
+            fingers=(
+                finger([0.015, 0.0], 0.9, 2.0, 3e-3),
+                finger([-0.012, 0.004], 0.7, 1.2, 2e-3),
+                finger([0.0, 0.015], 0.5, 1.0, 4e-3),
+                finger([0.002, -0.016], 0.8, 0.7, 2.5e-3),
+            ),
+            support=Support(mu=0.3, radius=0.01),
+            mass=0.05,
+            external_wrench=[0.05, 0.0, 0.0],
+        ),
+        "disc, 2 fingers": PlanarGrasp(
+            shape=Disc(0.025),
+            fingers=(finger([0.01, 0.0], 0.9, 2.0, 3e-3), finger([-0.012, 0.002], 0.6, 1.0, 2e-3)),
+        ),
+    }
+
+
+def _goal(kind: str, tr: Any) -> Goal:
+    theta, position, contacts = float(tr.pose[-1, 2]), tr.pose[-1, :2], tr.contacts_body[-1]
+    if kind == "rotation":
+        return Goal(rotation=theta)
+    if kind == "rotation+position":
+        return Goal(rotation=theta, position=position)
+    if kind == "rotation+contact":
+        return Goal(rotation=theta, contacts={0: contacts[0]})
+    return Goal(contacts=dict(enumerate(contacts)))
+
+
+def _timed(planner: Any, *args: Any, **kw: Any) -> tuple[float, bool, str]:
+    t0 = time.perf_counter()
+    try:
+        plan = planner.plan(*args, **kw)
+    except PlannerError as exc:
+        return time.perf_counter() - t0, False, str(exc).split(" (solver")[0][:80]
+    ok = plan.verification is not None and plan.verification.ok
+    return time.perf_counter() - t0, ok, ""
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--goals", type=int, default=4, help="random motions per grasp")
+    parser.add_argument("--knots", type=int, default=20)
+    args = parser.parse_args()
+    rng = np.random.default_rng(7)
+    rows, lines_by_kind = [], {k: [] for k in KINDS}
+    for g_index, (name, base) in enumerate(_grasps().items()):
+        planner = Planner(base, knots=args.knots, max_speed=0.012)
+        planner.plan(Goal(rotation=float(base.pose[2]) + 0.05))  # builds and compiles
+        done = 0
+        while done < args.goals:
+            speeds = rng.uniform(-4e-3, 4e-3, (base.n_fingers, 2))
+            fingers = tuple(
+                dataclasses.replace(f, motion=FingertipMotion.constant(v))
+                for f, v in zip(base.fingers, speeds, strict=True)
+            )
+            try:
+                tr = simulate_grasp(dataclasses.replace(base, fingers=fingers), 1.0)
+            except PlannerError:
+                continue
+            if tr.termination != "end of the motion":
+                continue
+            done += 1
+            for k_index, kind in enumerate(KINDS):
+                print(f"{name}, motion {done}, {kind} ...", file=sys.stderr)
+                seconds, ok, why = _timed(planner, _goal(kind, tr), duration=1.0)
+                rows.append([0, g_index, done, k_index, seconds, float(ok)])
+                lines_by_kind[kind].append((name, seconds, ok, why))
+    from planner.problems import card as card_problem
+
+    card = card_problem.make()
+    as_grasp = PlanarGrasp(
+        shape=Rectangle(card.width, card.height),
+        fingers=tuple(
+            Finger(
+                contact=[0.0, y],
+                mu=card.mu,
+                fn=card.fn,
+                lam=card.lam,
+                motion=FingertipMotion.constant([0.0, 0.0]),
+            )
+            for y in (card.y0, -card.y0)
+        ),
+    )
+    card_planner, grasp_planner = (
+        CardPlanner(knots=args.knots),
+        Planner(as_grasp, knots=args.knots, max_speed=3 * card.v),
+    )
+    card_planner.plan(np.radians(-10.0))
+    grasp_planner.plan(Goal(rotation=np.radians(-10.0)))
+    baseline = []
+    for turn in (-20.0, -40.0, -60.0, -78.52):
+        print(f"the card, {turn}° ...", file=sys.stderr)
+        a = _timed(card_planner, np.radians(turn), warm=False)
+        b = _timed(grasp_planner, Goal(rotation=np.radians(turn)))
+        baseline.append((turn, a, b))
+        rows.append([1, 0, 0, turn, a[0], float(a[1])])
+        rows.append([1, 1, 0, turn, b[0], float(b[1])])
+    lines = [
+        "# Time to a verified plan: user grasps, and the card's own planner as the baseline",
+        "",
+        stamp(["numpy", "scipy", "casadi"]),
+        "",
+        f"`Planner(grasp, knots={args.knots}).plan(goal, duration=1 s)` for goals reachable by "
+        f"construction ({args.goals} seeded random constant-velocity motions of 1 s per grasp, "
+        "up to 4 mm/s; the final state is the goal); wall time of `plan()` including its "
+        "verification by re-simulation, after one plan that built the NLP. 'Verified' counts "
+        "plans returned with `verification.ok`; every other call raised `PlanningError`.",
+        "",
+        "| goal | grasp | verified | median s (verified) | max s |",
+        "|---|---|---|---|---|",
+    ]
+    for kind in KINDS:
+        for name in _grasps():
+            got = [(s, ok) for n, s, ok, _ in lines_by_kind[kind] if n == name]
+            good = [s for s, ok in got if ok]
+            median = f"{np.median(good):.2f}" if good else "–"
+            lines.append(
+                f"| {kind} | {name} | {len(good)}/{len(got)} | {median} | "
+                f"{max(s for s, _ in got):.2f} |"
+            )
+    lines += [
+        "",
+        "## Baseline: the card turned, `CardPlanner` (cold) against `Planner` on the card "
+        "as a grasp",
+        "",
+        "| turn | CardPlanner [s] | verified | Planner [s] | verified |",
+        "|---|---|---|---|---|",
+    ]
+    for turn, a, b in baseline:
+        lines.append(f"| {turn:g}° | {a[0]:.2f} | {a[1]} | {b[0]:.2f} | {b[1]} |")
+    csv, md = write(
+        "grasp_planning",
+        ["part", "grasp_or_planner", "motion", "kind_or_turn_deg", "seconds", "verified"],
+        rows,
+        "\n".join(lines) + "\n",
+    )
+    print(f"wrote {csv} and {md}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()

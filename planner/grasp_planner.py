@@ -1,0 +1,446 @@
+"""Plan-to-goal for any planar grasp: ``Planner(grasp).plan(Goal(...))``.
+
+The grasp (:class:`~planner.grasp.PlanarGrasp`: any outline, fingers of their own μ, f_n
+and λ, a support, a constant load) becomes the NLP of :mod:`planner.nlp`, built once per
+kind of goal and re-solved for each goal. A plan is found by one explicit route:
+
+1. the goal is checked against what the grasp can reach at all (:mod:`planner.reachability`);
+   an unreachable goal is refused at once, with the reason and what would make it reachable;
+2. the initial guess is the grasp *simulated* (:func:`planner.simulate_grasp.simulate_grasp`)
+   under the fingertip velocities that would carry the object and its contacts to the goal
+   along straight lines: a physical motion, near the goal where the fingers can drive it;
+3. the NLP is solved down the smoothing homotopy (the contacts' dissipation smoothed by ε,
+   :data:`SMOOTHING`), each stage from the last one's solution;
+4. if no stage sequence converges and the duration was not given, longer motions
+   (:data:`LONGER`) are tried the same way, within the time budget;
+5. the plan is re-simulated by the converged simulator on the grasp itself
+   (:meth:`planner.plan.Plan.verify`) and returned only if it reaches every goal it states.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._validation import finite_array, finite_scalar, positive_scalar
+from .exceptions import InputError, LoadNotHeldError, PlanningError, SolverError
+from .grasp import FingertipMotion, PlanarGrasp
+from .grasp_file import grasp_to_dict
+from .nlp import MM, OBJECTIVES, PlanNLP, build_plan_nlp
+from .plan import Plan, solver_summary
+from .plan_problem import PlanarPlanProblem
+from .reachability import check_reachable
+
+__all__ = ["LONGER", "SMOOTHING", "Goal", "Planner"]
+
+log = logging.getLogger(__name__)
+
+#: The homotopy's smoothings of the contacts' dissipation [m/s], first to last.
+SMOOTHING = (3e-4, 3e-5, 3e-6)
+#: Durations tried after the first fails, as multiples of it (only when none was given).
+LONGER = (2.0, 4.0)
+
+
+@dataclass(frozen=True)
+class Goal:
+    """Where a planar plan must end; any combination of the three, at least one.
+
+    Args:
+        rotation: The object's final orientation θ [rad], world frame, counter-clockwise
+            (absolute: the grasp's initial θ is ``grasp.pose[2]``).
+        position: ``(x, y)`` the object's final origin [m], world frame.
+        contacts: ``{finger index: (x, y)}`` final contact points in the object frame [m];
+            fingers not named end where the motion leaves them.
+    """
+
+    rotation: float | None = None
+    position: Any = None
+    contacts: Mapping[int, Any] | None = None
+
+    def checked(self, n: int) -> Goal:
+        """The goal with its values checked for ``n`` fingers (arrays as floats)."""
+        rotation = None if self.rotation is None else finite_scalar("goal.rotation", self.rotation)
+        position = None
+        if self.position is not None:
+            position = finite_array("goal.position", self.position)
+            if position.shape != (2,):
+                raise InputError("goal.position", self.position, "(x, y) [m], world frame")
+        contacts = None
+        if self.contacts is not None:
+            if not isinstance(self.contacts, Mapping) or not self.contacts:
+                raise InputError(
+                    "goal.contacts", self.contacts, "a non-empty {finger index: (x, y) [m]}"
+                )
+            contacts = {}
+            for key, value in self.contacts.items():
+                if isinstance(key, bool) or not isinstance(key, (int, np.integer)):
+                    raise InputError("goal.contacts", key, f"finger indices 0..{n - 1}")
+                if not 0 <= int(key) < n:
+                    raise InputError("goal.contacts", int(key), f"finger indices 0..{n - 1}")
+                point = finite_array(f"goal.contacts[{key}]", value)
+                if point.shape != (2,):
+                    raise InputError(f"goal.contacts[{key}]", value, "(x, y) [m], object frame")
+                contacts[int(key)] = point
+        if rotation is None and position is None and contacts is None:
+            raise InputError("goal", "nothing", "a rotation, a position or contact points")
+        return Goal(rotation, position, contacts)
+
+    @property
+    def fingers(self) -> tuple[int, ...]:
+        """The fingers whose final contacts are goals, in order."""
+        return tuple(sorted(self.contacts)) if self.contacts else ()
+
+
+class Planner:
+    """Plans fingertip motions that bring a planar grasp to a goal, built once per kind of
+    goal and re-solved for many.
+
+    Args:
+        grasp: The object, fingers, support and load, at the motion's start (the fingers'
+            prescribed motions are not used).
+        knots: Number of intervals ``N`` of the plan (its controls are held over each).
+        objective: ``"nrb"`` (the weighted NRB norm: the least wasted sliding; default),
+            ``"slip"``, ``"effort"`` or ``"time"``, as :func:`planner.nlp.build_plan_nlp`.
+        max_speed: Largest fingertip speed [m/s] (default: 3 times the grasp's fastest
+            prescribed fingertip, or 0.02 m/s where none moves).
+        allow_spin: Whether the fingertips may spin (their spin rates become controls).
+        max_spin: Largest spin rate [rad/s] when they may.
+        margin: Contacts stay this far inside the outline [m].
+        time_limit: The plan's time budget [s]: no solve starts after it, and each is capped
+            at it.
+    """
+
+    def __init__(
+        self,
+        grasp: PlanarGrasp,
+        *,
+        knots: int = 20,
+        objective: str = "nrb",
+        max_speed: float | None = None,
+        allow_spin: bool = False,
+        max_spin: float = 1.0,
+        margin: float = 0.5e-3,
+        time_limit: float = 60.0,
+    ) -> None:
+        if not isinstance(grasp, PlanarGrasp):
+            raise InputError("grasp", type(grasp).__name__, "a PlanarGrasp")
+        if isinstance(knots, bool) or not isinstance(knots, int) or not 2 <= knots <= 2000:
+            raise InputError("knots", knots, "an integer in 2..2000")
+        if not isinstance(objective, str) or objective not in OBJECTIVES:
+            raise InputError("objective", objective, f"one of {', '.join(OBJECTIVES)}")
+        if max_speed is None:
+            fastest = max(
+                (
+                    float(np.max(np.linalg.norm(f.motion.twists[:, :2], axis=1), initial=0.0))
+                    for f in grasp.fingers
+                ),
+                default=0.0,
+            )
+            max_speed = 3.0 * fastest if fastest > 0 else 0.02
+        self.grasp = grasp
+        self.knots = knots
+        self.objective = objective
+        self.time_limit = positive_scalar("time_limit", time_limit)
+        self.problem = PlanarPlanProblem.from_grasp(
+            grasp, max_speed=max_speed, allow_spin=allow_spin, max_spin=max_spin, margin=margin
+        )
+        self._nlps: dict[tuple[bool, bool, tuple[int, ...], str], PlanNLP] = {}
+
+    # --- building ------------------------------------------------------------------------------
+
+    def nlp(self, goal: Goal, objective: str | None = None) -> PlanNLP:
+        """The NLP for this kind of goal and ``objective`` (default: the planner's), built on
+        first use, then kept."""
+        goal = goal.checked(self.problem.n_contacts)
+        objective = self.objective if objective is None else objective
+        key = (goal.rotation is not None, goal.position is not None, goal.fingers, objective)
+        if key not in self._nlps:
+            log.info("building the plan NLP (%d intervals, %s) ...", self.knots, objective)
+            self._nlps[key] = build_plan_nlp(
+                self.problem,
+                self.knots,
+                objective=objective,
+                rotation_goal=key[0],
+                translation_goal=key[1],
+                contact_goal=key[2],
+                solver_options={"ipopt.max_wall_time": self.time_limit},
+            )
+        return self._nlps[key]
+
+    # --- planning ------------------------------------------------------------------------------
+
+    def plan(self, goal: Goal, *, duration: float | None = None, verify: bool = True) -> Plan:
+        """A verified plan that reaches ``goal``.
+
+        Args:
+            goal: Where the motion must end.
+            duration: Length of the motion [s] (default: twice the time the straight-line
+                motion to the goal takes at the largest fingertip speed, at least 1 s; then
+                :data:`LONGER` times that if no motion that long is found).
+            verify: Re-simulate and refuse a plan that does not reach its goal (default;
+                keep it on).
+
+        Raises:
+            InputError: A bad goal or duration (named).
+            PlanningError: The goal cannot be reached (with the reason, before any solve),
+                or no verified plan was found within the time budget (with the solver's
+                status and worst constraint).
+        """
+        start = time.perf_counter()
+        goal = goal.checked(self.problem.n_contacts)
+        check_reachable(self.grasp, self.problem, goal)
+        nlp = self.nlp(goal)
+        if duration is None:
+            base = self._default_duration(goal)
+            durations = [base, *(base * f for f in LONGER)]
+        else:
+            durations = [positive_scalar("duration", duration)]
+        raw: dict[str, Any] = {}
+        failures: list[str] = []
+        for T in durations:
+            if time.perf_counter() - start > self.time_limit:
+                failures.append(f"the time budget ({self.time_limit:g} s) ran out")
+                break
+            log.info("planning a %.3g s motion ...", T)
+            ends = _goal_pose(self.problem, goal), _goal_contacts(self.problem, goal)
+            pose_g, contacts_g = ends[0].copy(), ends[1].copy()
+            initial, reached = self._guess(nlp, pose_g, contacts_g, T)
+            raw = self._homotopy(nlp, goal, T, initial, start)
+            free = _free_parts(goal, self.problem.n_contacts)
+            if not raw.get("success") and free and reached is not None:
+                # The goal leaves parts free: aim the straight lines at where the first
+                # guess's motion took them instead of where they started.
+                log.info("a second start, aimed where the first guess's motion went ...")
+                pose_r, contacts_r = reached
+                pose_g[free["pose"]] = pose_r[free["pose"]]
+                contacts_g[free["contacts"]] = contacts_r[free["contacts"]]
+                initial, _ = self._guess(nlp, pose_g, contacts_g, T)
+                raw = self._homotopy(nlp, goal, T, initial, start)
+            if not raw.get("success") and self.objective != "effort":
+                # The least-effort motion to the same goal is the better-conditioned problem:
+                # solved first, it starts the planner's own objective at the last smoothing.
+                log.info("a third start, from the least-effort motion to the goal ...")
+                effort = self.nlp(goal, "effort")
+                first = self._homotopy(effort, goal, T, self._guess(effort, *ends, T)[0], start)
+                if first.get("success"):
+                    raw = self._homotopy(nlp, goal, T, first["arrays"], start, SMOOTHING[-1:])
+            if not raw.get("success"):
+                failures.append(f"{T:.3g} s: {raw.get('status')}")
+                continue
+            plan = self._plan_of(nlp, raw, goal, T)
+            if not verify:
+                return plan
+            check = plan.verify()
+            if check.ok:
+                return dataclasses.replace(plan, verification=check)
+            failures.append(f"{T:.3g} s: planned, but the re-simulation missed the goal")
+        raise PlanningError(
+            "the planner found no verified motion to the goal (" + "; ".join(failures) + ")",
+            status=str(raw.get("status", "not solved")),
+            worst_violation=float(raw.get("worst_violation", np.nan)),
+            worst_constraint=str(raw.get("worst_constraint", "")),
+        )
+
+    def _default_duration(self, goal: Goal) -> float:
+        """Twice the straight-line motion's time at the largest speed, at least 1 s [s]."""
+        ends = _goal_pose(self.problem, goal), _goal_contacts(self.problem, goal)
+        path = _straight_path(self.problem, *ends, np.linspace(0.0, 1.0, 65))
+        travel = np.sum(np.linalg.norm(np.diff(path, axis=0), axis=-1), axis=0)
+        return max(1.0, 2.0 * float(np.max(travel)) / self.problem.max_speed)
+
+    def _homotopy(
+        self,
+        nlp: PlanNLP,
+        goal: Goal,
+        T: float,
+        initial: dict[str, Any],
+        start: float,
+        stages: tuple[float, ...] = SMOOTHING,
+    ) -> dict[str, Any]:
+        """The NLP solved down ``stages`` (smoothings [m/s]), each from the last one's
+        solution; no stage starts after the time budget."""
+        raw: dict[str, Any] = {"success": False, "status": "time budget spent"}
+        multipliers = None
+        total, iterations = 0.0, 0
+        for k, eps in enumerate(stages):
+            if time.perf_counter() - start > self.time_limit:
+                break
+            log.info("homotopy stage %d of %d (smoothing %.0e m/s)", k + 1, len(stages), eps)
+            try:
+                raw = nlp.solve(
+                    0.0 if goal.rotation is None else goal.rotation,
+                    T,
+                    contacts_goal=_goal_contacts(self.problem, goal) if goal.fingers else None,
+                    position_goal=goal.position,
+                    initial=initial,
+                    multipliers=multipliers,
+                    smoothing=eps,
+                    warm_start=multipliers is not None,
+                    loose=True,
+                )
+            except SolverError as exc:
+                raw = {"success": False, "status": str(exc)}
+                break
+            total += raw["solve_time_s"]
+            iterations += max(raw["iterations"], 0)
+            if not raw["success"] and k == 0:
+                break  # a first stage that fails has started badly
+            initial, multipliers = raw["arrays"], (raw["lam_x"], raw["lam_g"])
+        return {**raw, "solve_time_s": total, "iterations": iterations}
+
+    def _guess(
+        self,
+        nlp: PlanNLP,
+        pose_g: NDArray[np.float64],
+        contacts_g: NDArray[np.float64],
+        T: float,
+    ) -> tuple[dict[str, NDArray[np.float64]], Any]:
+        """The grasp simulated under the fingertip velocities that would carry the object to
+        ``pose_g`` and the contacts to ``contacts_g`` along straight lines: the NLP's initial
+        guess (scaled arrays) and the simulation's final ``(pose, contacts)`` (``None`` where
+        it failed)."""
+        p, N = self.problem, nlp.knots
+        knots = _straight_path(p, pose_g, contacts_g, np.linspace(0.0, 1.0, N + 1))
+        velocity = np.diff(knots, axis=0) / (T / N)  # (N, n, 2) [m/s, world]
+        speed = np.linalg.norm(velocity, axis=-1, keepdims=True)
+        velocity = velocity * np.minimum(1.0, 0.9 * p.max_speed / np.maximum(speed, 1e-300))
+        starts = np.linspace(0.0, T, N + 1)[:-1]
+        fingers = tuple(
+            dataclasses.replace(
+                f,
+                motion=FingertipMotion.piecewise(
+                    starts, np.column_stack([velocity[:, i], np.zeros(N)])
+                ),
+            )
+            for i, f in enumerate(self.grasp.fingers)
+        )
+        from .simulate_grasp import simulate_grasp
+
+        grasp = dataclasses.replace(self.grasp, fingers=fingers)
+        try:
+            tr = simulate_grasp(grasp, T, rtol=1e-6, on_grasp_loss="stop")
+        except (LoadNotHeldError, SolverError, InputError):
+            tr = None
+        times = np.linspace(0.0, T, N + 1)
+        reached = None
+        if tr is None or tr.t.size < 2:
+            pose = np.tile(np.asarray(p.pose), (N + 1, 1))
+            contacts = np.tile(p.contacts_body, (N + 1, 1, 1))
+            twist = np.zeros((N, 3))
+        else:
+            reached = (np.array(tr.pose[-1]), np.array(tr.contacts_body[-1]))
+
+            def at(values: NDArray[np.float64]) -> NDArray[np.float64]:
+                flat = values.reshape(len(tr.t), -1)
+                cols = [np.interp(times, tr.t, flat[:, j]) for j in range(flat.shape[1])]
+                return np.stack(cols, 1)
+
+            pose = at(tr.pose)
+            contacts = at(tr.contacts_body).reshape(N + 1, -1, 2)
+            twist = at(tr.object_twist)[:-1]
+        X = np.column_stack([pose[:, :2] * MM, pose[:, 2], contacts.reshape(N + 1, -1) * MM]).T
+        U = np.vstack([(velocity.reshape(N, -1) * MM).T, np.zeros((p.n_spin, N))])
+        Vk = np.column_stack([twist[:, :2] * MM, twist[:, 2]]).T
+        guess = {
+            "X": X,
+            "U": U,
+            "V": np.repeat(Vk, 4, axis=1),
+            "H": Vk,
+            "T": np.array([[T if nlp.objective == "time" else 0.0]]),
+        }
+        return guess, reached
+
+    def _plan_of(self, nlp: PlanNLP, raw: dict[str, Any], goal: Goal, T: float) -> Plan:
+        """The plan of a raw solution, its wrenches from the NLP's own physics."""
+        a = raw["arrays"]
+        p = self.problem
+        n, N = p.n_contacts, nlp.knots
+        X, U, V = a["X"], a["U"], a["V"]
+        if nlp.objective == "time":
+            T = float(a["T"][0, 0])
+        controls = nlp.split_controls(U)
+        pose = np.column_stack([X[0] / MM, X[1] / MM, X[2]])
+        eps = SMOOTHING[-1] * MM
+        wrench = np.stack(
+            [nlp.contact_wrenches(X[:, k], U[:, k], V[:, 4 * k], eps).full()[:n] for k in range(N)]
+        )  # (N, n, 3) object frame [N, N, N·mm]
+        c, s = np.cos(pose[:N, 2])[:, None], np.sin(pose[:N, 2])[:, None]
+        force = np.stack(
+            [c * wrench[..., 0] - s * wrench[..., 1], s * wrench[..., 0] + c * wrench[..., 1]], -1
+        )
+        contacts_goal = np.full((n, 2), np.nan)
+        for i, point in (goal.contacts or {}).items():
+            contacts_goal[i] = point
+        V1 = V[:, ::4].T
+        return Plan(
+            t=np.linspace(0.0, T, N + 1),
+            pose=pose,
+            contacts_body=(X[3:].T / MM).reshape(N + 1, n, 2),
+            velocity=(controls["velocity"].T / MM).reshape(N, n, 2),
+            spin=controls["spin"].T if p.allow_spin else np.zeros((N, n)),
+            normal_force=np.tile(p.fn, (N, 1)),
+            force=force,
+            moment=wrench[..., 2] / MM,
+            object_twist=np.column_stack([V1[:, :2] / MM, V1[:, 2]]),
+            mu=p.mu.copy(),
+            lam=p.lam.copy(),
+            goal={
+                "theta": goal.rotation,
+                "contacts": contacts_goal if goal.contacts else None,
+                "position": goal.position,
+            },
+            problem={"name": p.name, "parameters": {}, "grasp": grasp_to_dict(self.grasp)},
+            objective={"name": nlp.objective, "value": raw["f"]},
+            solver=solver_summary(raw, nlp),
+        )
+
+
+def _free_parts(goal: Goal, n: int) -> dict[str, NDArray[np.bool_]]:
+    """Which pose entries ``(x, y, θ)`` and which fingers' contacts the goal leaves free
+    (empty if none)."""
+    pose = np.array([goal.position is None] * 2 + [goal.rotation is None])
+    contacts = np.array([i not in (goal.contacts or {}) for i in range(n)])
+    return {"pose": pose, "contacts": contacts} if pose.any() or contacts.any() else {}
+
+
+def _goal_pose(p: PlanarPlanProblem, goal: Goal) -> NDArray[np.float64]:
+    """The goal's final pose, the start's where the goal leaves a part free."""
+    pose = np.array(p.pose, dtype=float)
+    if goal.position is not None:
+        pose[:2] = goal.position
+    if goal.rotation is not None:
+        pose[2] = goal.rotation
+    return pose
+
+
+def _goal_contacts(p: PlanarPlanProblem, goal: Goal) -> NDArray[np.float64]:
+    """``(n, 2)`` the goal's final contacts, the start's for fingers it leaves free [m]."""
+    contacts = np.array(p.contacts_body, dtype=float)
+    for i, point in (goal.contacts or {}).items():
+        contacts[i] = point
+    return contacts
+
+
+def _straight_path(
+    p: PlanarPlanProblem,
+    pose_goal: NDArray[np.float64],
+    contacts_goal: NDArray[np.float64],
+    fractions: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """``(m, n, 2)`` the fingertips' world positions along straight lines in pose and in
+    contact points, at ``fractions`` of the way [m]."""
+    pose0, c0 = np.asarray(p.pose, dtype=float), np.asarray(p.contacts_body, dtype=float)
+    f = fractions[:, None]
+    pose = pose0 + f * (pose_goal - pose0)
+    contacts = c0 + fractions[:, None, None] * (contacts_goal - c0)
+    cos, sin = np.cos(pose[:, 2])[:, None], np.sin(pose[:, 2])[:, None]
+    x = pose[:, None, 0] + cos * contacts[..., 0] - sin * contacts[..., 1]
+    y = pose[:, None, 1] + sin * contacts[..., 0] + cos * contacts[..., 1]
+    return np.stack([x, y], -1)
