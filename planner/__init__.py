@@ -13,7 +13,8 @@ What a user needs is here, at the top level (SI units throughout: m, N, N·m, s,
   :func:`simulate_planar_motion`, :func:`simulate_hemi_ellipsoid`); one instant by
   :func:`solve_instant` of a :class:`MotionInstant`; the results :class:`PlanarTrajectory`
   and :class:`SpatialGraspTrajectory`.
-- **Planning**: :class:`Planner` plans any planar grasp to a :class:`Goal` (refusing an
+- **Planning**: :class:`Planner` plans any planar grasp to a
+  :class:`~planner.grasp_planner.Goal` (refusing an
   unreachable one with :class:`UnreachableGoalError`); :class:`CardPlanner` and
   :class:`HemiEllipsoidPlanner` plan the thesis' set-ups. Each returns a verified
   :class:`Plan` or :class:`SpatialPlan`; :func:`load_plan` reads either back.

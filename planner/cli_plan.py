@@ -320,7 +320,11 @@ def _run_verify(args: argparse.Namespace) -> int:
     if np.isfinite(check.objective):
         print(
             f"  objective {plan.objective.get('name')}: {plan.objective.get('value', np.nan):.6g}"
-            f" as planned, {check.objective:.6g} re-simulated, "
-            f"{check.goal_corrected_objective:.6g} referred to the goal"
+            f" as planned, {check.objective:.6g} re-simulated"
+            + (
+                f", {check.goal_corrected_objective:.6g} referred to the goal"
+                if np.isfinite(check.goal_corrected_objective)
+                else ""  # the plan holds no goal sensitivity to refer it with
+            )
         )
     return 0 if check.ok else 1

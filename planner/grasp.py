@@ -218,7 +218,7 @@ class Finger(FingerLaw):
         mu: Friction coefficient [-], >= 0 (0: a frictionless contact, which transmits
             nothing and slides freely).
         fn: Normal force [N], > 0.
-        motion: The fingertip's prescribed motion.
+        motion: The fingertip's prescribed motion (default: still; a planner ignores it).
         lam: λ = m_max / (μ f_n) of the elliptic limit surface [m], >= 0 (0: a hard finger).
             Not with ``pressure``.
         pressure: A pressure model (:class:`~planner.friction.PowerLawPressure`, with this
@@ -228,7 +228,7 @@ class Finger(FingerLaw):
     contact: NDArray[np.float64]
     mu: float
     fn: float
-    motion: FingertipMotion
+    motion: FingertipMotion = field(default_factory=lambda: FingertipMotion.constant([0.0, 0.0]))
     lam: float | None = None
     pressure: PowerLawPressure | None = None
 

@@ -89,7 +89,9 @@ class Goal:
                     raise InputError(f"goal.contacts[{key}]", value, "(x, y) [m], object frame")
                 contacts[int(key)] = point
         if rotation is None and position is None and contacts is None:
-            raise InputError("goal", "nothing", "a rotation, a position or contact points")
+            raise InputError(
+                "goal", "Goal() with no part", "a rotation, a position or contact points"
+            )
         return Goal(rotation, position, contacts)
 
     @property

@@ -63,7 +63,8 @@ from .transcription import (
     run_nlp_solver,
 )
 
-__all__ = ["OBJECTIVES", "PlanNLP", "PlanarPlanProblem", "build_plan_nlp"]
+# PlanarPlanProblem (planner.plan_problem) is still importable from here.
+__all__ = ["OBJECTIVES", "PlanNLP", "build_plan_nlp"]
 
 OBJECTIVES = ("effort", "nrb", "slip", "time")
 MM = 1e3

@@ -41,7 +41,7 @@ from ..exceptions import InputError, UnknownNameError
 from ..io import atomic_write_text
 from ..qp import _quiet_stdout
 from .nlp_report import headline, render_markdown, summarise
-from .nlp_sets import GOAL_SETS, Goal, GoalSet, NLPMethod, Outcome, Runner, default_methods
+from .nlp_sets import GOAL_SETS, GoalSet, NLPGoal, NLPMethod, Outcome, Runner, default_methods
 from .qp import _load
 from .report import write_table_csv
 from .sweep import run_sweep, sweep_label
@@ -220,7 +220,7 @@ def _methods(preset: NLPBenchSettings, methods: Sequence[NLPMethod] | None) -> l
 
 def _row(
     goal_set: GoalSet,
-    goal: Goal,
+    goal: NLPGoal,
     knots: int,
     start: str,
     method: NLPMethod,
@@ -270,7 +270,7 @@ def _row(
 def _unit(
     method: NLPMethod,
     goal_set: GoalSet,
-    goals: Sequence[Goal],
+    goals: Sequence[NLPGoal],
     knots: int,
     repeats: int = 1,
     repeat_budget_s: float = 1.0,
@@ -333,7 +333,7 @@ def _timed(runner: Runner, goal: tuple[float, Any], repeats: int, budget_s: floa
     return replace(first, solve_s=float(np.median(solve)), nlp_s=float(np.median(nlp)))
 
 
-def _goals(preset: NLPBenchSettings, goal_set: GoalSet) -> Sequence[Goal]:
+def _goals(preset: NLPBenchSettings, goal_set: GoalSet) -> Sequence[NLPGoal]:
     return goal_set.goals[: preset.set_goals.get(goal_set.name, preset.goals_per_set)]
 
 

@@ -19,8 +19,8 @@ from ..exceptions import PlannerError
 
 __all__ = [
     "GOAL_SETS",
-    "Goal",
     "GoalSet",
+    "NLPGoal",
     "NLPMethod",
     "Outcome",
     "Runner",
@@ -31,7 +31,7 @@ __all__ = [
 
 
 @dataclass(frozen=True)
-class Goal:
+class NLPGoal:
     """One goal and its neighbour.
 
     Attributes:
@@ -67,7 +67,7 @@ class GoalSet:
 
     name: str
     problem: str
-    goals: tuple[Goal, ...]
+    goals: tuple[NLPGoal, ...]
     planner: dict[str, Any] = field(default_factory=dict)
     duration: float | None = None
     max_knots: int = 400
@@ -95,7 +95,7 @@ GOAL_SETS: dict[str, GoalSet] = {
             "card-rotation",
             "card",
             tuple(
-                Goal(
+                NLPGoal(
                     f"{d:g}deg",
                     _deg(d),
                     None,
@@ -110,14 +110,14 @@ GOAL_SETS: dict[str, GoalSet] = {
             "card-rotation-contacts",
             "card",
             (
-                Goal(
+                NLPGoal(
                     "-30deg c(3,15)mm",
                     _deg(-30),
                     _c(0.003, 0.015),
                     (_deg(-35), _c(0.003, 0.015)),
                     (_deg(-30 + TRACK_DEG), _c(0.003, 0.015)),
                 ),
-                Goal(
+                NLPGoal(
                     "-60deg c(6,18)mm",
                     _deg(-60),
                     _c(0.006, 0.018),
@@ -132,7 +132,7 @@ GOAL_SETS: dict[str, GoalSet] = {
             "card-held-still",
             "card",
             (
-                Goal(
+                NLPGoal(
                     "0deg c(3,18)mm",
                     0.0,
                     _c(0.003, 0.018),
@@ -148,8 +148,8 @@ GOAL_SETS: dict[str, GoalSet] = {
             "hemi",
             "hemi",
             (
-                Goal("-20deg h25mm", _deg(-20), [0.025] * 3, (_deg(-25), [0.025] * 3)),
-                Goal(
+                NLPGoal("-20deg h25mm", _deg(-20), [0.025] * 3, (_deg(-25), [0.025] * 3)),
+                NLPGoal(
                     "-30deg h(30,20,25)mm",
                     _deg(-30),
                     [0.03, 0.02, 0.025],
