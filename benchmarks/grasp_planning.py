@@ -1,6 +1,6 @@
 """Time to a verified plan for user grasps, with the card's own planner as the baseline.
 
-    python benchmarks/grasp_planning.py [--goals 4] [--knots 20]
+    python benchmarks/grasp_planning.py [--goals 6] [--knots 20]
 
 writes ``benchmarks/results/grasp_planning.{csv,md}``.
 
@@ -95,19 +95,20 @@ def _goal(kind: str, tr: Any) -> Goal:
     return Goal(contacts=dict(enumerate(contacts)))
 
 
-def _timed(planner: Any, *args: Any, **kw: Any) -> tuple[float, bool, str]:
+def _timed(planner: Any, *args: Any, **kw: Any) -> tuple[float, bool, str, bool]:
+    """Seconds, verified, why not, and whether the plan is an optimum of its NLP."""
     t0 = time.perf_counter()
     try:
         plan = planner.plan(*args, **kw)
     except PlannerError as exc:
-        return time.perf_counter() - t0, False, str(exc).split(" (solver")[0][:80]
+        return time.perf_counter() - t0, False, str(exc).split(" (solver")[0][:80], False
     ok = plan.verification is not None and plan.verification.ok
-    return time.perf_counter() - t0, ok, ""
+    return time.perf_counter() - t0, ok, "", bool(plan.solver.get("optimal", True))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--goals", type=int, default=4, help="random motions per grasp")
+    parser.add_argument("--goals", type=int, default=6, help="random motions per grasp")
     parser.add_argument("--knots", type=int, default=20)
     args = parser.parse_args()
     rng = np.random.default_rng(7)
@@ -131,9 +132,9 @@ def main() -> None:
             done += 1
             for k_index, kind in enumerate(KINDS):
                 print(f"{name}, motion {done}, {kind} ...", file=sys.stderr)
-                seconds, ok, why = _timed(planner, _goal(kind, tr), duration=1.0)
-                rows.append([0, g_index, done, k_index, seconds, float(ok)])
-                lines_by_kind[kind].append((name, seconds, ok, why))
+                seconds, ok, why, optimal = _timed(planner, _goal(kind, tr), duration=1.0)
+                rows.append([0, g_index, done, k_index, seconds, float(ok), float(optimal)])
+                lines_by_kind[kind].append((name, seconds, ok, why, optimal))
     from planner.problems import card as card_problem
 
     card = card_problem.make()
@@ -162,8 +163,8 @@ def main() -> None:
         a = _timed(card_planner, np.radians(turn), warm=False)
         b = _timed(grasp_planner, Goal(rotation=np.radians(turn)))
         baseline.append((turn, a, b))
-        rows.append([1, 0, 0, turn, a[0], float(a[1])])
-        rows.append([1, 1, 0, turn, b[0], float(b[1])])
+        rows.append([1, 0, 0, turn, a[0], float(a[1]), float(a[3])])
+        rows.append([1, 1, 0, turn, b[0], float(b[1]), float(b[3])])
     lines = [
         "# Time to a verified plan: user grasps, and the card's own planner as the baseline",
         "",
@@ -173,19 +174,23 @@ def main() -> None:
         f"construction ({args.goals} seeded random constant-velocity motions of 1 s per grasp, "
         "up to 4 mm/s; the final state is the goal); wall time of `plan()` including its "
         "verification by re-simulation, after one plan that built the NLP. 'Verified' counts "
-        "plans returned with `verification.ok`; every other call raised `PlanningError`.",
+        "plans returned with `verification.ok`; every other call raised `PlanningError`. "
+        "'Optimal' counts the verified plans that are optima of their NLP; the others came "
+        "from shooting (a feasible motion to the goal) where the NLP did not converge from "
+        "it, and say so in `plan.solver['optimal']`.",
         "",
-        "| goal | grasp | verified | median s (verified) | max s |",
-        "|---|---|---|---|---|",
+        "| goal | grasp | verified | optimal | median s (verified) | max s |",
+        "|---|---|---|---|---|---|",
     ]
     for kind in KINDS:
         for name in _grasps():
-            got = [(s, ok) for n, s, ok, _ in lines_by_kind[kind] if n == name]
-            good = [s for s, ok in got if ok]
+            got = [(s, ok, opt) for n, s, ok, _, opt in lines_by_kind[kind] if n == name]
+            good = [s for s, ok, _ in got if ok]
+            optimal = sum(1 for _, ok, opt in got if ok and opt)
             median = f"{np.median(good):.2f}" if good else "–"
             lines.append(
-                f"| {kind} | {name} | {len(good)}/{len(got)} | {median} | "
-                f"{max(s for s, _ in got):.2f} |"
+                f"| {kind} | {name} | {len(good)}/{len(got)} | {optimal} | {median} | "
+                f"{max(s for s, _, _ in got):.2f} |"
             )
     lines += [
         "",
@@ -199,7 +204,15 @@ def main() -> None:
         lines.append(f"| {turn:g}° | {a[0]:.2f} | {a[1]} | {b[0]:.2f} | {b[1]} |")
     csv, md = write(
         "grasp_planning",
-        ["part", "grasp_or_planner", "motion", "kind_or_turn_deg", "seconds", "verified"],
+        [
+            "part",
+            "grasp_or_planner",
+            "motion",
+            "kind_or_turn_deg",
+            "seconds",
+            "verified",
+            "optimal",
+        ],
         rows,
         "\n".join(lines) + "\n",
     )

@@ -223,6 +223,8 @@ def deg(angle: float, digits: int = 3, *, signed: bool = True) -> str:
 #: in words; the plan file keeps the status itself.
 STATUS_WORDS = {
     "Solve_Succeeded": "converged",
+    "Feasible_Not_Optimal": "stopped short of an optimum; the plan is the feasible motion "
+    "shooting found (or a better one the solver reached), not proven optimal,",
     "Solved_To_Acceptable_Level": "converged to its looser, acceptable tolerance",
     "Newton_Converged": "converged (the last stage by Newton's method)",
     "Newton_Diverged": "diverged (Newton's method)",

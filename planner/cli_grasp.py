@@ -9,15 +9,20 @@ from typing import Any
 
 from .cli_common import add_animation, deg, log, outputs, wrote
 
-__all__ = ["add_grasp_parser", "grasp_file_index", "is_grasp_file_argument"]
+__all__ = [
+    "add_grasp_parser",
+    "grasp_file_index",
+    "is_grasp_file_argument",
+    "resolve_grasp_file",
+]
 
 
 def grasp_file_index(argv: list[str], problems: tuple[str, ...]) -> int | None:
-    """Where ``planner [-q|-v] simulate [-q|-v] X ...`` names a file rather than a built-in
+    """Where ``planner [-q|-v] simulate|plan [-q|-v] X ...`` names a file rather than a built-in
     problem: the index of ``X``, else ``None``."""
     loudness = re.compile(r"^(-q+|-v+|--quiet|--verbose)$")
     words = [i for i, word in enumerate(argv) if not loudness.match(word)]
-    if len(words) < 2 or argv[words[0]] != "simulate":
+    if len(words) < 2 or argv[words[0]] not in ("simulate", "plan"):
         return None
     index = words[1]
     word = argv[index]
@@ -61,7 +66,9 @@ def _run(args: argparse.Namespace) -> int:
 
     files = outputs(args, TRAJECTORY)
     check_pictures(args)
-    grasp, settings = load_grasp(_resolve(args.file))  # its UnitWarnings: on stderr (cli.main)
+    grasp, settings = load_grasp(
+        resolve_grasp_file(args.file)
+    )  # its UnitWarnings: on stderr (cli.main)
     if not isinstance(grasp, PlanarGrasp) and args.animate:
         raise InputError("--animate", args.animate, "--plot for a spatial grasp (so far)")
     if args.duration is not None:
@@ -129,7 +136,7 @@ def _run_spatial(
     return 0
 
 
-def _resolve(name: str) -> Path:
+def resolve_grasp_file(name: str) -> Path:
     """A grasp file's path: as given if it exists, else a built-in grasp of that name."""
     given = Path(name)
     if given.exists() or given.suffix:

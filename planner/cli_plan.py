@@ -1,4 +1,5 @@
-"""``planner plan card|hemi-ellipsoid`` and ``planner verify PLAN``.
+"""``planner plan card|hemi-ellipsoid`` and ``planner verify PLAN`` (grasp files:
+:mod:`planner.cli_plan_grasp`).
 
 Without ``-o/--output`` a plan is made, verified and reported, and nothing is written (a
 dry run). ``--intervals N`` is the number of intervals (``N + 1`` knots).
@@ -28,7 +29,14 @@ from .cli_common import (
 from .cli_params import card_parameters, epilog, hemi_parameters, parse_settings
 from .exceptions import InputError, UnknownNameError
 
-__all__ = ["add_plan_parsers", "add_verify_parser", "parse_goal", "parse_hemi_goal"]
+__all__ = [
+    "add_plan_parsers",
+    "add_verify_parser",
+    "parse_goal",
+    "parse_hemi_goal",
+    "quiet_verify",
+    "save_plan",
+]
 
 PLAN = {".json": "json"}
 
@@ -71,6 +79,9 @@ def add_plan_parsers(commands: Any) -> None:
     _plan_options(sub, "effort", ["effort", "nrb", "slip", "time"], "effort")
     add_set(sub, "a problem or setup parameter")
     sub.set_defaults(run=_run_plan_hemi)
+    from .cli_plan_grasp import add_plan_grasp_parser
+
+    add_plan_grasp_parser(which)
 
 
 def _plan_options(
@@ -192,14 +203,14 @@ def _check(args: argparse.Namespace) -> list[tuple[str, str]]:
     return files
 
 
-def _save(plan: Any, files: Sequence[tuple[str, str]]) -> None:
+def save_plan(plan: Any, files: Sequence[tuple[str, str]]) -> None:
     for path, _ in files:
         wrote(plan.save(path))
     if not files:
         log.info("no -o/--output FILE.json given: the plan was not saved")
 
 
-def _quiet_verify(plan: Any) -> Any:
+def quiet_verify(plan: Any) -> Any:
     """The plan's verification for the report: the planner's own, else a re-simulation
     without a progress bar."""
     import logging
@@ -235,8 +246,8 @@ def _run_plan_card(args: argparse.Namespace) -> int:
         allow_spin=args.spin,
     )
     plan = planner.plan(theta, contacts, position=position, duration=duration)
-    _save(plan, files)
-    check = _quiet_verify(plan)
+    save_plan(plan, files)
+    check = quiet_verify(plan)
     print(
         f"Plan for the card: theta {deg(theta)} in {plan.t[-1]:.3f} s over "
         f"{intervals_text(plan.knots)}; {solver_line(plan.solver)}"
@@ -264,8 +275,8 @@ def _run_plan_hemi(args: argparse.Namespace) -> int:
         problem, setup, knots=args.intervals, objective=args.objective, allow_spin=args.spin
     )
     plan = planner.plan(yaw, heights, duration=duration)
-    _save(plan, files)
-    check = _quiet_verify(plan)
+    save_plan(plan, files)
+    check = quiet_verify(plan)
     print(
         f"Plan for the hemi-ellipsoid: yaw {deg(yaw)} (counter-clockwise seen from above) in "
         f"{plan.t[-1]:.3f} s over {intervals_text(plan.knots)}; {solver_line(plan.solver)}"

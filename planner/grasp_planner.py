@@ -11,9 +11,16 @@ kind of goal and re-solved for each goal. A plan is found by one explicit route:
    along straight lines: a physical motion, near the goal where the fingers can drive it;
 3. the NLP is solved down the smoothing homotopy (the contacts' dissipation smoothed by ε,
    :data:`SMOOTHING`), each stage from the last one's solution;
-4. if no stage sequence converges and the duration was not given, longer motions
+4. where that fails, *shooting* (:mod:`planner.shooting`): one, two, then four constant
+   fingertip motions whose rollout through the NLP's own physics ends at the goal, and the
+   NLP solved from that feasible start at the last smoothing. A smoothing large enough to
+   guide the solver moves sliding contacts by tenths of a millimetre, so contact goals are
+   met better at the last one. Where the NLP stops short from there, the better feasible
+   motion is kept and the plan says it is not proven optimal (``solver["optimal"]``);
+   then the start re-aimed where the guess went, and the least-effort route;
+5. if no stage sequence converges and the duration was not given, longer motions
    (:data:`LONGER`) are tried the same way, within the time budget;
-5. the plan is re-simulated by the converged simulator on the grasp itself
+6. the plan is re-simulated by the converged simulator on the grasp itself
    (:meth:`planner.plan.Plan.verify`) and returned only if it reaches every goal it states.
 """
 
@@ -37,6 +44,7 @@ from .nlp import MM, OBJECTIVES, PlanNLP, build_plan_nlp
 from .plan import Plan, solver_summary
 from .plan_problem import PlanarPlanProblem
 from .reachability import check_reachable
+from .shooting import shoot
 
 __all__ = ["LONGER", "SMOOTHING", "Goal", "Planner"]
 
@@ -44,6 +52,8 @@ log = logging.getLogger(__name__)
 
 #: The homotopy's smoothings of the contacts' dissipation [m/s], first to last.
 SMOOTHING = (3e-4, 3e-5, 3e-6)
+#: The largest constraint violation (scaled: N, N·mm, mm) of an NLP point taken as feasible.
+FEASIBLE = 1e-6
 #: Durations tried after the first fails, as multiples of it (only when none was given).
 LONGER = (2.0, 4.0)
 
@@ -215,6 +225,9 @@ class Planner:
             pose_g, contacts_g = ends[0].copy(), ends[1].copy()
             initial, reached = self._guess(nlp, pose_g, contacts_g, T)
             raw = self._homotopy(nlp, goal, T, initial, start)
+            if not raw.get("success"):
+                log.info("shooting: piecewise-constant motions to the goal ...")
+                raw = self._shoot_and_polish(nlp, goal, T, initial["U"], start)
             free = _free_parts(goal, self.problem.n_contacts)
             if not raw.get("success") and free and reached is not None:
                 # The goal leaves parts free: aim the straight lines at where the first
@@ -276,11 +289,11 @@ class Planner:
                 break
             log.info("homotopy stage %d of %d (smoothing %.0e m/s)", k + 1, len(stages), eps)
             try:
+                theta, ends = _nlp_goal(self.problem, goal)
                 raw = nlp.solve(
-                    0.0 if goal.rotation is None else goal.rotation,
+                    theta,
                     T,
-                    contacts_goal=_goal_contacts(self.problem, goal) if goal.fingers else None,
-                    position_goal=goal.position,
+                    **ends,
                     initial=initial,
                     multipliers=multipliers,
                     smoothing=eps,
@@ -296,6 +309,40 @@ class Planner:
                 break  # a first stage that fails has started badly
             initial, multipliers = raw["arrays"], (raw["lam_x"], raw["lam_g"])
         return {**raw, "solve_time_s": total, "iterations": iterations}
+
+    def _shoot_and_polish(
+        self, nlp: PlanNLP, goal: Goal, T: float, controls: NDArray[np.float64], start: float
+    ) -> dict[str, Any]:
+        """A motion to the goal by shooting (:func:`planner.shooting.shoot`), then the NLP
+        solved from it at the last smoothing. Where that solve stops short, the better of its
+        last point (if feasible) and the shot is kept, marked not optimal (status
+        ``Feasible_Not_Optimal``, with the NLP's own as ``nlp_status`` and the shot's goal
+        error [mm, scaled] as ``shot_goal_error_mm``)."""
+        eps = SMOOTHING[-1]
+        t0 = time.perf_counter()
+        shot = shoot(nlp, goal, T, controls, smoothing=eps, deadline=start + self.time_limit)
+        if shot is None:
+            return {"success": False, "status": "shooting found no motion to the goal"}
+        log.info(
+            "shooting reached the goal with %d piece(s), %d rollouts", shot.pieces, shot.rollouts
+        )
+        theta, ends = _nlp_goal(self.problem, goal)
+        raw = nlp.solve(theta, T, initial=shot.arrays, smoothing=eps, loose=True, **ends)
+        raw["solve_time_s"] = time.perf_counter() - t0
+        if raw["success"]:
+            return raw
+        f_shot, _, _ = nlp.evaluate(shot.arrays, nlp.parameters(theta, T, smoothing=eps, **ends))
+        polished = raw["worst_violation"] <= FEASIBLE and raw["f"] <= f_shot
+        return {
+            **raw,
+            "arrays": raw["arrays"] if polished else shot.arrays,
+            "f": raw["f"] if polished else f_shot,
+            "success": True,
+            "optimal": False,
+            "status": "Feasible_Not_Optimal",
+            "nlp_status": raw["status"],
+            "shot_goal_error_mm": shot.error,
+        }
 
     def _guess(
         self,
@@ -400,7 +447,12 @@ class Planner:
             },
             problem={"name": p.name, "parameters": {}, "grasp": grasp_to_dict(self.grasp)},
             objective={"name": nlp.objective, "value": raw["f"]},
-            solver=solver_summary(raw, nlp),
+            solver=solver_summary(
+                raw,
+                nlp,
+                optimal=bool(raw.get("optimal", True)),
+                **{k: raw[k] for k in ("nlp_status", "shot_goal_error_mm") if k in raw},
+            ),
         )
 
 
@@ -410,6 +462,14 @@ def _free_parts(goal: Goal, n: int) -> dict[str, NDArray[np.bool_]]:
     pose = np.array([goal.position is None] * 2 + [goal.rotation is None])
     contacts = np.array([i not in (goal.contacts or {}) for i in range(n)])
     return {"pose": pose, "contacts": contacts} if pose.any() or contacts.any() else {}
+
+
+def _nlp_goal(p: PlanarPlanProblem, goal: Goal) -> tuple[float, dict[str, Any]]:
+    """The goal as the NLP's arguments: the final rotation [rad] (0 where free) and the
+    contact and position goals [m]."""
+    theta = 0.0 if goal.rotation is None else float(goal.rotation)
+    contacts = _goal_contacts(p, goal) if goal.fingers else None
+    return theta, {"contacts_goal": contacts, "position_goal": goal.position}
 
 
 def _goal_pose(p: PlanarPlanProblem, goal: Goal) -> NDArray[np.float64]:

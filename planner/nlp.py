@@ -54,13 +54,23 @@ from .exceptions import InputError, SolverError, UnknownNameError
 from .interval_derivatives import compiled_values, interval_columns, interval_derivatives
 from .kinematics import nrb_characteristic_length
 from .plan_problem import PlanarPlanProblem
+from .plan_solver_options import (
+    AMD_FROM_KNOTS,
+    FATROP_LOOSE_OPTIONS,
+    FATROP_WARM_OPTIONS,
+    IPOPT_CARD_OPTIONS,
+    IPOPT_COLD_OPTIONS,
+    IPOPT_LARGE_OPTIONS,
+    IPOPT_LOOSE_OPTIONS,
+    IPOPT_WARM_OPTIONS,
+)
 from .stage_order import StageOrder, StageOrderedSolver, stage_order, stage_ordered_nlp
 from .transcription import (
-    WARM_START_OPTIONS,
     Constraints,
     Variables,
     nlp_solver_options,
     run_nlp_solver,
+    worst_violation,
 )
 
 # PlanarPlanProblem (planner.plan_problem) is still importable from here.
@@ -68,66 +78,6 @@ __all__ = ["OBJECTIVES", "PlanNLP", "build_plan_nlp"]
 
 OBJECTIVES = ("effort", "nrb", "slip", "time")
 MM = 1e3
-
-#: IPOPT's options for a loose solve (``loose=True``: a homotopy stage that only guides the
-#: next one, or a final one whose plan the caller verifies), over
-#: :func:`~planner.transcription.nlp_solver_options`: feasibility held tight, optimality to
-#: 1e-5, or accepted at 1e-2 once two iterates in a row are that close and feasible to 1e-7.
-#: The smoothed stick/slip makes the optimum flat: at 1e-8 IPOPT creeps along it for hundreds
-#: of iterations for changes in the fifth digit. At most 300 iterations: a stage that needs
-#: more has started badly (the planner then tries another start).
-IPOPT_LOOSE_OPTIONS: dict[str, Any] = {
-    "ipopt.max_iter": 300,
-    "ipopt.tol": 1e-5,
-    "ipopt.acceptable_tol": 1e-2,
-    "ipopt.acceptable_iter": 2,
-    "ipopt.acceptable_constr_viol_tol": 1e-7,
-}
-
-#: IPOPT's options for every solve of the card NLP, over
-#: :func:`~planner.transcription.nlp_solver_options`: a small regularisation of the
-#: constraints' block in every KKT factorisation. Without it, on contact goals, IPOPT's
-#: inertia correction shifts the Hessian hard and factorises several times per iteration:
-#: slower, and stopping at worse points (CHANGELOG). Rotation goals are unchanged.
-IPOPT_CARD_OPTIONS: dict[str, Any] = {"ipopt.perturb_always_cd": "yes"}
-
-#: IPOPT's monotone (Fiacco-McCormick) barrier rule: the planners' last start, where every
-#: start failed under the adaptive rule (:data:`planner.transcription` default). Which goals
-#: fail that way turns on the machine's rounding; the monotone rule planned them (CHANGELOG).
-IPOPT_MONOTONE_OPTIONS: dict[str, Any] = {"ipopt.mu_strategy": "monotone"}
-
-#: IPOPT's options for the card NLP's cold solves from :data:`AMD_FROM_KNOTS` intervals on:
-#: MUMPS orders the KKT matrix by approximate minimum degree rather than by its own choice:
-#: quicker for large cold rotation goals, slower below (CHANGELOG). Not for warm starts: their
-#: small barrier makes the KKT matrix nearly singular, and that order is then far slower.
-IPOPT_LARGE_OPTIONS: dict[str, Any] = {"ipopt.mumps_pivot_order": 0}
-AMD_FROM_KNOTS = 100
-
-#: IPOPT's options for the card NLP's cold solves: its constraints' multipliers start at zero
-#: rather than at their least-squares estimate: one factorisation of the KKT matrix fewer,
-#: and the same optima.
-IPOPT_COLD_OPTIONS: dict[str, Any] = {"ipopt.constr_mult_init_max": 0.0}
-
-#: IPOPT's options for a solve started at (primal and dual) a solution nearby: its warm-start
-#: options, and an early stop (60 iterations; the caller then starts again another way).
-IPOPT_WARM_OPTIONS: dict[str, Any] = {**WARM_START_OPTIONS["ipopt"], "ipopt.max_iter": 60}
-
-
-#: fatrop's options for a loose solve (see :data:`IPOPT_LOOSE_OPTIONS`). fatrop's own
-#: acceptable stop (``tol_acceptable``) did not help the card: on contact goals it stopped at
-#: tiny steps instead of its iteration limit, with no more plans found.
-FATROP_LOOSE_OPTIONS: dict[str, Any] = {"fatrop.max_iter": 300, "fatrop.tol": 1e-5}
-
-#: fatrop's options for a solve started at a solution nearby. fatrop takes no dual start (as
-#: CasADi 3.8 drives it), so the start is only primal: a small barrier parameter and a small
-#: push of the start into the bounds' interior: fewer iterations than fatrop's defaults (a
-#: smaller barrier took slower ones).
-FATROP_WARM_OPTIONS: dict[str, Any] = {
-    "fatrop.mu_init": 1e-4,
-    "fatrop.bound_push": 1e-6,
-    "fatrop.bound_frac": 1e-6,
-    "fatrop.max_iter": 60,
-}
 
 
 @dataclass
@@ -151,6 +101,12 @@ class PlanNLP:
     #: ``(f_x [N], f_y [N], m [N·mm])``, fingers then the support (``s`` = 0 or 1), at a
     #: state, control, twist and smoothing (scaled units): the NLP's own physics.
     contact_wrenches: Any = None
+    #: ``(x, u, v, eps) → (rate, Φ, ∇Φ, ∇²Φ)`` a stage's state rate and the convex potential
+    #: of the twist ``v`` whose stationary point is the stage's equilibrium (scaled units).
+    stage_physics: Any = None
+    #: ``(x, u, v, eps) → (∂∇Φ/∂x, ∂∇Φ/∂u, ∂rate/∂x, ∂rate/∂u, ∂rate/∂v)`` at a stage: the
+    #: rollout's sensitivities by the implicit function theorem.
+    stage_jacobians: Any = None
     solves: int = 0
     #: IPOPT's derivative functions (``grad_f``, ``jac_g``, ``hess_lag``; see
     #: :func:`planner.interval_derivatives.interval_derivatives`), for the Newton re-solve.
@@ -269,6 +225,19 @@ class PlanNLP:
         self.solves += 1
         return raw
 
+    def evaluate(
+        self, arrays: dict[str, NDArray[np.float64]], parameters: NDArray[np.float64]
+    ) -> tuple[float, float, str]:
+        """The objective, the worst constraint violation and its name at a point (scaled
+        arrays) for a parameter vector (:meth:`parameters`)."""
+        solver = self._variant((False, True))
+        if not hasattr(solver, "get_function"):  # fatrop's runs in stage order
+            raise SolverError(self.solver_name, "not available", "evaluate() needs IPOPT")
+        x = self.pack(arrays)
+        f = float(np.asarray(solver.get_function("nlp_f")(x, parameters)).item())
+        g = np.asarray(solver.get_function("nlp_g")(x, parameters), dtype=float).reshape(-1)
+        return (f, *worst_violation(x, g, self.variables, self.constraints))
+
 
 def _goal_parameter(
     name: str, value: Any, required: bool, shape: tuple[int, ...], what: str
@@ -355,6 +324,7 @@ def build_plan_nlp(
     # The constant load, world → object frame, its moment in N·mm.
     fe = np.asarray(p.external_wrench, dtype=float)
     resid = ca.vertcat(c * fe[0] + s_ * fe[1], -s_ * fe[0] + c * fe[1], fe[2] * MM)
+    resid_load = resid
     trans = ca.vertcat(c * vs[0] - s_ * vs[1], s_ * vs[0] + c * vs[1])
     slips, wrenches = [], []
     fn_all: list[Any] = []
@@ -383,6 +353,21 @@ def build_plan_nlp(
         wrenches.append(ws)
     rate = ca.vertcat(trans, vs[2], *[sl[:2] for sl in slips])
     physics_fn = ca.Function("physics", [xs, us, vs, eps], [rate, resid, slip_cost])
+    # The equilibrium is the stationarity of a convex potential of the twist (the smoothed
+    # dissipation less the load's power): its Newton steps give the stage twists of a rollout.
+    potential = -ca.dot(resid_load, vs) + sum(
+        physics.dissipation(sl, mu[i] * fn_all[i], lam[i], eps) for i, sl in enumerate(slips)
+    )
+    if p.support is not None:
+        table = physics.dissipation(-ca.mtimes(Js, vs), load, p.support.lam * MM, eps)
+        potential = potential + table
+    grad_v, hess_v = ca.gradient(potential, vs), ca.hessian(potential, vs)[0]
+    stage_fn = ca.Function("stage", [xs, us, vs, eps], [rate, potential, grad_v, hess_v])
+    stage_jac_fn = ca.Function(
+        "stage_jacobians",
+        [xs, us, vs, eps],
+        [ca.jacobian(grad_v, v) for v in (xs, us)] + [ca.jacobian(rate, v) for v in (xs, us, vs)],
+    )
     wrench_fn = ca.Function("contact_wrenches", [xs, us, vs, eps], [ca.horzcat(*wrenches).T])
 
     # NRB norm of the fingertip twists at a state for a helper twist h: minimised over h it is
@@ -566,6 +551,8 @@ def build_plan_nlp(
         rotation_goal=bool(rotation_goal),
         goal_fingers=goal_fingers,
         contact_wrenches=wrench_fn,
+        stage_physics=stage_fn,
+        stage_jacobians=stage_jac_fn,
         derivatives=derivatives,
         _variants=built,
         _pending=pending,

@@ -26,8 +26,9 @@ from ._validation import finite_array, finite_scalar, positive_scalar
 from .exceptions import InputError, PlanningError, SolverError
 from .kinematics import rotation_2d
 from .kkt_newton import DUAL_TOL, PRIMAL_TOL, KKTNewton
-from .nlp import IPOPT_MONOTONE_OPTIONS, MM, PlanarPlanProblem, PlanNLP, build_plan_nlp
+from .nlp import MM, PlanarPlanProblem, PlanNLP, build_plan_nlp
 from .plan import Plan, solver_summary
+from .plan_solver_options import IPOPT_MONOTONE_OPTIONS
 from .simulate import simulate_force_direction
 from .trajectory import PlanarTrajectory
 from .transcription import goal_sensitivity
@@ -482,8 +483,8 @@ class CardPlanner:
 
     #: IPOPT's options for the least-effort route (:meth:`_retries`), the planner's last
     #: resort: no cap on a guiding stage's iterations (its first stage may need hundreds) and
-    #: no constraint regularisation (:data:`~planner.nlp.IPOPT_CARD_OPTIONS`), with which it
-    #: failed.
+    #: no constraint regularisation
+    #: (:data:`~planner.plan_solver_options.IPOPT_CARD_OPTIONS`), with which it failed.
     EFFORT_ROUTE_OPTIONS: ClassVar[dict[str, Any]] = {
         "ipopt.max_iter": 1000,
         "ipopt.perturb_always_cd": "no",

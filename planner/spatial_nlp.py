@@ -36,7 +36,8 @@ from ._validation import finite_array, finite_scalar, positive_scalar
 from .exceptions import InputError, SolverError, UnknownNameError
 from .interval_derivatives import compiled_values, interval_columns, interval_derivatives
 from .kinematics import contact_frame
-from .nlp import IPOPT_WARM_OPTIONS, MM, OBJECTIVES
+from .nlp import MM, OBJECTIVES
+from .plan_solver_options import IPOPT_WARM_OPTIONS
 from .spatial import _check_setup
 from .transcription import (
     WARM_START_OPTIONS,
@@ -205,7 +206,8 @@ class HemiPlanNLP:
             multipliers: ``(lam_x, lam_g)`` of a previous solve, for a warm start.
             smoothing: ``ε`` of the contacts' smoothed dissipation [m/s].
             early_stop: With ``multipliers``: a start from a neighbouring goal's plan, given
-                up (with IPOPT) after :data:`planner.nlp.IPOPT_WARM_OPTIONS`' iteration limit
+                up (with IPOPT) after
+                :data:`planner.plan_solver_options.IPOPT_WARM_OPTIONS`' iteration limit
                 rather than 1000, the caller then starting another way; other solvers keep
                 their own limit.
 

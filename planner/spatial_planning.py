@@ -20,8 +20,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._validation import finite_array, finite_scalar, positive_scalar
 from .exceptions import InputError, PlanningError
-from .nlp import IPOPT_MONOTONE_OPTIONS, MM
+from .nlp import MM
 from .plan import solver_summary
+from .plan_solver_options import IPOPT_MONOTONE_OPTIONS
 from .spatial import HemiEllipsoidSetup, SpatialTrajectory, simulate_hemi_ellipsoid
 from .spatial_nlp import HemiPlanNLP, HemiPlanProblem, build_hemi_plan_nlp
 from .spatial_plan import SpatialPlan
@@ -53,7 +54,7 @@ class HemiEllipsoidPlanner:
 
     #: IPOPT's options for the last start, the simulator's guess again under the monotone
     #: barrier rule, where every other start failed (which goals do turns on the machine's
-    #: rounding: :data:`planner.nlp.IPOPT_MONOTONE_OPTIONS`).
+    #: rounding: :data:`planner.plan_solver_options.IPOPT_MONOTONE_OPTIONS`).
     MONOTONE_OPTIONS = IPOPT_MONOTONE_OPTIONS
 
     def __init__(

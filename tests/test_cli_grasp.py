@@ -132,3 +132,42 @@ def test_a_spatial_grasp_writes_its_trajectory_as_json_and_csv(tmp_path, capsys,
     assert f"yaw {np.degrees(traj.yaw[-1]):+.4f}".replace("+", "") in out.replace("°", " deg")
     rows = np.loadtxt(tmp_path / "h.csv", delimiter=",", skiprows=1)
     np.testing.assert_allclose(rows[:, 0], traj.t, rtol=1e-12)
+
+
+def test_a_grasp_file_is_planned_and_its_plan_verified_from_the_command_line(tmp_path, capsys):
+    path = tmp_path / "g.toml"
+    path.write_text(GRASP)
+    plan_file = tmp_path / "p.json"
+    code, out, err = run(
+        capsys, "plan", str(path), "--goal", "theta=4deg", "--goal", "x=1mm", "-o", str(plan_file)
+    )
+    assert code == 0, err
+    assert out.startswith("Plan for two fingers: theta +4.000 deg, origin at (1.000, ")
+    assert f"wrote {plan_file}" in err
+    from planner import load_plan
+
+    plan = load_plan(plan_file)
+    assert plan.goal["theta"] == pytest.approx(np.radians(4.0))
+    np.testing.assert_allclose(plan.goal["position"], [1e-3, 0.0])
+    code, out, _ = run(capsys, "verify", str(plan_file))
+    assert code == 0
+    assert ": holds:" in out
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["plan", "three-finger-rectangle", "--goal", "contact9=1mm,2mm"], "'contact3'"),
+        (["plan", "three-finger-rectangle", "--goal", "theta=5"], "angle with its unit"),
+        (["plan", "three-finger-rectangle"], "--goal"),
+        (["plan", "three-finger-rectangle", "--goal", "contact1=1mm"], "X,Y"),
+        (["plan", "hemi-ellipsoid-on-lifter", "--goal", "theta=5deg"], "planar grasp"),
+        (["plan", "three-finger-rectangle", "--goal", "x=1mm", "--max-speed", "3mm"], "speed"),
+    ],
+)
+def test_bad_grasp_plan_commands_fail_with_one_line(capsys, argv, needle):
+    code, out, err = run(capsys, *argv)
+    assert code == 2
+    assert out == ""
+    assert err.count("\n") == 1, err
+    assert needle in err
