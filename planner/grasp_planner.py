@@ -6,9 +6,11 @@ kind of goal and re-solved for each goal. A plan is found by one explicit route:
 
 1. the goal is checked against what the grasp can reach at all (:mod:`planner.reachability`);
    an unreachable goal is refused at once, with the reason and what would make it reachable;
-2. the initial guess is the grasp *simulated* (:func:`planner.simulate_grasp.simulate_grasp`)
-   under the fingertip velocities that would carry the object and its contacts to the goal
-   along straight lines: a physical motion, near the goal where the fingers can drive it;
+2. the initial guess is the grasp's motion under the fingertip velocities that would carry
+   the object and its contacts to the goal along straight lines, rolled out through the
+   NLP's own physics (:func:`planner.plan_rollout.rollout`): a physical motion that meets
+   the first homotopy stage's constraints but for the goal, near the goal where the
+   fingers can drive it;
 3. the NLP is solved down the smoothing homotopy (the contacts' dissipation smoothed by ε,
    :data:`SMOOTHING`), each stage from the last one's solution;
 4. where that fails, *shooting* (:mod:`planner.shooting`): one, two, then four constant
@@ -37,12 +39,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._validation import finite_array, finite_scalar, positive_scalar
-from .exceptions import InputError, LoadNotHeldError, PlanningError, SolverError
-from .grasp import FingertipMotion, PlanarGrasp
+from .exceptions import InputError, PlanningError, SolverError
+from .grasp import PlanarGrasp
 from .grasp_file import grasp_to_dict
 from .nlp import MM, OBJECTIVES, PlanNLP, build_plan_nlp
 from .plan import Plan, solver_summary
 from .plan_problem import PlanarPlanProblem
+from .plan_rollout import rollout
 from .reachability import check_reachable
 from .shooting import shoot
 
@@ -351,59 +354,33 @@ class Planner:
         contacts_g: NDArray[np.float64],
         T: float,
     ) -> tuple[dict[str, NDArray[np.float64]], Any]:
-        """The grasp simulated under the fingertip velocities that would carry the object to
-        ``pose_g`` and the contacts to ``contacts_g`` along straight lines: the NLP's initial
-        guess (scaled arrays) and the simulation's final ``(pose, contacts)`` (``None`` where
-        it failed)."""
+        """The motion under the fingertip velocities that would carry the object to ``pose_g``
+        and the contacts to ``contacts_g`` along straight lines, rolled out through the NLP's
+        own physics at the homotopy's first smoothing (so that it satisfies that stage's
+        dynamics and equilibrium): the NLP's initial guess (scaled arrays) and its final
+        ``(pose, contacts)`` (``None`` where the grasp let go on the way)."""
         p, N = self.problem, nlp.knots
         knots = _straight_path(p, pose_g, contacts_g, np.linspace(0.0, 1.0, N + 1))
         velocity = np.diff(knots, axis=0) / (T / N)  # (N, n, 2) [m/s, world]
         speed = np.linalg.norm(velocity, axis=-1, keepdims=True)
         velocity = velocity * np.minimum(1.0, 0.9 * p.max_speed / np.maximum(speed, 1e-300))
-        starts = np.linspace(0.0, T, N + 1)[:-1]
-        fingers = tuple(
-            dataclasses.replace(
-                f,
-                motion=FingertipMotion.piecewise(
-                    starts, np.column_stack([velocity[:, i], np.zeros(N)])
-                ),
-            )
-            for i, f in enumerate(self.grasp.fingers)
-        )
-        from .simulate_grasp import simulate_grasp
-
-        grasp = dataclasses.replace(self.grasp, fingers=fingers)
-        try:
-            tr = simulate_grasp(grasp, T, rtol=1e-6, on_grasp_loss="stop")
-        except (LoadNotHeldError, SolverError, InputError):
-            tr = None
-        times = np.linspace(0.0, T, N + 1)
-        reached = None
-        if tr is None or tr.t.size < 2:
-            pose = np.tile(np.asarray(p.pose), (N + 1, 1))
-            contacts = np.tile(p.contacts_body, (N + 1, 1, 1))
-            twist = np.zeros((N, 3))
-        else:
-            reached = (np.array(tr.pose[-1]), np.array(tr.contacts_body[-1]))
-
-            def at(values: NDArray[np.float64]) -> NDArray[np.float64]:
-                flat = values.reshape(len(tr.t), -1)
-                cols = [np.interp(times, tr.t, flat[:, j]) for j in range(flat.shape[1])]
-                return np.stack(cols, 1)
-
-            pose = at(tr.pose)
-            contacts = at(tr.contacts_body).reshape(N + 1, -1, 2)
-            twist = at(tr.object_twist)[:-1]
-        X = np.column_stack([pose[:, :2] * MM, pose[:, 2], contacts.reshape(N + 1, -1) * MM]).T
         U = np.vstack([(velocity.reshape(N, -1) * MM).T, np.zeros((p.n_spin, N))])
-        Vk = np.column_stack([twist[:, :2] * MM, twist[:, 2]]).T
-        guess = {
-            "X": X,
-            "U": U,
-            "V": np.repeat(Vk, 4, axis=1),
-            "H": Vk,
-            "T": np.array([[T if nlp.objective == "time" else 0.0]]),
-        }
+        try:
+            guess = rollout(nlp, U, T, SMOOTHING[0])
+        except SolverError:  # the grasp lets go on the way: start from rest instead
+            X = np.tile(
+                np.r_[np.asarray(p.pose[:2]) * MM, p.pose[2], p.contacts_body.reshape(-1) * MM],
+                (N + 1, 1),
+            ).T
+            return {
+                "X": X,
+                "U": U,
+                "V": np.zeros((3, 4 * N)),
+                "H": np.zeros((3, N)),
+                "T": np.array([[T if nlp.objective == "time" else 0.0]]),
+            }, None
+        end = guess["X"][:, -1]
+        reached = (np.r_[end[:2] / MM, end[2]], end[3:].reshape(-1, 2) / MM)
         return guess, reached
 
     def _plan_of(self, nlp: PlanNLP, raw: dict[str, Any], goal: Goal, T: float) -> Plan:
