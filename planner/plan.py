@@ -32,7 +32,7 @@ from .progress import step
 if TYPE_CHECKING:
     from .spatial_plan import SpatialPlan
 
-__all__ = ["FORMAT", "Plan", "Verification", "load_plan", "solver_summary"]
+__all__ = ["FORMAT", "Plan", "Verification", "load_plan", "plan_repr", "solver_summary"]
 
 FORMAT = "planner.plan/1"
 
@@ -131,6 +131,25 @@ class Plan:
     def knots(self) -> int:
         """Number of intervals ``N``."""
         return int(self.velocity.shape[0])
+
+    def __repr__(self) -> str:
+        """One line: the problem, its size, goal, objective, solver and verification (the
+        arrays are the attributes)."""
+        goal: list[str] = []
+        if self.goal.get("theta") is not None:
+            goal.append(f"θ = {np.degrees(float(self.goal['theta'])):+.3f}°")
+        if self.goal.get("position") is not None:
+            x, y = (float(v) * 1e3 for v in self.goal["position"])
+            goal.append(f"origin ({x:.3f}, {y:.3f}) mm")
+        contacts = self.goal.get("contacts")
+        if contacts is not None:
+            named = [
+                str(i + 1)
+                for i, c in enumerate(np.asarray(contacts, float))
+                if np.all(np.isfinite(c))
+            ]
+            goal.append("contacts of fingers " + ", ".join(named))
+        return plan_repr(self, "Plan", f"{self.velocity.shape[1]} fingers", goal)
 
     def contacts_world(self) -> NDArray[np.float64]:
         """``(N+1, n, 2)`` contact (fingertip) positions in the world [m]."""
@@ -306,6 +325,23 @@ def _goal_correction(
             miss = np.asarray(target, dtype=float) - np.asarray(reached, dtype=float)
             total += float(np.sum(np.asarray(slope, dtype=float) * miss))
     return total
+
+
+def plan_repr(plan: Any, kind: str, size: str, goal: list[str]) -> str:
+    """``<Plan 'card': 2 fingers, 25 intervals over 6 s; goal …; nrb = …; solver …>``."""
+    check = plan.verification
+    verdict = "not verified here" if check is None else ("holds" if check.ok else "FAILS")
+    objective = plan.objective.get("name", "?")
+    value = plan.objective.get("value")
+    cost = objective if value is None else f"{objective} = {float(value):.6g}"
+    solver = plan.solver
+    optimal = "" if solver.get("optimal", True) else ", not proven optimal"
+    return (
+        f"<{kind} {plan.problem.get('name', '?')!r}: {size}, {plan.knots} intervals over "
+        f"{float(plan.t[-1] - plan.t[0]):.4g} s; goal {', '.join(goal) or 'none'}; {cost}; "
+        f"solver {solver.get('status', '?')}, {solver.get('iterations', '?')} iterations"
+        f"{optimal}; verification: {verdict}>"
+    )
 
 
 def solver_summary(raw: dict[str, Any], nlp: Any, **extra: Any) -> dict[str, Any]:

@@ -112,6 +112,18 @@ class SpatialPlan:
         """Number of intervals ``N``."""
         return int(self.velocity.shape[0])
 
+    def __repr__(self) -> str:
+        """One line, as :class:`planner.plan.Plan`'s."""
+        from .plan import plan_repr
+
+        goal = []
+        if self.goal.get("yaw") is not None:
+            goal.append(f"yaw = {np.degrees(float(self.goal['yaw'])):+.3f}°")
+        if self.goal.get("heights") is not None:
+            mm = ", ".join(f"{float(h) * 1e3:.3g}" for h in np.ravel(self.goal["heights"]))
+            goal.append(f"heights {mm} mm")
+        return plan_repr(self, "SpatialPlan", f"{self.velocity.shape[1]} fingers", goal)
+
     def problem_and_setup(self) -> tuple[Any, Any]:
         """The :class:`~planner.problems.hemi_ellipsoid.HemiEllipsoid` and
         :class:`~planner.spatial.HemiEllipsoidSetup` the plan was made for."""

@@ -118,6 +118,11 @@ def test_a_rotation_and_contact_goal_on_a_table_moves_the_contact_there(tmp_path
     check = loaded.verify()
     assert check.ok
     assert check.contact_error < 0.2e-3
+    # Printed, a plan is one line: its goal in words (fingers from 1), not its arrays.
+    text = repr(plan)
+    assert "\n" not in text
+    assert f"θ = {np.degrees(goal.rotation):+.3f}°, contacts of fingers 1;" in text
+    assert "verification: holds" in text
 
 
 def test_a_plan_whose_controls_were_altered_fails_its_verification(tmp_path):

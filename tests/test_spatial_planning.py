@@ -129,6 +129,11 @@ def test_rotation_and_height_goals_replay(planner, degrees, heights):
     assert check.ok
     np.testing.assert_allclose(plan.heights[-1], np.broadcast_to(heights, (3,)), atol=1e-9)
     assert check.height_error < 0.2e-3
+    # Printed, a plan is one line that names its goal (not its arrays).
+    text = repr(plan)
+    assert "\n" not in text
+    assert f"yaw = {degrees:+.3f}°" in text
+    assert "verification: not verified here" in text
 
 
 def test_a_re_solve_reuses_the_built_nlp(planner):
