@@ -323,10 +323,20 @@ def _run_verify(args: argparse.Namespace) -> int:
         return 0 if spatial.ok else 1
     check = plan.verify()
     verdict = "holds" if check.ok else "FAILS"
+    position = (
+        f", final position off by {check.position_error * 1e3:.3e} mm"
+        if plan.goal.get("position") is not None
+        else ""
+    )
+    rotation = (
+        f"final rotation off by {np.degrees(check.rotation_error):.3e} deg, "
+        if plan.goal.get("theta") is not None
+        else ""
+    )
     print(
-        f"{args.file}: {verdict}: final rotation off by {np.degrees(check.rotation_error):.3e} "
-        f"deg, contacts off the plan by up to {check.contact_error * 1e3:.3e} mm, largest "
-        f"residual {check.max_residual:.2e}"
+        f"{args.file}: {verdict}: {rotation}contacts off the plan by up to "
+        f"{check.contact_error * 1e3:.3e} mm{position}, largest residual "
+        f"{check.max_residual:.2e}"
     )
     if np.isfinite(check.objective):
         print(

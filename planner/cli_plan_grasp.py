@@ -16,7 +16,7 @@ import numpy as np
 from .cli_common import add_outputs, add_verbosity, deg, intervals_text, log, outputs, solver_line
 from .exceptions import InputError, UnknownNameError
 
-__all__ = ["add_plan_grasp_parser", "parse_grasp_goal"]
+__all__ = ["add_plan_grasp_parser", "parse_grasp_goal", "verification_text"]
 
 
 def add_plan_grasp_parser(which: Any) -> None:
@@ -61,6 +61,12 @@ def add_plan_grasp_parser(which: Any) -> None:
         "3 times the file's fastest fingertip, or 20 mm/s)",
     )
     sub.add_argument("--spin", action="store_true", help="let the fingertips spin")
+    sub.add_argument(
+        "--margin",
+        metavar="LENGTH",
+        default="0.5mm",
+        help="how far inside the object's edge the contacts stay (default 0.5mm)",
+    )
     sub.add_argument(
         "--time-limit", metavar="TIME", default="60s", help="the plan's time budget (default 60s)"
     )
@@ -114,7 +120,10 @@ def _run(args: argparse.Namespace) -> int:
     grasp, _ = load_grasp(resolve_grasp_file(args.file))
     if not isinstance(grasp, PlanarGrasp):
         raise InputError(
-            "grasp file", args.file, "a planar grasp (spatial grasps are not planned yet)"
+            "grasp file",
+            args.file,
+            "a planar grasp (spatial grasps are not planned yet; the thesis' hemi-ellipsoid "
+            "is: planner plan hemi-ellipsoid --goal yaw=-30deg --goal heights=2cm)",
         )
     goal, position = parse_grasp_goal(args.goal, grasp.n_fingers)
     if position:
@@ -127,6 +136,7 @@ def _run(args: argparse.Namespace) -> int:
     duration = None if args.duration is None else quantity("--duration", args.duration, "time")
     speed = None if args.max_speed is None else quantity("--max-speed", args.max_speed, "speed")
     budget = quantity("--time-limit", args.time_limit, "time")
+    margin = quantity("--margin", args.margin, "length")
     name = grasp.name or args.file
     log.info("planning %s over %s ...", name, intervals_text(args.intervals))
     planner = Planner(
@@ -135,6 +145,7 @@ def _run(args: argparse.Namespace) -> int:
         objective=args.objective,
         max_speed=speed,
         allow_spin=args.spin,
+        margin=margin,
         time_limit=budget,
     )
     plan = planner.plan(goal, duration=duration)
@@ -145,9 +156,17 @@ def _run(args: argparse.Namespace) -> int:
         f"({plan.pose[-1, 0] * 1e3:.3f}, {plan.pose[-1, 1] * 1e3:.3f}) mm in {plan.t[-1]:.3f} s "
         f"over {intervals_text(plan.knots)}; {solver_line(plan.solver)}"
     )
-    print(
-        f"  re-simulated: rotation off by {np.degrees(check.rotation_error):.2e} deg, contacts "
-        f"by {check.contact_error * 1e3:.2e} mm, final position by "
-        f"{check.position_error * 1e3:.2e} mm"
-    )
+    print("  re-simulated: " + verification_text(plan, check))
     return 0
+
+
+def verification_text(plan: Any, check: Any) -> str:
+    """``rotation off by 2e-05 deg, contacts off the plan by up to 1e-05 mm, ...``: each
+    error of a planar plan's verification that its goal makes a goal, with units."""
+    parts = []
+    if plan.goal.get("theta") is not None:
+        parts.append(f"rotation off by {np.degrees(check.rotation_error):.2e} deg")
+    parts.append(f"contacts off the plan by up to {check.contact_error * 1e3:.2e} mm")
+    if plan.goal.get("position") is not None:
+        parts.append(f"final position off by {check.position_error * 1e3:.2e} mm")
+    return ", ".join(parts)

@@ -143,12 +143,9 @@ class Plan:
             goal.append(f"origin ({x:.3f}, {y:.3f}) mm")
         contacts = self.goal.get("contacts")
         if contacts is not None:
-            named = [
-                str(i + 1)
-                for i, c in enumerate(np.asarray(contacts, float))
-                if np.all(np.isfinite(c))
-            ]
-            goal.append("contacts of fingers " + ", ".join(named))
+            rows = np.asarray(contacts, dtype=float)
+            named = [f"finger{i + 1}" for i, c in enumerate(rows) if np.all(np.isfinite(c))]
+            goal.append("contacts of " + ", ".join(named))
         return plan_repr(self, "Plan", f"{self.velocity.shape[1]} fingers", goal)
 
     def contacts_world(self) -> NDArray[np.float64]:

@@ -39,6 +39,24 @@ def _mm(point: Any) -> str:
     return f"({x:.3f}, {y:.3f}) mm"
 
 
+def _finger(i: int) -> str:
+    """``finger1 (index 0)``: the plan file's and the command line's name, and Python's
+    index."""
+    return f"finger{i + 1} (index {i})"
+
+
+def _from_edge(shape: Any, point: Any) -> str:
+    """``"5 mm outside"`` / ``"0.2 mm inside"``: the point's true distance from the outline
+    (the closest of its segments; smooth outlines finely sampled)."""
+    edges = shape.outline(4096)
+    a, d = edges[:-1], np.diff(edges, axis=0)
+    p = np.asarray(point, dtype=float)
+    t = np.clip(np.einsum("ij,ij->i", p - a, d) / np.einsum("ij,ij->i", d, d), 0.0, 1.0)
+    distance = float(np.min(np.linalg.norm(a + t[:, None] * d - p, axis=1)))
+    where = "outside" if float(shape.margin(p)) < 0 else "inside"
+    return f"{distance * 1e3:.3g} mm {where}"
+
+
 def check_reachable(grasp: PlanarGrasp, problem: PlanarPlanProblem, goal: Goal) -> None:
     """Refuse a goal that breaks a necessary condition (see the module docstring).
 
@@ -47,13 +65,12 @@ def check_reachable(grasp: PlanarGrasp, problem: PlanarPlanProblem, goal: Goal) 
     """
     shape, margin = grasp.shape, problem.margin
     for i, point in (goal.contacts or {}).items():
-        inside = float(shape.margin(point))
-        if inside < margin:
-            where = "outside" if inside < 0 else "inside"
+        if float(shape.margin(point)) < margin:
             raise UnreachableGoalError(
-                f"finger {i}'s contact goal {_mm(point)} is {abs(inside) * 1e3:.3g} mm {where} "
-                f"the {shape.kind}'s edge, where the contacts stay {margin * 1e3:g} mm inside",
-                "move the goal inside the outline or make the margin smaller",
+                f"{_finger(i)}'s contact goal {_mm(point)} is {_from_edge(shape, point)} the "
+                f"{shape.kind}'s edge, where the contacts stay {margin * 1e3:g} mm inside",
+                "move the goal inside the outline or make the margin smaller "
+                "(Planner(margin=...), planner plan --margin)",
             )
     alone = problem.support is None and not np.any(problem.external_wrench)
     if not alone:
@@ -94,11 +111,10 @@ def check_reachable(grasp: PlanarGrasp, problem: PlanarPlanProblem, goal: Goal) 
         return
     ((i, point),) = goal.contacts.items()
     other = 2.0 * midpoint - point  # where the other finger must then end
-    inside = float(shape.margin(other))
-    if inside < margin:
+    if float(shape.margin(other)) < margin:
         raise UnreachableGoalError(
             f"two equal fingers that do not spin keep the midpoint of their contacts at "
-            f"{_mm(midpoint)}, so finger {1 - i} would end at {_mm(other)}, "
-            f"{abs(inside) * 1e3:.3g} mm {'outside' if inside < 0 else 'inside'} the edge",
+            f"{_mm(midpoint)}, so {_finger(1 - i)} would end at {_mm(other)}, "
+            f"{_from_edge(shape, other)} the edge",
             "let the fingertips spin (allow_spin=True) or choose a goal nearer the midpoint",
         )

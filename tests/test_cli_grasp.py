@@ -161,8 +161,13 @@ def test_a_grasp_file_is_planned_and_its_plan_verified_from_the_command_line(tmp
         (["plan", "three-finger-rectangle", "--goal", "theta=5"], "angle with its unit"),
         (["plan", "three-finger-rectangle"], "--goal"),
         (["plan", "three-finger-rectangle", "--goal", "contact1=1mm"], "X,Y"),
-        (["plan", "hemi-ellipsoid-on-lifter", "--goal", "theta=5deg"], "planar grasp"),
+        (["plan", "hemi-ellipsoid-on-lifter", "--goal", "theta=5deg"], "plan hemi-ellipsoid"),
         (["plan", "three-finger-rectangle", "--goal", "x=1mm", "--max-speed", "3mm"], "speed"),
+        (["plan", "three-finger-rectangle", "--goal", "x=1mm", "--margin", "3deg"], "--margin"),
+        (
+            ["-q", "plan", "three-finger-rectangle", "--goal", "contact1=40mm,0mm"],
+            "finger1 (index 0)'s contact goal (40.000, 0.000) mm is 10 mm outside",
+        ),
     ],
 )
 def test_bad_grasp_plan_commands_fail_with_one_line(capsys, argv, needle):

@@ -118,10 +118,10 @@ def test_a_rotation_and_contact_goal_on_a_table_moves_the_contact_there(tmp_path
     check = loaded.verify()
     assert check.ok
     assert check.contact_error < 0.2e-3
-    # Printed, a plan is one line: its goal in words (fingers from 1), not its arrays.
+    # Printed, a plan is one line: its goal in words (fingers named as in its file).
     text = repr(plan)
     assert "\n" not in text
-    assert f"θ = {np.degrees(goal.rotation):+.3f}°, contacts of fingers 1;" in text
+    assert f"θ = {np.degrees(goal.rotation):+.3f}°, contacts of finger1;" in text
     assert "verification: holds" in text
 
 
@@ -166,7 +166,7 @@ def two_equal_fingers(contacts=([0.0, 0.01], [0.0, -0.01])):
         (
             lambda: two_equal_fingers(([0.01, 0.01], [0.01, -0.01])),
             Goal(contacts={0: [-0.015, 0.0]}),
-            "finger 1 would end at (35.000, 0.000) mm",
+            "finger2 (index 1) would end at (35.000, 0.000) mm",
         ),
         (
             lambda: dataclasses.replace(
@@ -218,3 +218,27 @@ def test_a_grasp_plan_is_not_replayed_in_the_cards_mujoco_model():
     plan = Planner(grasp, knots=20).plan(Goal(rotation=0.1))
     with pytest.raises(InputError, match="MuJoCo models of other grasps are not built yet"):
         plan_mjcf(plan)
+
+
+@pytest.mark.parametrize(
+    ("point", "words"),
+    [
+        ([0.045, 0.0], "5 mm outside"),  # along the long axis: 45 − 40 mm
+        ([0.0, 0.03], "5 mm outside"),  # along the short axis: 30 − 25 mm
+        ([0.0398, 0.0], "0.2 mm inside"),
+    ],
+)
+def test_a_contact_goal_off_an_ellipse_is_refused_with_its_true_distance(point, words):
+    from planner import Ellipse
+
+    grasp = PlanarGrasp(
+        shape=Ellipse(0.04, 0.025),
+        fingers=(
+            Finger(contact=[0.01, 0.0], mu=0.5, fn=1.0, lam=3e-3),
+            Finger(contact=[-0.01, 0.0], mu=0.6, fn=1.0, lam=3e-3),
+        ),
+    )
+    with pytest.raises(UnreachableGoalError) as info:
+        Planner(grasp).plan(Goal(contacts={0: point}))
+    assert "finger1 (index 0)'s contact goal" in str(info.value)
+    assert words in str(info.value)
