@@ -77,6 +77,18 @@ def disc_two_fingers():
     )
 
 
+def triangle_two_fingers():
+    """A triangle under two unequal fingers."""
+    return PlanarGrasp(
+        shape=ConvexPolygon([[0.03, -0.02], [0.0, 0.03], [-0.03, -0.02]]),
+        fingers=(
+            Finger(contact=[0.008, 0.0], mu=0.8, fn=1.5, lam=3e-3, motion=move([0.0, 0.003])),
+            Finger(contact=[-0.008, -0.005], mu=0.5, fn=1.0, lam=2e-3, motion=move([0.001, 0.0])),
+        ),
+        name="triangle",
+    )
+
+
 def reverified(plan, tmp_path):
     """The saved plan file's own re-simulation (what ``planner verify`` runs)."""
     path = plan.save(tmp_path / "plan.json")
@@ -84,7 +96,13 @@ def reverified(plan, tmp_path):
 
 
 @pytest.mark.parametrize(
-    "make", [rectangle_three_fingers, hexagon_four_fingers_on_a_table, disc_two_fingers]
+    "make",
+    [
+        rectangle_three_fingers,
+        hexagon_four_fingers_on_a_table,
+        disc_two_fingers,
+        triangle_two_fingers,
+    ],
 )
 def test_a_rotation_and_position_goal_is_planned_and_holds_on_re_simulation(make, tmp_path):
     grasp = make()
@@ -242,3 +260,15 @@ def test_a_contact_goal_off_an_ellipse_is_refused_with_its_true_distance(point, 
         Planner(grasp).plan(Goal(contacts={0: point}))
     assert "finger1 (index 0)'s contact goal" in str(info.value)
     assert words in str(info.value)
+
+
+@pytest.mark.parametrize("make", [triangle_two_fingers, hexagon_four_fingers_on_a_table])
+def test_a_contacts_only_goal_is_planned_and_its_file_holds(make, tmp_path):
+    grasp = make()
+    reached = simulate_grasp(grasp, 1.0)
+    assert reached.termination == "end of the motion"
+    goal = Goal(contacts=dict(enumerate(reached.contacts_body[-1])))
+    plan = Planner(grasp, knots=20).plan(goal, duration=1.0)
+    check = reverified(plan, tmp_path)
+    assert check.ok
+    np.testing.assert_allclose(plan.contacts_body[-1], reached.contacts_body[-1], atol=0.01e-3)
