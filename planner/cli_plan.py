@@ -36,6 +36,7 @@ __all__ = [
     "parse_hemi_goal",
     "quiet_verify",
     "save_plan",
+    "verification_text",
 ]
 
 PLAN = {".json": "json"}
@@ -289,6 +290,18 @@ def _run_plan_hemi(args: argparse.Namespace) -> int:
     return 0
 
 
+def verification_text(plan: Any, check: Any, digits: int = 2) -> str:
+    """``final rotation off by 2e-05 deg, contacts off the plan by up to 1e-05 mm, ...``:
+    each error of a planar plan's verification that its goal makes a goal, with units."""
+    parts = []
+    if plan.goal.get("theta") is not None:
+        parts.append(f"final rotation off by {np.degrees(check.rotation_error):.{digits}e} deg")
+    parts.append(f"contacts off the plan by up to {check.contact_error * 1e3:.{digits}e} mm")
+    if plan.goal.get("position") is not None:
+        parts.append(f"final position off by {check.position_error * 1e3:.{digits}e} mm")
+    return ", ".join(parts)
+
+
 def _pictures(plan: Any, args: argparse.Namespace, *, spatial: bool) -> None:
     """Write ``--plot`` and ``--animate`` of a plan, if asked for."""
     if not (args.plot or args.animate):
@@ -323,19 +336,8 @@ def _run_verify(args: argparse.Namespace) -> int:
         return 0 if spatial.ok else 1
     check = plan.verify()
     verdict = "holds" if check.ok else "FAILS"
-    position = (
-        f", final position off by {check.position_error * 1e3:.3e} mm"
-        if plan.goal.get("position") is not None
-        else ""
-    )
-    rotation = (
-        f"final rotation off by {np.degrees(check.rotation_error):.3e} deg, "
-        if plan.goal.get("theta") is not None
-        else ""
-    )
     print(
-        f"{args.file}: {verdict}: {rotation}contacts off the plan by up to "
-        f"{check.contact_error * 1e3:.3e} mm{position}, largest residual "
+        f"{args.file}: {verdict}: {verification_text(plan, check, 3)}, largest residual "
         f"{check.max_residual:.2e}"
     )
     if np.isfinite(check.objective):

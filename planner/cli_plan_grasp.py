@@ -16,7 +16,7 @@ import numpy as np
 from .cli_common import add_outputs, add_verbosity, deg, intervals_text, log, outputs, solver_line
 from .exceptions import InputError, UnknownNameError
 
-__all__ = ["add_plan_grasp_parser", "parse_grasp_goal", "verification_text"]
+__all__ = ["add_plan_grasp_parser", "parse_grasp_goal"]
 
 
 def add_plan_grasp_parser(which: Any) -> None:
@@ -110,7 +110,7 @@ def parse_grasp_goal(pairs: Sequence[str], n_fingers: int) -> Any:
 
 def _run(args: argparse.Namespace) -> int:
     from .cli_grasp import resolve_grasp_file
-    from .cli_plan import quiet_verify, save_plan
+    from .cli_plan import quiet_verify, save_plan, verification_text
     from .grasp import PlanarGrasp
     from .grasp_file import load_grasp
     from .grasp_planner import Goal, Planner
@@ -158,15 +158,3 @@ def _run(args: argparse.Namespace) -> int:
     )
     print("  re-simulated: " + verification_text(plan, check))
     return 0
-
-
-def verification_text(plan: Any, check: Any) -> str:
-    """``rotation off by 2e-05 deg, contacts off the plan by up to 1e-05 mm, ...``: each
-    error of a planar plan's verification that its goal makes a goal, with units."""
-    parts = []
-    if plan.goal.get("theta") is not None:
-        parts.append(f"rotation off by {np.degrees(check.rotation_error):.2e} deg")
-    parts.append(f"contacts off the plan by up to {check.contact_error * 1e3:.2e} mm")
-    if plan.goal.get("position") is not None:
-        parts.append(f"final position off by {check.position_error * 1e3:.2e} mm")
-    return ", ".join(parts)
