@@ -1,6 +1,6 @@
 """Time to a verified plan for user grasps, with the card's own planner as the baseline.
 
-    python benchmarks/grasp_planning.py [--goals 6] [--knots 20]
+    python benchmarks/grasp_planning.py [--goals 6] [--knots 20] [--spatial-goals 4]
 
 writes ``benchmarks/results/grasp_planning.{csv,md}``.
 
@@ -14,6 +14,11 @@ writes ``benchmarks/results/grasp_planning.{csv,md}``.
    plan that builds and compiles the NLP.
 2. **Baseline, same run.** The thesis' card turned by −20°, −40°, −60°, −78.52°: by
    ``CardPlanner`` (its own tuned routes) and by ``Planner`` on the card written as a grasp.
+3. **Spatial.** The built-in ``ellipsoid_on_table.toml`` (four unequal fingers at two
+   heights, on a table) under seeded random constant fingertip velocities in the contact
+   frames; goal kinds yaw, yaw + position, yaw + finger 1's height, all heights. Baseline in
+   the same run: the thesis' hemi-ellipsoid turned by −30° to contact heights of 2 cm, by
+   ``HemiEllipsoidPlanner`` and by ``Planner`` on ``hemi_ellipsoid_on_lifter.toml``.
 """
 
 from __future__ import annotations
@@ -47,6 +52,7 @@ from planner import (
 )
 
 KINDS = ("rotation", "rotation+position", "rotation+contact", "contacts")
+SPATIAL_KINDS = ("yaw", "yaw+position", "yaw+height", "heights")
 
 
 def _grasps() -> dict[str, PlanarGrasp]:
@@ -95,6 +101,89 @@ def _goal(kind: str, tr: Any) -> Goal:
     return Goal(contacts=dict(enumerate(contacts)))
 
 
+def _spatial_goal(kind: str, tr: Any) -> Goal:
+    q = tr.quaternion[-1]
+    yaw, heights = float(2.0 * np.arctan2(q[3], q[0])), tr.contacts_body[-1, :, 2]
+    if kind == "yaw":
+        return Goal(rotation=yaw)
+    if kind == "yaw+position":
+        return Goal(rotation=yaw, position=tr.position[-1, :2])
+    if kind == "yaw+height":
+        return Goal(rotation=yaw, heights={0: float(heights[0])})
+    return Goal(heights={i: float(z) for i, z in enumerate(heights)})
+
+
+def _spatial(goals: int, knots: int, rng: Any) -> tuple[list[list[float]], list[str]]:
+    """Part 3 (see the module docstring): the CSV rows and the report's lines."""
+    from planner import HemiEllipsoidPlanner, load_grasp, problems, simulate_spatial_grasp
+
+    folder = Path(problems.__file__).parent
+    base = load_grasp(folder / "ellipsoid_on_table.toml")[0]
+    planner = Planner(base, knots=knots, max_speed=0.012)
+    planner.plan(Goal(rotation=0.05))  # builds and compiles
+    rows: list[list[float]] = []
+    found: dict[str, list[tuple[float, bool, bool]]] = {k: [] for k in SPATIAL_KINDS}
+    done = 0
+    while done < goals:
+        speeds = rng.uniform(-4e-3, 4e-3, (base.n_fingers, 2))
+        fingers = tuple(
+            dataclasses.replace(f, motion=FingertipMotion.constant(v))
+            for f, v in zip(base.fingers, speeds, strict=True)
+        )
+        try:
+            tr = simulate_spatial_grasp(dataclasses.replace(base, fingers=fingers), 1.0)
+        except PlannerError:
+            continue
+        lo, hi = planner.problem.height_bounds
+        if not np.all((tr.contacts_body[-1, :, 2] > lo) & (tr.contacts_body[-1, :, 2] < hi)):
+            continue
+        done += 1
+        for k_index, kind in enumerate(SPATIAL_KINDS):
+            print(f"ellipsoid on a table, motion {done}, {kind} ...", file=sys.stderr)
+            seconds, ok, _, optimal = _timed(planner, _spatial_goal(kind, tr), duration=1.0)
+            rows.append([2, 0, done, k_index, seconds, float(ok), float(optimal)])
+            found[kind].append((seconds, ok, optimal))
+    lines = [
+        "",
+        "## Spatial: the ellipsoid on a table (four unequal fingers at two heights)",
+        "",
+        f"`Planner(ellipsoid_on_table, knots={knots}).plan(goal, duration=1 s)`, {goals} seeded "
+        "random motions (fingertip velocities up to 4 mm/s in the contact frames), after one "
+        "plan that built the NLP; re-simulated by `simulate_spatial_grasp`.",
+        "",
+        "| goal | verified | optimal | median s (verified) | max s |",
+        "|---|---|---|---|---|",
+    ]
+    for kind, got in found.items():
+        good = [s for s, ok, _ in got if ok]
+        optimal = sum(1 for _, ok, opt in got if ok and opt)
+        median = f"{np.median(good):.2f}" if good else "–"
+        lines.append(
+            f"| {kind} | {len(good)}/{len(got)} | {optimal} | {median} | "
+            f"{max(s for s, _, _ in got):.2f} |"
+        )
+    hemi_file = load_grasp(folder / "hemi_ellipsoid_on_lifter.toml")[0]
+    general = Planner(hemi_file, knots=knots, max_speed=0.015)
+    own = HemiEllipsoidPlanner(knots=knots)
+    print("the hemi-ellipsoid, both planners ...", file=sys.stderr)
+    a = _timed(own, np.radians(-30.0), heights=0.02)
+    b = _timed(general, Goal(rotation=np.radians(-30.0), heights={i: 0.02 for i in range(3)}))
+    rows.append([3, 0, 0, -30.0, a[0], float(a[1]), float(a[3])])
+    rows.append([3, 1, 0, -30.0, b[0], float(b[1]), float(b[3])])
+    lines += [
+        "",
+        "Baseline, same run: the hemi-ellipsoid on its lifter turned by −30° to contact heights "
+        "of 2 cm (first plan of each planner, its NLP built inside the time).",
+        "",
+        "| planner | seconds | verified | optimal |",
+        "|---|---|---|---|",
+        f"| HemiEllipsoidPlanner (its objective: effort, its duration rule) | {a[0]:.2f} | "
+        f"{a[1]} | {a[3]} |",
+        f"| Planner on hemi_ellipsoid_on_lifter.toml (nrb) | {b[0]:.2f} | {b[1]} | {b[3]} |",
+    ]
+    return rows, lines
+
+
 def _timed(planner: Any, *args: Any, **kw: Any) -> tuple[float, bool, str, bool]:
     """Seconds, verified, why not, and whether the plan is an optimum of its NLP."""
     t0 = time.perf_counter()
@@ -110,6 +199,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--goals", type=int, default=6, help="random motions per grasp")
     parser.add_argument("--knots", type=int, default=20)
+    parser.add_argument(
+        "--spatial-goals", type=int, default=4, help="random motions of the spatial grasp"
+    )
     args = parser.parse_args()
     rng = np.random.default_rng(7)
     rows, lines_by_kind = [], {k: [] for k in KINDS}
@@ -202,6 +294,9 @@ def main() -> None:
     ]
     for turn, a, b in baseline:
         lines.append(f"| {turn:g}° | {a[0]:.2f} | {a[1]} | {b[0]:.2f} | {b[1]} |")
+    spatial_rows, spatial_lines = _spatial(args.spatial_goals, args.knots, rng)
+    rows += spatial_rows
+    lines += spatial_lines
     csv, md = write(
         "grasp_planning",
         [

@@ -13,11 +13,11 @@ What a user needs is here, at the top level (SI units throughout: m, N, N·m, s,
   :func:`simulate_planar_motion`, :func:`simulate_hemi_ellipsoid`); one instant by
   :func:`solve_instant` of a :class:`MotionInstant`; the results :class:`PlanarTrajectory`
   and :class:`SpatialGraspTrajectory`.
-- **Planning**: :class:`Planner` plans any planar grasp to a
-  :class:`~planner.grasp_planner.Goal` (refusing an
-  unreachable one with :class:`UnreachableGoalError`); :class:`CardPlanner` and
-  :class:`HemiEllipsoidPlanner` plan the thesis' set-ups. Each returns a verified
-  :class:`Plan` or :class:`SpatialPlan`; :func:`load_plan` reads either back.
+- **Planning**: :class:`Planner` plans any planar grasp, and any spatial grasp on a
+  support, to a :class:`~planner.grasp_planner.Goal` (refusing an unreachable one with
+  :class:`UnreachableGoalError`); :class:`CardPlanner` and :class:`HemiEllipsoidPlanner`
+  plan the thesis' set-ups. Each returns a verified :class:`Plan`, :class:`SpatialGraspPlan`
+  or :class:`SpatialPlan`; :func:`load_plan` reads any of them back.
 - **The pieces**: soft-finger limit surfaces (:class:`EllipticLimitSurface`,
   :class:`PowerLawPressure`), contact kinematics (:func:`planar_grasp_jacobian`,
   :func:`spatial_grasp_jacobian`, :func:`contact_frame`), the rigid-body / non-rigid-body
@@ -75,6 +75,7 @@ from .simulation import simulate
 from .solids import ImplicitSolid, Sphere, Superellipsoid
 from .spatial import simulate_hemi_ellipsoid
 from .spatial_grasp import SpatialFinger, SpatialGrasp, SpatialSupport
+from .spatial_grasp_plan import SpatialGraspPlan
 from .spatial_plan import SpatialPlan
 from .spatial_planning import HemiEllipsoidPlanner
 from .spatial_trajectory import SpatialGraspTrajectory
@@ -117,6 +118,7 @@ __all__ = [
     "SolverError",
     "SpatialFinger",
     "SpatialGrasp",
+    "SpatialGraspPlan",
     "SpatialGraspTrajectory",
     "SpatialPlan",
     "SpatialSupport",

@@ -45,7 +45,7 @@ def add_grasp_parser(which: Any) -> None:
     sub.add_argument(
         "file",
         help="the grasp file, or a built-in grasp: three-finger-rectangle, pentagon-on-table, "
-        "hemi-ellipsoid-on-lifter",
+        "hemi-ellipsoid-on-lifter, ellipsoid-on-table",
     )
     sub.add_argument(
         "--duration",

@@ -302,6 +302,22 @@ def verification_text(plan: Any, check: Any, digits: int = 2) -> str:
     return ", ".join(parts)
 
 
+def spatial_verification_text(plan: Any, check: Any, digits: int = 2) -> str:
+    """As :func:`verification_text`, for a spatial grasp's plan
+    (:class:`~planner.spatial_grasp_plan.SpatialGraspVerification`)."""
+    if not np.isfinite(check.contact_error):
+        return f"the re-simulation did not finish ({check.termination})"
+    parts = []
+    if plan.goal.get("yaw") is not None:
+        parts.append(f"final yaw off by {np.degrees(check.yaw_error):.{digits}e} deg")
+    if plan.goal.get("position") is not None:
+        parts.append(f"final position off by {check.position_error * 1e3:.{digits}e} mm")
+    if plan.goal.get("heights") is not None or plan.goal.get("contacts") is not None:
+        parts.append(f"contact goals off by {check.goal_contact_error * 1e3:.{digits}e} mm")
+    parts.append(f"contacts off the plan by up to {check.contact_error * 1e3:.{digits}e} mm")
+    return ", ".join(parts)
+
+
 def _pictures(plan: Any, args: argparse.Namespace, *, spatial: bool) -> None:
     """Write ``--plot`` and ``--animate`` of a plan, if asked for."""
     if not (args.plot or args.animate):
@@ -322,9 +338,18 @@ def _pictures(plan: Any, args: argparse.Namespace, *, spatial: bool) -> None:
 
 def _run_verify(args: argparse.Namespace) -> int:
     from .plan import load_plan
+    from .spatial_grasp_plan import SpatialGraspPlan
     from .spatial_plan import SpatialPlan
 
     plan = load_plan(args.file)
+    if isinstance(plan, SpatialGraspPlan):
+        held = plan.verify()
+        print(
+            f"{args.file}: {'holds' if held.ok else 'FAILS'}: "
+            f"{spatial_verification_text(plan, held, 3)}, largest residual "
+            f"{held.max_residual:.2e}"
+        )
+        return 0 if held.ok else 1
     if isinstance(plan, SpatialPlan):
         spatial = plan.verify()
         print(

@@ -52,7 +52,9 @@ def add_replay_parsers(commands: Any) -> None:
 
 
 def _run_replay(args: argparse.Namespace) -> int:
+    from .exceptions import InputError
     from .plan import load_plan
+    from .spatial_grasp_plan import SpatialGraspPlan
     from .spatial_plan import SpatialPlan
 
     files = outputs(args, {".csv": "csv"})
@@ -65,6 +67,13 @@ def _run_replay(args: argparse.Namespace) -> int:
     from .mujoco_replay import replay_plan_in_mujoco
 
     plan = load_plan(args.file)
+    if isinstance(plan, SpatialGraspPlan):
+        raise InputError(
+            "file",
+            args.file,
+            "a planar or hemi-ellipsoid plan (a spatial grasp's plan is checked by planner "
+            "verify; its MuJoCo replay is not built yet)",
+        )
     log.info("replaying %s in MuJoCo ...", args.file)
     replay = replay_plan_in_mujoco(plan)
     hemi = isinstance(plan, SpatialPlan)
@@ -169,9 +178,11 @@ def _hemi_replay_columns(plan: Any, replay: Any) -> tuple[list[str], list[Any]]:
 
 
 def _run_export_mjcf(args: argparse.Namespace) -> int:
+    from .exceptions import InputError
     from .io import atomic_write_text
     from .mujoco_replay import plan_mjcf
     from .plan import load_plan
+    from .spatial_grasp_plan import SpatialGraspPlan
 
     if args.model:  # the old spelling, planner export-mjcf PLAN MODEL
         args.outputs = [*args.outputs, (args.model, None, "MODEL")]
@@ -181,7 +192,14 @@ def _run_export_mjcf(args: argparse.Namespace) -> int:
             "export-mjcf PLAN -o MODEL.xml",
         ]
     files = outputs(args, {".xml": "xml"})
-    model = plan_mjcf(load_plan(args.file))
+    plan = load_plan(args.file)
+    if isinstance(plan, SpatialGraspPlan):
+        raise InputError(
+            "file",
+            args.file,
+            "a planar or hemi-ellipsoid plan (a spatial grasp's MJCF export is not built yet)",
+        )
+    model = plan_mjcf(plan)
     for path, _ in files:
         wrote(atomic_write_text(path, model))
     if not files:

@@ -31,9 +31,9 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -48,6 +48,10 @@ from .plan_problem import PlanarPlanProblem
 from .plan_rollout import rollout
 from .reachability import check_reachable
 from .shooting import shoot
+from .spatial_grasp import SpatialGrasp
+
+if TYPE_CHECKING:
+    from .spatial_grasp_plan import SpatialGraspPlan
 
 __all__ = ["LONGER", "SMOOTHING", "Goal", "Planner"]
 
@@ -63,63 +67,87 @@ LONGER = (2.0, 4.0)
 
 @dataclass(frozen=True)
 class Goal:
-    """Where a planar plan must end; any combination of the three, at least one.
+    """Where a plan must end; any combination of the parts, at least one.
 
     Args:
         rotation: The object's final orientation θ [rad], world frame, counter-clockwise
-            (absolute: the grasp's initial θ is ``grasp.pose[2]``).
+            (absolute: the grasp's initial θ is ``grasp.pose[2]``); for a spatial grasp on
+            its support, the final turn about the vertical (yaw), seen from above.
         position: ``(x, y)`` the object's final origin [m], world frame.
-        contacts: ``{finger index: (x, y)}`` final contact points in the object frame [m];
-            fingers not named end where the motion leaves them.
+        contacts: ``{finger index: point}`` final contact points in the object frame [m],
+            ``(x, y)`` planar, ``(x, y, z)`` on a spatial object's surface; fingers not
+            named end where the motion leaves them.
+        heights: ``{finger index: z}`` final contact heights in the object frame [m]
+            (spatial grasps).
     """
 
     rotation: float | None = None
     position: Any = None
     contacts: Mapping[int, Any] | None = None
+    heights: Mapping[int, Any] | None = None
 
-    def checked(self, n: int) -> Goal:
-        """The goal with its values checked for ``n`` fingers (arrays as floats)."""
+    def checked(self, n: int, dim: int = 2) -> Goal:
+        """The goal with its values checked for ``n`` fingers of a ``dim``-D grasp (arrays
+        as floats)."""
         rotation = None if self.rotation is None else finite_scalar("goal.rotation", self.rotation)
         position = None
         if self.position is not None:
             position = finite_array("goal.position", self.position)
             if position.shape != (2,):
                 raise InputError("goal.position", self.position, "(x, y) [m], world frame")
-        contacts = None
-        if self.contacts is not None:
-            if not isinstance(self.contacts, Mapping) or not self.contacts:
-                raise InputError(
-                    "goal.contacts", self.contacts, "a non-empty {finger index: (x, y) [m]}"
-                )
-            contacts = {}
-            for key, value in self.contacts.items():
-                if isinstance(key, bool) or not isinstance(key, (int, np.integer)):
-                    raise InputError("goal.contacts", key, f"finger indices 0..{n - 1}")
-                if not 0 <= int(key) < n:
-                    raise InputError("goal.contacts", int(key), f"finger indices 0..{n - 1}")
-                point = finite_array(f"goal.contacts[{key}]", value)
-                if point.shape != (2,):
-                    raise InputError(f"goal.contacts[{key}]", value, "(x, y) [m], object frame")
-                contacts[int(key)] = point
-        if rotation is None and position is None and contacts is None:
+        point = "(x, y)" if dim == 2 else "(x, y, z)"
+        contacts = _per_finger(self.contacts, "goal.contacts", n, (dim,), f"{point} [m]")
+        if self.heights is not None and dim == 2:
+            raise InputError("goal.heights", dict(self.heights), "no heights: a planar grasp")
+        heights = _per_finger(self.heights, "goal.heights", n, (), "z [m]")
+        if rotation is None and position is None and contacts is None and heights is None:
             raise InputError(
-                "goal", "Goal() with no part", "a rotation, a position or contact points"
+                "goal", "Goal() with no part", "a rotation, a position, contacts or heights"
             )
-        return Goal(rotation, position, contacts)
+        return Goal(rotation, position, contacts, heights)
 
     @property
     def fingers(self) -> tuple[int, ...]:
         """The fingers whose final contacts are goals, in order."""
         return tuple(sorted(self.contacts)) if self.contacts else ()
 
+    @property
+    def height_fingers(self) -> tuple[int, ...]:
+        """The fingers whose final heights are goals, in order."""
+        return tuple(sorted(self.heights)) if self.heights else ()
+
+
+def _per_finger(
+    values: Any, name: str, n: int, shape: tuple[int, ...], what: str
+) -> dict[int, Any] | None:
+    """``{finger index: value}`` checked: indices in ``0..n-1``, values finite of ``shape``."""
+    if values is None:
+        return None
+    if not isinstance(values, Mapping) or not values:
+        raise InputError(name, values, f"a non-empty {{finger index: {what}}}")
+    out: dict[int, Any] = {}
+    for key, value in values.items():
+        if isinstance(key, bool) or not isinstance(key, (int, np.integer)) or not 0 <= key < n:
+            raise InputError(name, key, f"finger indices 0..{n - 1}")
+        arr = finite_array(f"{name}[{key}]", value)
+        if arr.shape != shape:
+            raise InputError(f"{name}[{key}]", value, what)
+        out[int(key)] = arr if shape else float(arr)
+    return out
+
 
 class Planner:
-    """Plans fingertip motions that bring a planar grasp to a goal, built once per kind of
-    goal and re-solved for many.
+    """Plans fingertip motions that bring a grasp to a goal, built once per kind of goal and
+    re-solved for many.
+
+    A :class:`~planner.spatial_grasp.SpatialGrasp` is planned by the same route on its own
+    NLP (:class:`~planner.spatial_grasp_planner.SpatialGraspPlanner`, what
+    ``Planner(spatial_grasp)`` returns).
 
     Args:
         grasp: The object, fingers, support and load, at the motion's start (the fingers'
-            prescribed motions are not used).
+            prescribed motions are not used): a :class:`~planner.grasp.PlanarGrasp` or a
+            :class:`~planner.spatial_grasp.SpatialGrasp` on a support.
         knots: Number of intervals ``N`` of the plan (its controls are held over each).
         objective: ``"nrb"`` (the weighted NRB norm: the least wasted sliding; default),
             ``"slip"``, ``"effort"`` or ``"time"``, as :func:`planner.nlp.build_plan_nlp`.
@@ -131,6 +159,14 @@ class Planner:
         time_limit: The plan's time budget [s]: no solve starts after it, and each is capped
             at it.
     """
+
+    def __new__(cls, grasp: Any = None, *args: Any, **kwargs: Any) -> Planner:
+        # A spatial grasp gets the spatial route (planner.spatial_grasp_planner).
+        if cls is Planner and isinstance(grasp, SpatialGrasp):
+            from .spatial_grasp_planner import SpatialGraspPlanner
+
+            return super().__new__(SpatialGraspPlanner)
+        return super().__new__(cls)
 
     def __init__(
         self,
@@ -191,8 +227,11 @@ class Planner:
 
     # --- planning ------------------------------------------------------------------------------
 
-    def plan(self, goal: Goal, *, duration: float | None = None, verify: bool = True) -> Plan:
-        """A verified plan that reaches ``goal``.
+    def plan(
+        self, goal: Goal, *, duration: float | None = None, verify: bool = True
+    ) -> Plan | SpatialGraspPlan:
+        """A verified plan that reaches ``goal`` (a :class:`~planner.plan.Plan`; a
+        :class:`~planner.spatial_grasp_plan.SpatialGraspPlan` for a spatial grasp).
 
         Args:
             goal: Where the motion must end.
@@ -209,8 +248,7 @@ class Planner:
                 status and worst constraint).
         """
         start = time.perf_counter()
-        goal = goal.checked(self.problem.n_contacts)
-        check_reachable(self.grasp, self.problem, goal)
+        goal = self._reachable(goal)
         nlp = self.nlp(goal)
         if duration is None:
             base = self._default_duration(goal)
@@ -224,47 +262,69 @@ class Planner:
                 failures.append(f"the time budget ({self.time_limit:g} s) ran out")
                 break
             log.info("planning a %.3g s motion ...", T)
-            ends = _goal_pose(self.problem, goal), _goal_contacts(self.problem, goal)
-            pose_g, contacts_g = ends[0].copy(), ends[1].copy()
-            initial, reached = self._guess(nlp, pose_g, contacts_g, T)
-            raw = self._homotopy(nlp, goal, T, initial, start)
-            if not raw.get("success"):
-                log.info("shooting: piecewise-constant motions to the goal ...")
-                raw = self._shoot_and_polish(nlp, goal, T, initial["U"], start)
-            free = _free_parts(goal, self.problem.n_contacts)
-            if not raw.get("success") and free and reached is not None:
-                # The goal leaves parts free: aim the straight lines at where the first
-                # guess's motion took them instead of where they started.
-                log.info("a second start, aimed where the first guess's motion went ...")
-                pose_r, contacts_r = reached
-                pose_g[free["pose"]] = pose_r[free["pose"]]
-                contacts_g[free["contacts"]] = contacts_r[free["contacts"]]
-                initial, _ = self._guess(nlp, pose_g, contacts_g, T)
-                raw = self._homotopy(nlp, goal, T, initial, start)
-            if not raw.get("success") and self.objective != "effort":
-                # The least-effort motion to the same goal is the better-conditioned problem:
-                # solved first, it starts the planner's own objective at the last smoothing.
-                log.info("a third start, from the least-effort motion to the goal ...")
-                effort = self.nlp(goal, "effort")
-                first = self._homotopy(effort, goal, T, self._guess(effort, *ends, T)[0], start)
-                if first.get("success"):
-                    raw = self._homotopy(nlp, goal, T, first["arrays"], start, SMOOTHING[-1:])
-            if not raw.get("success"):
+            solved = False
+            for raw in self._attempts(nlp, goal, T, start):
+                if not raw.get("success"):
+                    continue
+                solved = True
+                plan = self._plan_of(nlp, raw, goal, T)
+                if not verify:
+                    return plan
+                check = plan.verify()
+                if check.ok:
+                    return dataclasses.replace(plan, verification=check)
+                log.info("the re-simulation missed the goal: the next start ...")
+            if solved:
+                failures.append(f"{T:.3g} s: planned, but the re-simulation missed the goal")
+            else:
                 failures.append(f"{T:.3g} s: {raw.get('status')}")
-                continue
-            plan = self._plan_of(nlp, raw, goal, T)
-            if not verify:
-                return plan
-            check = plan.verify()
-            if check.ok:
-                return dataclasses.replace(plan, verification=check)
-            failures.append(f"{T:.3g} s: planned, but the re-simulation missed the goal")
         raise PlanningError(
             "the planner found no verified motion to the goal (" + "; ".join(failures) + ")",
             status=str(raw.get("status", "not solved")),
             worst_violation=float(raw.get("worst_violation", np.nan)),
             worst_constraint=str(raw.get("worst_constraint", "")),
         )
+
+    def _reachable(self, goal: Goal) -> Goal:
+        """The goal checked, refused at once where the grasp cannot reach it
+        (:mod:`planner.reachability`)."""
+        goal = goal.checked(self.problem.n_contacts)
+        check_reachable(self.grasp, self.problem, goal)
+        return goal
+
+    def _attempts(self, nlp: Any, goal: Goal, T: float, start: float) -> Iterator[dict[str, Any]]:
+        """The route's starts for a motion of ``T`` [s], in order (see the module
+        docstring): each one's raw solution, the next tried only where the caller asks
+        (the last failed, or its plan missed the goal on re-simulation)."""
+        ends = _goal_pose(self.problem, goal), _goal_contacts(self.problem, goal)
+        pose_g, contacts_g = ends[0].copy(), ends[1].copy()
+        initial, reached = self._guess(nlp, pose_g, contacts_g, T)
+        yield self._homotopy(nlp, goal, T, initial, start)
+        log.info("shooting: piecewise-constant motions to the goal ...")
+        yield self._shoot_and_polish(nlp, goal, T, initial["U"], start)
+        free = _free_parts(goal, self.problem.n_contacts)
+        if free and reached is not None:
+            # The goal leaves parts free: aim the straight lines at where the first
+            # guess's motion took them instead of where they started.
+            log.info("a second start, aimed where the first guess's motion went ...")
+            pose_r, contacts_r = reached
+            pose_g[free["pose"]] = pose_r[free["pose"]]
+            contacts_g[free["contacts"]] = contacts_r[free["contacts"]]
+            initial, _ = self._guess(nlp, pose_g, contacts_g, T)
+            yield self._homotopy(nlp, goal, T, initial, start)
+        if self.objective != "effort":
+            # The least-effort motion to the same goal is the better-conditioned problem:
+            # solved first, it starts the planner's own objective at the last smoothing.
+            log.info("a third start, from the least-effort motion to the goal ...")
+            effort = self.nlp(goal, "effort")
+            first = self._homotopy(effort, goal, T, self._guess(effort, *ends, T)[0], start)
+            if first.get("success"):
+                yield self._homotopy(nlp, goal, T, first["arrays"], start, SMOOTHING[-1:])
+
+    def _nlp_arguments(self, goal: Goal) -> tuple[float, dict[str, Any]]:
+        """The goal as the NLP's arguments: the final rotation [rad] (0 where free) and the
+        keyword goals of :meth:`planner.nlp.PlanNLP.solve`."""
+        return _nlp_goal(self.problem, goal)
 
     def _default_duration(self, goal: Goal) -> float:
         """Twice the straight-line motion's time at the largest speed, at least 1 s [s]."""
@@ -275,7 +335,7 @@ class Planner:
 
     def _homotopy(
         self,
-        nlp: PlanNLP,
+        nlp: Any,
         goal: Goal,
         T: float,
         initial: dict[str, Any],
@@ -287,12 +347,13 @@ class Planner:
         raw: dict[str, Any] = {"success": False, "status": "time budget spent"}
         multipliers = None
         total, iterations = 0.0, 0
+        solved: dict[str, Any] | None = None
         for k, eps in enumerate(stages):
             if time.perf_counter() - start > self.time_limit:
                 break
             log.info("homotopy stage %d of %d (smoothing %.0e m/s)", k + 1, len(stages), eps)
             try:
-                theta, ends = _nlp_goal(self.problem, goal)
+                theta, ends = self._nlp_arguments(goal)
                 raw = nlp.solve(
                     theta,
                     T,
@@ -308,13 +369,19 @@ class Planner:
                 break
             total += raw["solve_time_s"]
             iterations += max(raw["iterations"], 0)
-            if not raw["success"] and k == 0:
+            raw["smoothing"] = eps
+            if raw["success"]:
+                solved = raw
+            elif k == 0:
                 break  # a first stage that fails has started badly
             initial, multipliers = raw["arrays"], (raw["lam_x"], raw["lam_g"])
-        return {**raw, "solve_time_s": total, "iterations": iterations}
+        out = {**raw, "solve_time_s": total, "iterations": iterations}
+        if not raw.get("success") and solved is not None:
+            out["solved_stage"] = solved  # the last stage that solved (a coarser smoothing)
+        return out
 
     def _shoot_and_polish(
-        self, nlp: PlanNLP, goal: Goal, T: float, controls: NDArray[np.float64], start: float
+        self, nlp: Any, goal: Goal, T: float, controls: NDArray[np.float64], start: float
     ) -> dict[str, Any]:
         """A motion to the goal by shooting (:func:`planner.shooting.shoot`), then the NLP
         solved from it at the last smoothing. Where that solve stops short, the better of its
@@ -329,7 +396,7 @@ class Planner:
         log.info(
             "shooting reached the goal with %d piece(s), %d rollouts", shot.pieces, shot.rollouts
         )
-        theta, ends = _nlp_goal(self.problem, goal)
+        theta, ends = self._nlp_arguments(goal)
         raw = nlp.solve(theta, T, initial=shot.arrays, smoothing=eps, loose=True, **ends)
         raw["solve_time_s"] = time.perf_counter() - t0
         if raw["success"]:
@@ -393,7 +460,7 @@ class Planner:
             T = float(a["T"][0, 0])
         controls = nlp.split_controls(U)
         pose = np.column_stack([X[0] / MM, X[1] / MM, X[2]])
-        eps = SMOOTHING[-1] * MM
+        eps = raw.get("smoothing", SMOOTHING[-1]) * MM
         wrench = np.stack(
             [nlp.contact_wrenches(X[:, k], U[:, k], V[:, 4 * k], eps).full()[:n] for k in range(N)]
         )  # (N, n, 3) object frame [N, N, N·mm]

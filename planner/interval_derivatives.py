@@ -181,9 +181,9 @@ def interval_derivatives(
     is_interval = np.zeros(ng, dtype=bool)
     is_interval[first_row : first_row + rows * N] = True
     linear_rows = np.flatnonzero(~is_interval)
+    # Linear in x; their coefficients may be parameters (a goal's tangents).
     J_lin = ca.Function("jl", [x_all, P], [ca.jacobian(g_all[linear_rows.tolist()], x_all)])
-    J_lin_value = ca.DM(J_lin(np.zeros(nv), np.zeros(int(P.numel()))))
-    lr, lc = (np.asarray(a, dtype=np.int64) for a in J_lin_value.sparsity().get_triplet())
+    lr, lc = (np.asarray(a, dtype=np.int64) for a in J_lin.sparsity_out(0).get_triplet())
     R = np.r_[R_i, linear_rows[lr]]
     C = np.r_[C_i, lc]
     n_int = N * jac.nnz()
@@ -191,7 +191,7 @@ def interval_derivatives(
     weight = np.r_[chain(jac.sparsity(), N, False)[src_i], np.ones(lr.size)]
     sp_J, A_J = _pattern(R, C, (ng, nv), source, n_int + lr.size, weight)
     jac_nz = nonzeros(local_jac.map(N)(W, step, eps_param))
-    lin_nz = ca.DM(np.asarray(J_lin_value.nonzeros(), dtype=float))
+    lin_nz = nonzeros(J_lin(np.zeros(nv), P))
     J = ca.sparsity_cast(ca.mtimes(A_J, ca.vertcat(jac_nz, lin_nz)), sp_J)
 
     lam_f = ca.MX.sym("lam_f")

@@ -131,6 +131,24 @@ class PlanNLP:
             del self._pending[key]
         return self._variants.get(key, next(iter(self._variants.values())))
 
+    #: Unknowns per RK4 stage: the object's twist.
+    twist_size = 3
+
+    def initial_state(self) -> NDArray[np.float64]:
+        """The problem's start (scaled): ``(x, y)`` [mm], θ [rad], contact points [mm]."""
+        p = self.problem
+        return np.concatenate(
+            [np.asarray(p.pose[:2]) * MM, [p.pose[2]], np.asarray(p.contacts_body).reshape(-1) * MM]
+        )
+
+    def twist_start(self) -> NDArray[np.float64]:
+        """Where a rollout's first stage starts: at rest."""
+        return np.zeros(3)
+
+    def helper_from_twists(self, V: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The NRB helpers ``(3, N)`` of stage twists ``V``: each interval's first twist."""
+        return np.array(V[:, ::4], dtype=float)
+
     def split_controls(self, U: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
         """The ``(nu, N)`` control array (scaled) as ``velocity`` ``(2n, N)`` [mm/s, world],
         ``spin`` ``(n_spin, N)`` [rad/s] and ``fn`` ``(n_fn, N)`` [N] (empty rows when those

@@ -30,6 +30,7 @@ from .kinematics import (
 from .progress import step
 
 if TYPE_CHECKING:
+    from .spatial_grasp_plan import SpatialGraspPlan
     from .spatial_plan import SpatialPlan
 
 __all__ = ["FORMAT", "Plan", "Verification", "load_plan", "plan_repr", "solver_summary"]
@@ -352,13 +353,24 @@ def solver_summary(raw: dict[str, Any], nlp: Any, **extra: Any) -> dict[str, Any
         "solve_time_s": raw["solve_time_s"],
         "knots": nlp.knots,
         "build_time_s": nlp.build_time_s,
+        # The dissipation's smoothing of the NLP it solved [m/s], where a homotopy says.
+        **({"smoothing_m_per_s": float(raw["smoothing"])} if "smoothing" in raw else {}),
         **extra,
     }
 
 
-def load_plan(path: str | Path) -> Plan | SpatialPlan:
-    """Read and validate a plan file: a planar :class:`Plan`, or a
-    :class:`~planner.spatial_plan.SpatialPlan` when the problem is the hemi-ellipsoid.
+def _spatial_grasp(grasp: Any) -> bool:
+    """Whether a plan's ``problem.grasp`` document is a spatial grasp (its object a solid)."""
+    from .grasp_file_spatial import SOLIDS
+
+    obj = grasp.get("object") if isinstance(grasp, dict) else None
+    return isinstance(obj, dict) and obj.get("shape") in SOLIDS
+
+
+def load_plan(path: str | Path) -> Plan | SpatialPlan | SpatialGraspPlan:
+    """Read and validate a plan file: a planar :class:`Plan`, a
+    :class:`~planner.spatial_plan.SpatialPlan` when the problem is the hemi-ellipsoid, or a
+    :class:`~planner.spatial_grasp_plan.SpatialGraspPlan` for a user's spatial grasp.
 
     Raises:
         InputError: Saying what is wrong and where (format version, missing field, shape,
@@ -371,6 +383,10 @@ def load_plan(path: str | Path) -> Plan | SpatialPlan:
     problem = doc.get("problem")
     if isinstance(problem, dict) and problem.get("name") == "hemi-ellipsoid":
         return spatial_plan_from_dict(doc, str(path))
+    if isinstance(problem, dict) and _spatial_grasp(problem.get("grasp")):
+        from .spatial_grasp_plan import spatial_grasp_plan_from_dict
+
+        return spatial_grasp_plan_from_dict(doc, str(path))
     need, array = field_readers(str(path))
 
     t = np.asarray(need(doc, "t", ""), dtype=float) if isinstance(doc.get("t"), list) else None

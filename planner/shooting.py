@@ -65,15 +65,15 @@ def shoot(
     from .nlp import MM
 
     p, N = nlp.problem, nlp.knots
+    n = p.n_contacts
     start, (nu, _) = nlp.variables.layout["U"]
     low = nlp.variables.lower[start : start + nu * N].reshape(N, nu).T[:, 0].copy()
     high = nlp.variables.upper[start : start + nu * N].reshape(N, nu).T[:, 0].copy()
     # Each fingertip's speed bound as a box inside its disc.
     box = 0.99 * p.max_speed * MM / np.sqrt(2.0)
-    low[: 2 * p.n_contacts] = np.maximum(low[: 2 * p.n_contacts], -box)
-    high[: 2 * p.n_contacts] = np.minimum(high[: 2 * p.n_contacts], box)
-    size = max(1.0, float(np.max(np.linalg.norm(p.contacts_body, axis=1))) * MM)
-    target, rows = _targets(goal, size)
+    low[: 2 * n] = np.maximum(low[: 2 * n], -box)
+    high[: 2 * n] = np.minimum(high[: 2 * n], box)
+    target, rows = _targets(goal, nlp.initial_state(), n)
     best: Shot | None = None
     count = 0
     last: dict[str, Any] = {}
@@ -103,7 +103,7 @@ def shoot(
             if exc.status == OUT_OF_TIME:
                 raise
             return np.full(target.size, 1e3)
-        return _end(arrays["X"][:, -1], rows, size) - target
+        return _end(arrays["X"][:, -1], rows) - target
 
     def jacobian(z: NDArray[np.float64], m: int) -> NDArray[np.float64]:
         try:
@@ -138,7 +138,7 @@ def shoot(
             arrays = motion(fit.x, m)
         except SolverError:
             break
-        error = float(np.max(np.abs(_end(arrays["X"][:, -1], rows, size) - target)))
+        error = float(np.max(np.abs(_end(arrays["X"][:, -1], rows) - target)))
         if best is None or error < best.error:
             best = Shot(arrays, error, m, count)
         if error <= GOAL_TOL:
@@ -151,10 +151,18 @@ def _lengths(N: int, m: int) -> list[int]:
     return [len(g) for g in np.array_split(np.arange(N), m)]
 
 
-def _targets(goal: Any, size: float) -> tuple[NDArray[np.float64], list[tuple[int, float]]]:
-    """The goal as scaled state entries: the values and ``(state row, scale)`` of each."""
+def _targets(
+    goal: Any, start: NDArray[np.float64], n: int
+) -> tuple[NDArray[np.float64], list[tuple[int, float]]]:
+    """The goal as scaled final-state entries: the values and ``(state row, scale)`` of
+    each. A plan NLP's state (scaled, from its ``initial_state()``) is ``(x, y, θ)`` [mm,
+    rad] and the ``n`` contact points, 2 or 3 coordinates each [mm]; a rotation counts as
+    its arc at the grasp's size [mm]."""
     from .nlp import MM
 
+    dim = (start.size - 3) // n
+    contacts = start[3:].reshape(n, dim)
+    size = max(1.0, float(np.max(np.linalg.norm(contacts, axis=1))))
     rows: list[tuple[int, float]] = []
     values: list[float] = []
     if goal.rotation is not None:
@@ -163,12 +171,15 @@ def _targets(goal: Any, size: float) -> tuple[NDArray[np.float64], list[tuple[in
     if goal.position is not None:
         rows += [(0, 1.0), (1, 1.0)]
         values += [float(v) * MM for v in goal.position]
+    for i, z in sorted((getattr(goal, "heights", None) or {}).items()):
+        rows.append((3 + dim * i + 2, 1.0))
+        values.append(float(z) * MM)
     for i, point in sorted((goal.contacts or {}).items()):
-        rows += [(3 + 2 * i, 1.0), (4 + 2 * i, 1.0)]
+        rows += [(3 + dim * i + j, 1.0) for j in range(dim)]
         values += [float(v) * MM for v in point]
     return np.array(values), rows
 
 
-def _end(x: NDArray[np.float64], rows: list[tuple[int, float]], size: float) -> NDArray[np.float64]:
+def _end(x: NDArray[np.float64], rows: list[tuple[int, float]]) -> NDArray[np.float64]:
     """The final state's goal entries, scaled as :func:`_targets`'."""
     return np.array([x[r] * s for r, s in rows])

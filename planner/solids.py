@@ -91,7 +91,9 @@ class Solid(ABC):
         for _ in range(max_iter):
             f, g = self._evaluate(x)
             gg = np.sum(g * g, axis=-1)
-            step = np.divide(f, gg, out=np.full_like(f, np.inf), where=gg > 0)[:, None] * g
+            if not np.all(gg > 0):  # a stationary point of F (a centre): no way out
+                break
+            step = (f / gg)[:, None] * g
             if np.all(np.abs(f) <= _PROJECT_TOL * self.size * np.sqrt(gg)):
                 return x.reshape(np.shape(points))
             x = x - step

@@ -85,7 +85,7 @@ def test_built_in_grasps_run_by_name(capsys):
     [
         (
             ["simulate", "no-such-grasp"],
-            "built-in grasp: hemi-ellipsoid-on-lifter, pentagon-on-table",
+            "built-in grasp: ellipsoid-on-table, hemi-ellipsoid-on-lifter, pentagon-on-table",
         ),
         (["simulate", "missing.toml"], "readable file"),
         (["simulate", "three-finger-rectangle", "--duration", "3deg"], "--duration"),
@@ -161,7 +161,8 @@ def test_a_grasp_file_is_planned_and_its_plan_verified_from_the_command_line(tmp
         (["plan", "three-finger-rectangle", "--goal", "theta=5"], "angle with its unit"),
         (["plan", "three-finger-rectangle"], "--goal"),
         (["plan", "three-finger-rectangle", "--goal", "contact1=1mm"], "X,Y"),
-        (["plan", "hemi-ellipsoid-on-lifter", "--goal", "theta=5deg"], "plan hemi-ellipsoid"),
+        (["plan", "ellipsoid-on-table", "--goal", "contact1=1mm,2mm"], "X,Y,Z"),
+        (["plan", "three-finger-rectangle", "--goal", "height1=6mm"], "height1"),
         (["plan", "three-finger-rectangle", "--goal", "x=1mm", "--max-speed", "3mm"], "speed"),
         (["plan", "three-finger-rectangle", "--goal", "x=1mm", "--margin", "3deg"], "--margin"),
         (
