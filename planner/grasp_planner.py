@@ -182,6 +182,23 @@ class Planner:
     ) -> None:
         if not isinstance(grasp, PlanarGrasp):
             raise InputError("grasp", type(grasp).__name__, "a PlanarGrasp")
+        max_speed = self._settings(grasp, knots, objective, max_speed, time_limit)
+        self.problem = PlanarPlanProblem.from_grasp(
+            grasp, max_speed=max_speed, allow_spin=allow_spin, max_spin=max_spin, margin=margin
+        )
+        self._nlps: dict[tuple[bool, bool, tuple[int, ...], str], PlanNLP] = {}
+
+    def _settings(
+        self,
+        grasp: Any,
+        knots: int,
+        objective: str,
+        max_speed: float | None,
+        time_limit: float,
+    ) -> float:
+        """Check and keep the settings every grasp's planner shares; the largest fingertip
+        speed [m/s] (default: 3 times the grasp's fastest prescribed fingertip, or 0.02 m/s
+        where none moves)."""
         if isinstance(knots, bool) or not isinstance(knots, int) or not 2 <= knots <= 2000:
             raise InputError("knots", knots, "an integer in 2..2000")
         if not isinstance(objective, str) or objective not in OBJECTIVES:
@@ -199,10 +216,7 @@ class Planner:
         self.knots = knots
         self.objective = objective
         self.time_limit = positive_scalar("time_limit", time_limit)
-        self.problem = PlanarPlanProblem.from_grasp(
-            grasp, max_speed=max_speed, allow_spin=allow_spin, max_spin=max_spin, margin=margin
-        )
-        self._nlps: dict[tuple[bool, bool, tuple[int, ...], str], PlanNLP] = {}
+        return max_speed
 
     # --- building ------------------------------------------------------------------------------
 

@@ -17,11 +17,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ._validation import positive_scalar
-from .exceptions import InputError, SolverError, UnknownNameError, UnreachableGoalError
+from .exceptions import InputError, SolverError, UnreachableGoalError
 from .grasp_file import grasp_to_dict
 from .grasp_planner import SMOOTHING, Goal, Planner
-from .nlp import MM, OBJECTIVES
+from .nlp import MM
 from .plan import solver_summary
 from .plan_rollout import rollout
 from .spatial_geometry import GraspGeometry
@@ -60,20 +59,7 @@ class SpatialGraspPlanner(Planner):
     ) -> None:
         if not isinstance(grasp, SpatialGrasp):
             raise InputError("grasp", type(grasp).__name__, "a SpatialGrasp")
-        if isinstance(knots, bool) or not isinstance(knots, int) or not 2 <= knots <= 2000:
-            raise InputError("knots", knots, "an integer in 2..2000")
-        if not isinstance(objective, str) or objective not in OBJECTIVES:
-            raise UnknownNameError("objective", str(objective), OBJECTIVES)
-        if max_speed is None:
-            fastest = max(
-                float(np.max(np.linalg.norm(f.motion.twists[:, :2], axis=1), initial=0.0))
-                for f in grasp.fingers
-            )
-            max_speed = 3.0 * fastest if fastest > 0 else 0.02
-        self.grasp = grasp  # type: ignore[assignment]
-        self.knots = knots
-        self.objective = objective
-        self.time_limit = positive_scalar("time_limit", time_limit)
+        max_speed = self._settings(grasp, knots, objective, max_speed, time_limit)
         self.problem = SpatialPlanProblem.from_grasp(  # type: ignore[assignment]
             grasp, max_speed=max_speed, allow_spin=allow_spin, max_spin=max_spin, margin=margin
         )
