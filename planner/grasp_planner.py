@@ -160,6 +160,10 @@ class Planner:
             at it.
     """
 
+    #: The grasp this planner takes, and its planning problem (the spatial planner's own).
+    _GRASP: type = PlanarGrasp
+    _PROBLEM: Any = PlanarPlanProblem
+
     def __new__(cls, grasp: Any = None, *args: Any, **kwargs: Any) -> Planner:
         # A spatial grasp gets the spatial route (planner.spatial_grasp_planner).
         if cls is Planner and isinstance(grasp, SpatialGrasp):
@@ -180,25 +184,8 @@ class Planner:
         margin: float = 0.5e-3,
         time_limit: float = 60.0,
     ) -> None:
-        if not isinstance(grasp, PlanarGrasp):
-            raise InputError("grasp", type(grasp).__name__, "a PlanarGrasp")
-        max_speed = self._settings(grasp, knots, objective, max_speed, time_limit)
-        self.problem = PlanarPlanProblem.from_grasp(
-            grasp, max_speed=max_speed, allow_spin=allow_spin, max_spin=max_spin, margin=margin
-        )
-        self._nlps: dict[tuple[bool, bool, tuple[int, ...], str], PlanNLP] = {}
-
-    def _settings(
-        self,
-        grasp: Any,
-        knots: int,
-        objective: str,
-        max_speed: float | None,
-        time_limit: float,
-    ) -> float:
-        """Check and keep the settings every grasp's planner shares; the largest fingertip
-        speed [m/s] (default: 3 times the grasp's fastest prescribed fingertip, or 0.02 m/s
-        where none moves)."""
+        if not isinstance(grasp, self._GRASP):
+            raise InputError("grasp", type(grasp).__name__, f"a {self._GRASP.__name__}")
         if isinstance(knots, bool) or not isinstance(knots, int) or not 2 <= knots <= 2000:
             raise InputError("knots", knots, "an integer in 2..2000")
         if not isinstance(objective, str) or objective not in OBJECTIVES:
@@ -216,7 +203,10 @@ class Planner:
         self.knots = knots
         self.objective = objective
         self.time_limit = positive_scalar("time_limit", time_limit)
-        return max_speed
+        self.problem = self._PROBLEM.from_grasp(
+            grasp, max_speed=max_speed, allow_spin=allow_spin, max_spin=max_spin, margin=margin
+        )
+        self._nlps: dict[Any, Any] = {}
 
     # --- building ------------------------------------------------------------------------------
 

@@ -10,6 +10,7 @@ its contact frame at the start.
 
 from __future__ import annotations
 
+import functools
 import logging
 from collections.abc import Iterator
 from typing import Any
@@ -45,26 +46,13 @@ class SpatialGraspPlanner(Planner):
     are the grasp's.
     """
 
-    def __init__(
-        self,
-        grasp: SpatialGrasp,
-        *,
-        knots: int = 20,
-        objective: str = "nrb",
-        max_speed: float | None = None,
-        allow_spin: bool = False,
-        max_spin: float = 1.0,
-        margin: float = 0.5e-3,
-        time_limit: float = 60.0,
-    ) -> None:
-        if not isinstance(grasp, SpatialGrasp):
-            raise InputError("grasp", type(grasp).__name__, "a SpatialGrasp")
-        max_speed = self._settings(grasp, knots, objective, max_speed, time_limit)
-        self.problem = SpatialPlanProblem.from_grasp(  # type: ignore[assignment]
-            grasp, max_speed=max_speed, allow_spin=allow_spin, max_spin=max_spin, margin=margin
-        )
-        self._nlps: dict[Any, Any] = {}
-        self._geometry = GraspGeometry(grasp)
+    _GRASP = SpatialGrasp
+    _PROBLEM = SpatialPlanProblem
+
+    @functools.cached_property
+    def _geometry(self) -> GraspGeometry:
+        """The grasp's generated contact frames and Jacobian (the first guess's)."""
+        return GraspGeometry(self.grasp)
 
     # --- building ------------------------------------------------------------------------------
 
@@ -83,7 +71,7 @@ class SpatialGraspPlanner(Planner):
         if key not in self._nlps:
             log.info("building the spatial plan NLP (%d intervals, %s) ...", self.knots, objective)
             self._nlps[key] = build_spatial_grasp_nlp(
-                self.problem,  # type: ignore[arg-type]
+                self.problem,
                 self.knots,
                 objective=objective,
                 rotation_goal=key[0],
@@ -99,7 +87,7 @@ class SpatialGraspPlanner(Planner):
     def _reachable(self, goal: Goal) -> Goal:
         """The goal checked: its heights within the plan's bounds, its contact points on the
         surface (moved onto it, as a grasp's contacts are) and within those bounds."""
-        p: SpatialPlanProblem = self.problem  # type: ignore[assignment]
+        p: SpatialPlanProblem = self.problem
         goal = goal.checked(p.n_contacts, 3)
         lo, hi = p.height_bounds
         solid = p.grasp.solid
@@ -135,7 +123,7 @@ class SpatialGraspPlanner(Planner):
 
     def _nlp_arguments(self, goal: Goal) -> tuple[float, dict[str, Any]]:
         """The goal as :meth:`SpatialGraspNLP.solve`'s arguments."""
-        p: SpatialPlanProblem = self.problem  # type: ignore[assignment]
+        p: SpatialPlanProblem = self.problem
         n = p.n_contacts
         yaw = 0.0 if goal.rotation is None else float(goal.rotation)
         points = np.zeros((n, 3))
@@ -153,7 +141,7 @@ class SpatialGraspPlanner(Planner):
     def _ends(self, goal: Goal) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The goal's final ``(x, y, yaw)`` and ``(n, 3)`` contacts, the start's where free
         (a height goal moves its contact straight up or down the surface)."""
-        p: SpatialPlanProblem = self.problem  # type: ignore[assignment]
+        p: SpatialPlanProblem = self.problem
         g = p.grasp
         pose = np.r_[g.position[:2], p.yaw]
         if goal.position is not None:
@@ -175,7 +163,7 @@ class SpatialGraspPlanner(Planner):
         """Twice the longest straight fingertip path's time at the largest speed, at least
         1 s [s]."""
         pose, contacts = self._ends(goal)
-        p: SpatialPlanProblem = self.problem  # type: ignore[assignment]
+        p: SpatialPlanProblem = self.problem
         start = self._world(np.r_[p.grasp.position[:2], p.yaw], p.grasp.contacts)
         travel = np.linalg.norm(self._world(pose, contacts) - start, axis=1)
         return max(1.0, 2.0 * float(np.max(travel)) / p.max_speed)
@@ -220,7 +208,7 @@ class SpatialGraspPlanner(Planner):
         contact's straight slip to its goal, in the start's contact frames, rolled out
         through the NLP's own physics at the homotopy's first smoothing (the object at rest
         where the grasp lets go on the way)."""
-        p: SpatialPlanProblem = self.problem  # type: ignore[assignment]
+        p: SpatialPlanProblem = self.problem
         g = p.grasp
         n, N = p.n_contacts, nlp.knots
         (x, y, yaw), contacts = self._ends(goal)
@@ -254,7 +242,7 @@ class SpatialGraspPlanner(Planner):
     ) -> SpatialGraspPlan:
         """The plan of a raw solution, its wrenches from the NLP's own physics."""
         a = raw["arrays"]
-        p: SpatialPlanProblem = self.problem  # type: ignore[assignment]
+        p: SpatialPlanProblem = self.problem
         g = p.grasp
         n, N = p.n_contacts, nlp.knots
         X, U, V = a["X"], a["U"], a["V"]
